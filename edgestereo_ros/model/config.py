@@ -1,0 +1,86 @@
+"""Architecture presets as frozen dataclasses; a preset travels inside every weights file.
+
+Song et al., EdgeStereo (ACCV 2018), Sec. 4.1 "Model Specifications".
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+__all__ = ["EdgeStereoConfig", "PRESETS", "preset_config"]
+
+
+@dataclass(frozen=True)
+class EdgeStereoConfig:
+    """Widths and switches of one EdgeStereo / CP-RPN network.
+
+    ``backbone`` holds the VGG-16 stage widths conv1..conv5 (conv4 and conv5 exist only in
+    the HED_beta edge branch). ``encoder`` holds the widths at 1/4, 1/8, 1/16, 1/32 and 1/64;
+    ``decoder`` the estimation-block widths of the residual pyramid from the coarsest scale
+    (1/64) to full size (S = 7 scales).
+    """
+
+    preset: str = "lite"
+    backbone: tuple[int, int, int, int, int] = (8, 12, 24, 32, 32)
+    reduced_width: int = 16
+    mixed_width: int = 32
+    edge: bool = True
+    edge_side_width: int = 2
+    context_pyramid: str = "P-2_4_8_16"
+    context_width: int = 8
+    encoder: tuple[int, int, int, int, int] = (32, 48, 64, 96, 128)
+    decoder: tuple[int, int, int, int, int, int, int] = (64, 48, 32, 24, 16, 8, 6)
+    max_displacement: int = 40
+    cost_prior: bool = True
+    inference_scale: float = 0.75
+
+    def __post_init__(self) -> None:
+        if len(self.backbone) != 5 or len(self.encoder) != 5 or len(self.decoder) != 7:
+            raise ValueError(
+                "EdgeStereoConfig expects 5 backbone widths (conv1..conv5), 5 encoder widths "
+                f"(1/4..1/64) and 7 decoder widths (1/64..1/1); got {len(self.backbone)}, "
+                f"{len(self.encoder)}, {len(self.decoder)}"
+            )
+        if not 0.1 <= self.inference_scale <= 1.0:
+            raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
+
+    def replace(self, **changes) -> "EdgeStereoConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "EdgeStereoConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown EdgeStereoConfig fields {unknown}; known: {sorted(known)}")
+        tuples = {k: tuple(v) for k, v in values.items() if isinstance(v, list)}
+        return cls(**{**values, **tuples})
+
+
+PRESETS: dict[str, EdgeStereoConfig] = {
+    # VGG-16 widths as in the paper; F_m with 128 channels (Sec. 4.1), DispNetC-like encoder.
+    "paper": EdgeStereoConfig(
+        preset="paper",
+        backbone=(64, 128, 256, 512, 512),
+        reduced_width=32,
+        mixed_width=128,
+        edge_side_width=16,
+        context_width=32,
+        encoder=(256, 512, 512, 512, 1024),
+        decoder=(256, 256, 128, 64, 32, 32, 16),
+        cost_prior=False,
+        inference_scale=1.0,
+    ),
+    # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size).
+    "lite": EdgeStereoConfig(),
+}
+
+
+def preset_config(name: str, **overrides) -> EdgeStereoConfig:
+    """The named preset, with keyword overrides (``edge``, ``context_pyramid``...)."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}")
+    return PRESETS[name].replace(**overrides)

@@ -1,0 +1,74 @@
+"""HED_beta edge sub-network on the left image.
+
+Song et al., EdgeStereo, Sec. 3.4 and 4.1: VGG-16 conv1_1-conv5_3 (conv1-conv3 shared with
+the stereo backbone), five side branches at conv1_2, conv2_2, conv3_3, conv4_3 and conv5_3,
+each two 3x3 convolutions, an upsampling layer and a 1x1 convolution to a side edge map. The
+upsampled side features, concatenated, are the edge feature F_e; the side maps are fused by a
+1x1 convolution into the edge probability map. Both are full size.
+
+F_e is consumed at many scales (1/4 for F_m, every residual-pyramid scale); ``EdgeCues.feature``
+resizes each side feature straight from its own resolution to the requested one instead of
+materialising the full-size concatenation first.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .backbone import BackboneFeatures, vgg_stage
+from .layers import conv_relu, resize
+
+__all__ = ["HEDBeta", "EdgeCues"]
+
+
+class EdgeCues:
+    """Side features and edge maps of one forward pass of HED_beta."""
+
+    def __init__(self, side_features: list[torch.Tensor], side_logits: list[torch.Tensor], fused_logits: torch.Tensor) -> None:
+        self.side_features = side_features  # five maps at 1, 1/2, 1/4, 1/8, 1/16
+        self.side_logits = side_logits  # five [B, 1, H, W] logits at full size
+        self.fused_logits = fused_logits  # [B, 1, H, W]
+
+    @property
+    def probability(self) -> torch.Tensor:
+        return torch.sigmoid(self.fused_logits)
+
+    def feature(self, size: tuple[int, int]) -> torch.Tensor:
+        """F_e at ``size``: the five side features resized and concatenated."""
+        return torch.cat([resize(f, size) for f in self.side_features], dim=1)
+
+    def edge_map(self, size: tuple[int, int]) -> torch.Tensor:
+        return resize(self.probability, size)
+
+
+class HEDBeta(nn.Module):
+    """Edge branch: conv4/conv5 stages beyond the shared backbone and five side branches."""
+
+    def __init__(self, backbone_widths: tuple[int, int, int, int, int], side_width: int) -> None:
+        super().__init__()
+        c1, c2, c3, c4, c5 = backbone_widths
+        self.pool = nn.MaxPool2d(2)
+        self.conv4 = vgg_stage(c3, c4, 3)
+        self.conv5 = vgg_stage(c4, c5, 3)
+        self.side_convs = nn.ModuleList(
+            nn.Sequential(conv_relu(c, side_width), conv_relu(side_width, side_width)) for c in (c1, c2, c3, c4, c5)
+        )
+        self.side_outputs = nn.ModuleList(nn.Conv2d(side_width, 1, 1) for _ in range(5))
+        self.fuse = nn.Conv2d(5, 1, 1)
+        nn.init.constant_(self.fuse.weight, 0.2)
+        nn.init.zeros_(self.fuse.bias)
+
+    @property
+    def feature_channels(self) -> int:
+        return 5 * self.side_outputs[0].in_channels
+
+    def forward(self, features: BackboneFeatures) -> EdgeCues:
+        conv4_3 = self.conv4(self.pool(features.conv3_3))
+        conv5_3 = self.conv5(self.pool(conv4_3))
+        stages = (features.conv1_2, features.conv2_2, features.conv3_3, conv4_3, conv5_3)
+        full = tuple(features.conv1_2.shape[-2:])
+        side_features = [side(x) for side, x in zip(self.side_convs, stages)]
+        # 1x1 conv and bilinear upsampling commute; applying the 1x1 first is the cheap order.
+        side_logits = [resize(out(f), full) for out, f in zip(self.side_outputs, side_features)]
+        fused = self.fuse(torch.cat(side_logits, dim=1))
+        return EdgeCues(side_features, side_logits, fused)

@@ -1,0 +1,124 @@
+"""EdgeStereo and CP-RPN: composition of the network pieces.
+
+Song et al., EdgeStereo, Sec. 3 (Fig. 2). CP-RPN is the same network without the edge branch.
+
+Deviation (``cost_prior``, on in the ``lite`` preset): a soft-argmin disparity read from the
+correlation volume through a 1x1 convolution is fed, resized, to F_m and to every
+residual-pyramid scale, with its own L1 term. Trained from scratch on a CPU the plain design
+sits for hundreds of iterations on the "predict the mean disparity" plateau; this cue removes
+it. The ``paper`` preset leaves it off.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .backbone import VGGBackbone
+from .config import EdgeStereoConfig
+from .context_pyramid import ContextPyramid
+from .correlation import correlation_1d, soft_argmin
+from .edge_branch import EdgeCues, HEDBeta
+from .layers import conv_relu, resize_disparity
+from .padding import InputPadder
+from .residual_pyramid import Encoder, ResidualPyramid
+
+__all__ = ["EdgeStereo", "StereoOutput", "IMAGE_MEAN", "IMAGE_STD"]
+
+IMAGE_MEAN = (0.485, 0.456, 0.406)  # ImageNet statistics, as torchvision VGG-16 expects
+IMAGE_STD = (0.229, 0.224, 0.225)
+SCALES = 7  # 1/64 .. 1/1
+
+
+@dataclass
+class StereoOutput:
+    """``disparity`` [B,1,H,W] >= 0 in input pixels; ``edge`` [B,1,H,W] in [0,1] or None.
+
+    Training mode adds ``disparities`` (the 7 per-scale maps d_6..d_0, coarsest first, each in
+    its own pixel units, at the padded size), ``edge_logits`` (five side maps then the fused
+    map, full size) and ``cost_prior`` (soft-argmin disparity at 1/4, in 1/4-scale pixels).
+    """
+
+    disparity: torch.Tensor
+    edge: Optional[torch.Tensor]
+    disparities: Optional[list[torch.Tensor]] = None
+    edge_logits: Optional[list[torch.Tensor]] = None
+    cost_prior: Optional[torch.Tensor] = None
+
+
+class EdgeStereo(nn.Module):
+    """Multi-task stereo network; ``config.edge`` False gives CP-RPN."""
+
+    def __init__(self, config: EdgeStereoConfig) -> None:
+        super().__init__()
+        self.config = config
+        c1, c2, c3, _, _ = config.backbone
+        d = config.max_displacement + 1
+        self.backbone = VGGBackbone((c1, c2, c3))
+        self.reduce = conv_relu(c3, config.reduced_width)  # F_r^l
+        self.edge_branch = HEDBeta(config.backbone, config.edge_side_width) if config.edge else None
+        edge_ch = self.edge_branch.feature_channels if config.edge else 0
+        self.prior_logits = nn.Conv2d(d, d, 1) if config.cost_prior else None
+        if self.prior_logits is not None:
+            nn.init.zeros_(self.prior_logits.bias)
+            with torch.no_grad():
+                self.prior_logits.weight.copy_(torch.eye(d).view(d, d, 1, 1) * 10.0)
+        prior_ch = 1 if config.cost_prior else 0
+        self.mix = conv_relu(config.reduced_width + d + edge_ch + prior_ch, config.mixed_width, kernel=1)  # F_m
+        self.context_pyramid = ContextPyramid(config.context_pyramid, config.mixed_width, config.context_width)
+        self.encoder = Encoder(self.context_pyramid.out_channels, config.encoder)
+        skip_channels = list(config.encoder[::-1]) + [c2, c1]  # 1/64 .. 1/4, then 1/2, 1/1
+        cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
+        self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder)
+        self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1), persistent=False)
+
+    def forward(self, left: torch.Tensor, right: torch.Tensor) -> StereoOutput:
+        """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W."""
+        if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:
+            raise ValueError(f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and {tuple(right.shape)}")
+        padder = InputPadder(left.shape[-2], left.shape[-1])
+        left, right = padder.pad((left - self.mean) / self.std, (right - self.mean) / self.std)
+        b = left.shape[0]
+
+        feats = self.backbone(torch.cat((left, right), dim=0))  # siamese: both views in one batch
+        feats_left = type(feats)(*(f[:b] for f in feats))
+        conv3_l, conv3_r = feats.conv3_3[:b], feats.conv3_3[b:]  # F^l, F^r [B, c3, H/4, W/4]
+        cost = correlation_1d(conv3_l, conv3_r, self.config.max_displacement)  # F_c [B, 41, H/4, W/4]
+        size_s4 = tuple(conv3_l.shape[-2:])
+
+        edges: Optional[EdgeCues] = self.edge_branch(feats_left) if self.edge_branch is not None else None
+        prior_s4 = soft_argmin(self.prior_logits(cost)) if self.prior_logits is not None else None
+
+        mixed_inputs = [self.reduce(conv3_l), cost]
+        if edges is not None:
+            mixed_inputs.append(edges.feature(size_s4))
+        if prior_s4 is not None:
+            mixed_inputs.append(prior_s4)
+        scene_prior = self.context_pyramid(self.mix(torch.cat(mixed_inputs, dim=1)))
+
+        skips = self.encoder(scene_prior)[::-1] + [feats_left.conv2_2, feats_left.conv1_2]
+
+        def cues(size: tuple[int, int]) -> Optional[torch.Tensor]:
+            parts = []
+            if edges is not None:
+                parts += [edges.feature(size), edges.edge_map(size)]
+            if prior_s4 is not None:
+                parts.append(resize_disparity(prior_s4, size))
+            return torch.cat(parts, dim=1) if parts else None
+
+        left_pyr, right_pyr = [left], [right]
+        for _ in range(SCALES - 1):
+            left_pyr.append(F.avg_pool2d(left_pyr[-1], 2))
+            right_pyr.append(F.avg_pool2d(right_pyr[-1], 2))
+        disparities = self.residual_pyramid(skips, cues, left_pyr[::-1], right_pyr[::-1])
+
+        disparity = padder.unpad(disparities[-1]).clamp(min=0.0)
+        edge = padder.unpad(edges.probability) if edges is not None else None
+        if not self.training:
+            return StereoOutput(disparity, edge)
+        edge_logits = edges.side_logits + [edges.fused_logits] if edges is not None else None
+        return StereoOutput(disparity, edge, disparities, edge_logits, prior_s4)

@@ -1,0 +1,23 @@
+"""Analytic cost of a network: parameters and GFLOP per pair (2 FLOP per multiply-add)."""
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.utils.flop_counter import FlopCounterMode
+
+__all__ = ["count_gflops", "count_parameters"]
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+def count_gflops(model: nn.Module, height: int, width: int) -> float:
+    """GFLOP of one inference on an ``height`` x ``width`` pair (convolutions and matmuls)."""
+    was_training = model.training
+    model.eval()
+    left = torch.zeros(1, 3, height, width)
+    with FlopCounterMode(display=False) as counter, torch.no_grad():
+        model(left, left)
+    model.train(was_training)
+    return counter.get_total_flops() / 1e9

@@ -1,0 +1,24 @@
+"""Pad inputs to a multiple of the network stride (64) and crop outputs back."""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+__all__ = ["InputPadder"]
+
+
+class InputPadder:
+    """Replicate-pads the bottom and right edges of [B, C, H, W] tensors to a multiple of ``divisor``."""
+
+    def __init__(self, height: int, width: int, divisor: int = 64) -> None:
+        self.height, self.width = height, width
+        self.pad_h = (-height) % divisor
+        self.pad_w = (-width) % divisor
+
+    def pad(self, *tensors: torch.Tensor) -> list[torch.Tensor]:
+        if not (self.pad_h or self.pad_w):
+            return list(tensors)
+        return [F.pad(t, (0, self.pad_w, 0, self.pad_h), mode="replicate") for t in tensors]
+
+    def unpad(self, tensor: torch.Tensor) -> torch.Tensor:
+        return tensor[..., : self.height, : self.width]

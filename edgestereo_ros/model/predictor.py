@@ -1,0 +1,96 @@
+"""StereoPredictor: numpy images in, numpy disparity and edge maps out."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from .weights import WeightsError, load_weights
+
+__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor"]
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
+
+
+def image_to_tensor(image: np.ndarray) -> torch.Tensor:
+    """H x W x 3 RGB or H x W mono (uint8, uint16 or float in [0, 1]) -> [1, 3, H, W] float32."""
+    array = np.asarray(image)
+    if array.ndim == 3 and array.shape[2] == 1:
+        array = array[..., 0]
+    if array.ndim not in (2, 3) or (array.ndim == 3 and array.shape[2] != 3):
+        raise ValueError(f"expected an H x W x 3 RGB or H x W mono image, got shape {array.shape}")
+    if array.dtype == np.uint8:
+        tensor = torch.from_numpy(np.ascontiguousarray(array)).float().div_(255.0)
+    elif array.dtype == np.uint16:
+        tensor = torch.from_numpy(array.astype(np.float32)).div_(65535.0)
+    elif np.issubdtype(array.dtype, np.floating):
+        tensor = torch.from_numpy(np.ascontiguousarray(array, dtype=np.float32))
+    else:
+        raise ValueError(f"unsupported image dtype {array.dtype}: expected uint8, uint16 or float")
+    if tensor.dim() == 2:
+        return tensor.expand(3, -1, -1).unsqueeze(0)
+    return tensor.permute(2, 0, 1).unsqueeze(0)
+
+
+class StereoPredictor:
+    """Runs an EdgeStereo network on rectified pairs at ``inference_scale`` of their size."""
+
+    def __init__(self, model: torch.nn.Module, num_threads: Optional[int] = None, inference_scale: Optional[float] = None, source: str = "") -> None:
+        if num_threads is not None:
+            if num_threads < 1:
+                raise ValueError(f"num_threads must be >= 1, got {num_threads}")
+            torch.set_num_threads(num_threads)
+        self.model = model.eval().to(memory_format=torch.channels_last)
+        self.inference_scale = float(inference_scale if inference_scale is not None else model.config.inference_scale)
+        if not 0.1 <= self.inference_scale <= 1.0:
+            raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
+        self.source = source
+
+    @classmethod
+    def from_pretrained(cls, path: Optional[str | Path] = None, num_threads: Optional[int] = None, inference_scale: Optional[float] = None) -> "StereoPredictor":
+        """Load a weights file; ``path=None`` loads the weights shipped in the package."""
+        if path is None or str(path) == "":
+            if not DEFAULT_WEIGHTS.is_file():
+                raise WeightsError(
+                    f"no default weights are installed (expected {DEFAULT_WEIGHTS}); train them with "
+                    "'edgestereo train' or pass the path of a weights file"
+                )
+            path = DEFAULT_WEIGHTS
+        model, _ = load_weights(path)
+        return cls(model, num_threads=num_threads, inference_scale=inference_scale, source=str(path))
+
+    @property
+    def name(self) -> str:
+        return f"{self.model.config.preset}{'' if self.model.config.edge else ' (CP-RPN)'}"
+
+    def inference_size(self, height: int, width: int) -> tuple[int, int]:
+        """The (height, width) the network runs at for an input of ``height`` x ``width``."""
+        return max(1, round(height * self.inference_scale)), max(1, round(width * self.inference_scale))
+
+    @torch.inference_mode()
+    def predict_tensors(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
+        """[1, 3, H, W] float pair -> disparity and edge [H, W] tensors at the input size."""
+        h, w = left.shape[-2:]
+        size = self.inference_size(h, w)
+        if size != (h, w):
+            left = F.interpolate(left, size=size, mode="bilinear", align_corners=False, antialias=True)
+            right = F.interpolate(right, size=size, mode="bilinear", align_corners=False, antialias=True)
+        left = left.contiguous(memory_format=torch.channels_last)
+        right = right.contiguous(memory_format=torch.channels_last)
+        out = self.model(left, right)
+        disp, edge = out.disparity, out.edge
+        if size != (h, w):
+            disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (w / size[1])
+            edge = F.interpolate(edge, size=(h, w), mode="bilinear", align_corners=False) if edge is not None else None
+        return disp[0, 0], (edge[0, 0] if edge is not None else None)
+
+    def predict(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, Optional[np.ndarray]]:
+        """Rectified pair (H x W x 3 RGB or H x W mono) -> float32 H x W disparity and edge maps."""
+        left_t, right_t = image_to_tensor(left), image_to_tensor(right)
+        if left_t.shape != right_t.shape:
+            raise ValueError(f"left and right images differ in size: {tuple(left_t.shape[-2:])} vs {tuple(right_t.shape[-2:])}")
+        disp, edge = self.predict_tensors(left_t, right_t)
+        return disp.numpy().astype(np.float32, copy=False), (edge.numpy().astype(np.float32, copy=False) if edge is not None else None)

@@ -1,0 +1,101 @@
+"""Hour-glass encoder and the one-stage residual pyramid decoder.
+
+Song et al., EdgeStereo, Sec. 3.3 "Residual Pyramid" and Sec. 4.1: the encoder sub-samples the
+scene prior with stride-2 convolutions to 1/64 of the input, giving S = 7 scales. The disparity
+is regressed at the smallest scale and refined on every larger one with a residual,
+
+    d_s = u(d_{s+1}) + r_s,  0 <= s < S                                    (Eq. 1)
+
+where u(.) upsamples by 2 (and doubles the values). Each scale aggregates the skip feature,
+the resized edge feature and edge map and, except the smallest, the geometric constraints
+[I_L^s, I_R^s, u(d_{s+1}), warped I_R^s, |I_L^s - warped I_R^s|].
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .layers import conv3x3, conv_relu, resize_disparity
+
+__all__ = ["Encoder", "EstimationBlock", "ResidualPyramid", "warp_right_to_left", "GEOMETRY_CHANNELS"]
+
+GEOMETRY_CHANNELS = 13  # I_L (3) + I_R (3) + d (1) + warped I_R (3) + error (3)
+
+
+def warp_right_to_left(right: torch.Tensor, disp: torch.Tensor) -> torch.Tensor:
+    """Synthesise the left view: out[y, x] = right[y, x - disp[y, x]] (bilinear, border-clamped)."""
+    b, _, h, w = right.shape
+    xs = torch.arange(w, dtype=right.dtype, device=right.device).view(1, 1, w).expand(b, h, w)
+    ys = torch.arange(h, dtype=right.dtype, device=right.device).view(1, h, 1).expand(b, h, w)
+    x_src = xs - disp[:, 0]
+    grid = torch.stack((2.0 * x_src / max(w - 1, 1) - 1.0, 2.0 * ys / max(h - 1, 1) - 1.0), dim=-1)
+    return F.grid_sample(right, grid, mode="bilinear", padding_mode="border", align_corners=True)
+
+
+class Encoder(nn.Module):
+    """Scene prior at 1/4 -> skip features at 1/4, 1/8, 1/16, 1/32, 1/64."""
+
+    def __init__(self, in_ch: int, widths: tuple[int, int, int, int, int]) -> None:
+        super().__init__()
+        stages = [conv_relu(in_ch, widths[0])]
+        for prev, width in zip(widths[:-1], widths[1:]):
+            stages.append(nn.Sequential(conv_relu(prev, width, stride=2), conv_relu(width, width)))
+        self.stages = nn.ModuleList(stages)
+
+    def forward(self, prior: torch.Tensor) -> list[torch.Tensor]:
+        skips, x = [], prior
+        for stage in self.stages:
+            x = stage(x)
+            skips.append(x)
+        return skips
+
+
+class EstimationBlock(nn.Module):
+    """Four 3x3 conv + ReLU layers and an output 3x3 conv regressing disparity or residual."""
+
+    def __init__(self, in_ch: int, width: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(*[conv_relu(in_ch if i == 0 else width, width) for i in range(4)])
+        self.out = conv3x3(width, 1)
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.out(self.body(x))
+
+
+class ResidualPyramid(nn.Module):
+    """Decoder over S = 7 scales, 1/64 first; returns d_6 ... d_0, each in its own pixel units.
+
+    ``skip_channels`` lists the skip-feature widths from 1/64 to 1/1; ``extra_channels`` the
+    channels of the per-scale cues (edge feature, edge map, cost prior) added at every scale.
+    """
+
+    def __init__(self, skip_channels: list[int], extra_channels: int, widths: tuple[int, ...]) -> None:
+        super().__init__()
+        blocks = []
+        for i, (skip, width) in enumerate(zip(skip_channels, widths)):
+            geometry = 0 if i == 0 else GEOMETRY_CHANNELS
+            blocks.append(EstimationBlock(skip + extra_channels + geometry, width))
+        self.blocks = nn.ModuleList(blocks)
+
+    def forward(self, skips: list[torch.Tensor], cues, left_pyramid: list[torch.Tensor], right_pyramid: list[torch.Tensor]) -> list[torch.Tensor]:
+        """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to 1/1; ``cues(size)``
+        returns the per-scale cue tensor (or None)."""
+        disparities: list[torch.Tensor] = []
+        for i, (block, skip) in enumerate(zip(self.blocks, skips)):
+            size = tuple(skip.shape[-2:])
+            inputs = [skip]
+            extra = cues(size)
+            if extra is not None:
+                inputs.append(extra)
+            if i == 0:
+                disparities.append(block(torch.cat(inputs, dim=1)))
+                continue
+            disp_up = resize_disparity(disparities[-1], size)  # u(d_{s+1})
+            left, right = left_pyramid[i], right_pyramid[i]
+            warped = warp_right_to_left(right, disp_up)
+            inputs += [left, right, disp_up, warped, (left - warped).abs()]
+            disparities.append(disp_up + block(torch.cat(inputs, dim=1)))  # Eq. (1)
+        return disparities
