@@ -1,0 +1,40 @@
+"""``edgestereo`` command line: infer | eval | train | bag | bench.
+
+Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
+``run(args) -> int``; this file only wires them together.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main"]
+
+SUBCOMMANDS = {
+    "infer": ("edgestereo_ros.infer", "run the network on one rectified pair and write maps"),
+    "eval": ("edgestereo_ros.evaluation.evaluate", "accuracy against ground truth, side by side with StereoSGBM"),
+    "train": ("edgestereo_ros.training.train", "train EdgeStereo (paper Sec. 3.5, phases 1-3)"),
+    "bag": ("edgestereo_ros.bag", "run every stereo pair of a rosbag2 and write the outputs to a new bag"),
+    "bench": ("edgestereo_ros.benchmark", "latency and throughput against StereoSGBM, measured in one run"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="edgestereo", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        sub_parser = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(sub_parser)
+        sub_parser.set_defaults(run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
