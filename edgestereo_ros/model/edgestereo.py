@@ -76,6 +76,12 @@ class EdgeStereo(nn.Module):
         self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1), persistent=False)
 
+    def detect_edges(self, left: torch.Tensor) -> EdgeCues:
+        """HED_beta alone on [B, 3, H, W] RGB in [0, 1] (training phase 1); H, W multiples of 64."""
+        if self.edge_branch is None:
+            raise ValueError("this network is CP-RPN (edge=False): it has no edge branch")
+        return self.edge_branch(self.backbone((left - self.mean) / self.std))
+
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> StereoOutput:
         """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W."""
         if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:

@@ -1,0 +1,177 @@
+"""Layered synthetic stereo scenes (FlyingThings-like, 2.5-D) generated on the fly.
+
+A slanted background plane and several foreground layers (polygons, ellipses, thin bars and
+poles, shapes with holes), each with its own planar disparity d = a + b*x + c*y, are drawn back
+to front in both views, so occlusions in the right view are correct. Every layer is textured
+in left-view coordinates; the right view samples it at x_l = (x_r + a + c*y) / (1 - b), the
+exact inverse of x_r = x_l - d(x_l, y). Each sample gives left, right, dense disparity and an
+edge label on object and depth boundaries. Deterministic by (seed, index).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .textures import photo_textures, procedural_texture
+
+__all__ = ["SyntheticStereo", "SceneSettings", "render_scene", "write_dataset"]
+
+
+@dataclass(frozen=True)
+class SceneSettings:
+    height: int = 256
+    width: int = 384
+    max_disparity: tuple[float, float] = (12.0, 90.0)  # the scene's largest disparity is drawn from this range
+    layers: tuple[int, int] = (3, 10)
+    photo_probability: float = 0.6
+    textureless_probability: float = 0.08
+
+
+def _texture(rng: np.random.Generator, h: int, w: int, settings: SceneSettings) -> np.ndarray:
+    """A textured H x W x 3 uint8 canvas: a randomly scaled, rotated crop of a photo, or a pattern."""
+    if rng.random() < settings.textureless_probability:
+        colour = rng.integers(0, 256, 3)
+        return np.broadcast_to(colour.astype(np.uint8), (h, w, 3)).copy()
+    if rng.random() >= settings.photo_probability:
+        return procedural_texture(rng, h, w)
+    photos = photo_textures()
+    photo = photos[rng.integers(len(photos))]
+    scale = rng.uniform(0.5, 2.0)
+    angle = rng.uniform(-30, 30)
+    ph, pw = photo.shape[:2]
+    matrix = cv2.getRotationMatrix2D((pw / 2, ph / 2), angle, scale)
+    matrix[:, 2] += (w / 2 - pw / 2, h / 2 - ph / 2) + rng.uniform(-0.3, 0.3, 2) * (pw * scale, ph * scale)
+    out = cv2.warpAffine(photo, matrix, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+    if rng.random() < 0.5:
+        out = cv2.cvtColor(cv2.cvtColor(out, cv2.COLOR_RGB2HSV) + np.array([rng.integers(0, 180), 0, 0], np.uint8), cv2.COLOR_HSV2RGB)
+    return out
+
+
+def _shape_mask(rng: np.random.Generator, h: int, w: int, x_lo: int) -> np.ndarray:
+    """A random foreground silhouette (uint8 0/1) on an h x w canvas, centred right of ``x_lo``."""
+    mask = np.zeros((h, w), np.uint8)
+    cx, cy = rng.uniform(x_lo, w), rng.uniform(0, h)
+    size = rng.uniform(0.05, 0.4) * min(h, w - x_lo)
+    kind = rng.choice(["polygon", "polygon", "ellipse", "bar", "pole"])
+    if kind == "polygon":
+        n = rng.integers(3, 9)
+        angles = np.sort(rng.uniform(0, 2 * np.pi, n))
+        radii = size * rng.uniform(0.4, 1.0, n)
+        pts = np.stack([cx + radii * np.cos(angles), cy + radii * np.sin(angles)], 1)
+        cv2.fillPoly(mask, [np.round(pts).astype(np.int32)], 1)
+    elif kind == "ellipse":
+        axes = (int(size * rng.uniform(0.3, 1)), int(size * rng.uniform(0.3, 1)))
+        cv2.ellipse(mask, (int(cx), int(cy)), axes, rng.uniform(0, 180), 0, 360, 1, -1)
+    else:
+        thickness = int(rng.integers(2, 7)) if kind == "pole" else int(rng.integers(6, 20))
+        length = rng.uniform(0.3, 1.2) * max(h, w)
+        angle = rng.uniform(-0.4, 0.4) + (np.pi / 2 if kind == "pole" else rng.uniform(0, np.pi))
+        dx, dy = 0.5 * length * np.cos(angle), 0.5 * length * np.sin(angle)
+        cv2.line(mask, (int(cx - dx), int(cy - dy)), (int(cx + dx), int(cy + dy)), 1, thickness)
+    if kind in ("polygon", "ellipse") and rng.random() < 0.25:
+        hole = max(2, int(size * rng.uniform(0.1, 0.35)))
+        cv2.circle(mask, (int(cx + rng.uniform(-0.2, 0.2) * size), int(cy + rng.uniform(-0.2, 0.2) * size)), hole, 0, -1)
+    return mask
+
+
+def _plane(rng: np.random.Generator, d_center: float, h: int, w: int, slope: float) -> tuple[float, float, float]:
+    """(a, b, c) of d = a + b*x + c*y with d = d_center at the image centre."""
+    b = rng.uniform(-slope, slope) * d_center / w
+    c = rng.uniform(-slope, slope) * d_center / h
+    a = d_center - b * w / 2 - c * h / 2
+    return a, b, c
+
+
+def _photometric(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """Per-view gain, gamma, colour shift, blur and noise (the views differ)."""
+    img = image.astype(np.float32) / 255.0
+    img = img ** rng.uniform(0.8, 1.25)
+    img = img * rng.uniform(0.8, 1.2) * rng.uniform(0.95, 1.05, 3) + rng.uniform(-0.05, 0.05)
+    if rng.random() < 0.3:
+        img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.3, 1.2))
+    img = img + rng.normal(0, rng.uniform(0, 0.02), img.shape).astype(np.float32)
+    return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+
+
+def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings()) -> dict:
+    """One scene: 'left', 'right' (H x W x 3 uint8 RGB), 'disparity' (float32, left view), 'edge' (float32 0/1)."""
+    rng = np.random.default_rng([seed, index])
+    h, w = settings.height, settings.width
+    d_max = rng.uniform(*settings.max_disparity)
+    margin = int(np.ceil(d_max * 1.3)) + 2
+    cw = w + margin  # left-view canvas wide enough for every right-view pixel: x_l = x_r + d
+    ys, xs = np.mgrid[0:h, 0:cw].astype(np.float32)
+    xr = xs[:, :w]
+
+    n_layers = int(rng.integers(settings.layers[0], settings.layers[1] + 1))
+    background = rng.uniform(0.05, 0.6) * d_max
+    depths = np.sort(rng.uniform(background, d_max, n_layers))
+
+    left = np.zeros((h, cw, 3), np.uint8)
+    right = np.zeros((h, w, 3), np.uint8)
+    disp_left = np.zeros((h, cw), np.float32)
+    label = np.zeros((h, cw), np.int16)
+    for layer, d_center in enumerate([background, *depths]):
+        a, b, c = _plane(rng, max(d_center, 0.5), h, cw, slope=0.3 if layer else 0.6)
+        tex = _texture(rng, h, cw, settings)
+        mask = np.ones((h, cw), np.uint8) if layer == 0 else _shape_mask(rng, h, cw, x_lo=0)
+        d_plane = np.maximum(a + b * xs + c * ys, 0.0)
+        on = mask.astype(bool)
+        left[on] = tex[on]
+        disp_left[on] = d_plane[on]
+        label[on] = layer
+        map_x = ((xr + a + c * ys[:, :w]) / (1.0 - b)).astype(np.float32)
+        map_y = ys[:, :w]
+        tex_r = cv2.remap(tex, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+        mask_r = cv2.remap(mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+        right[mask_r] = tex_r[mask_r]
+
+    left, disp_left, label = left[:, :w], disp_left[:, :w], label[:, :w]
+    edge = np.zeros((h, w), np.float32)
+    boundary_x = label[:, 1:] != label[:, :-1]
+    boundary_y = label[1:, :] != label[:-1, :]
+    edge[:, 1:][boundary_x] = 1.0
+    edge[:, :-1][boundary_x] = 1.0
+    edge[1:, :][boundary_y] = 1.0
+    edge[:-1, :][boundary_y] = 1.0
+    return {
+        "left": _photometric(rng, left),
+        "right": _photometric(rng, right),
+        "disparity": np.ascontiguousarray(disp_left),
+        "edge": edge,
+    }
+
+
+class SyntheticStereo:
+    """Indexable, endless synthetic stereo set; usable as a torch Dataset (returns numpy dicts)."""
+
+    def __init__(self, seed: int = 0, length: int = 1_000_000, settings: SceneSettings | None = None, **overrides) -> None:
+        self.seed = seed
+        self.length = length
+        self.settings = settings or SceneSettings(**overrides)
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __getitem__(self, index: int) -> dict:
+        if not 0 <= index < self.length:
+            raise IndexError(index)
+        return render_scene(self.seed, index, self.settings)
+
+
+def write_dataset(out_dir: str | Path, count: int, seed: int = 0, settings: SceneSettings = SceneSettings()) -> Path:
+    """Write ``count`` scenes as left/right PNGs, disparity PFM-compatible .npy and edge PNGs."""
+    out = Path(out_dir)
+    for sub in ("left", "right", "disparity", "edge"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    for i in range(count):
+        scene = render_scene(seed, i, settings)
+        name = f"{i:06d}"
+        cv2.imwrite(str(out / "left" / f"{name}.png"), cv2.cvtColor(scene["left"], cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(out / "right" / f"{name}.png"), cv2.cvtColor(scene["right"], cv2.COLOR_RGB2BGR))
+        np.save(out / "disparity" / f"{name}.npy", scene["disparity"])
+        cv2.imwrite(str(out / "edge" / f"{name}.png"), (scene["edge"] * 255).astype(np.uint8))
+    return out

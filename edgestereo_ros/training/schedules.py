@@ -1,0 +1,49 @@
+"""Per-preset training recipes (paper Sec. 4.4 for ``paper``; CPU-sized for ``lite``)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["PhaseRecipe", "RECIPES", "learning_rate"]
+
+
+@dataclass(frozen=True)
+class PhaseRecipe:
+    iterations: int
+    batch_size: int
+    lr: float
+    schedule: str  # "steps": lr * gamma at each milestone; "cosine": warm-up, flat, cosine decay
+    milestones: tuple[int, ...] = ()
+    gamma: float = 0.1
+    warmup: int = 0
+    decay_start: float = 0.6  # cosine: fraction of iterations after which the decay begins
+    final_lr_fraction: float = 0.05
+    smoothness_weight: float = 0.0  # lambda_ds
+
+
+RECIPES: dict[str, dict[int, PhaseRecipe]] = {
+    "paper": {
+        1: PhaseRecipe(30_000, 12, 1e-6, "steps", (15_000, 25_000), 0.1),
+        2: PhaseRecipe(400_000, 2, 1e-4, "steps", (), 1.0, smoothness_weight=0.1),
+        3: PhaseRecipe(600_000, 2, 1e-4, "steps", (300_000, 500_000), 0.5),
+    },
+    "lite": {
+        1: PhaseRecipe(400, 8, 1e-3, "cosine", warmup=50, decay_start=0.5),
+        2: PhaseRecipe(3_600, 4, 1e-3, "cosine", warmup=100, decay_start=0.7, final_lr_fraction=0.2, smoothness_weight=0.1),
+        3: PhaseRecipe(1_800, 4, 2e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1),
+    },
+}
+
+
+def learning_rate(recipe: PhaseRecipe, step: int, iterations: int, base_lr: float) -> float:
+    """Learning rate at ``step`` (0-based) of a phase of ``iterations`` steps."""
+    if recipe.schedule == "steps":
+        return base_lr * recipe.gamma ** sum(step >= m for m in recipe.milestones)
+    if step < recipe.warmup:
+        return base_lr * (step + 1) / recipe.warmup
+    start = int(recipe.decay_start * iterations)
+    if step < start:
+        return base_lr
+    progress = (step - start) / max(iterations - start, 1)
+    low = base_lr * recipe.final_lr_fraction
+    return low + 0.5 * (base_lr - low) * (1 + math.cos(math.pi * min(progress, 1.0)))

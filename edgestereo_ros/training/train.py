@@ -1,0 +1,247 @@
+"""``edgestereo train``: the three-phase training of Sec. 3.5 / 4.4.
+
+Phase 1 trains HED_beta with the class-balanced cross-entropy; phase 2 the disparity branch
+with the edge-only layers frozen, deep supervision of L1 + lambda_ds * edge-aware smoothness;
+phase 3 all layers with L1 deep supervision. The paper keeps an ImageNet VGG-16 backbone
+frozen throughout; none exists here, so the backbone is trained unless ``--freeze-backbone``
+(use with ``--backbone-weights``, a torchvision VGG-16 state dict).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from ..model import EdgeStereo, build_model, load_weights, save_weights
+from ..model.backbone import TORCHVISION_VGG16_LAYERS
+from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
+from ..model.layers import resize_disparity
+from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
+from .data import TensorPairs, synthetic_pairs
+from .distributed import DistributedContext, init_distributed
+from .schedules import RECIPES, learning_rate
+
+__all__ = ["add_arguments", "run", "train_phase", "phase_loss", "load_vgg16_backbone", "COST_PRIOR_WEIGHT"]
+
+COST_PRIOR_WEIGHT = 0.5  # L1 weight of the soft-argmin cost prior (deviation, see model/edgestereo.py)
+EVAL_SEED = 7_000_000  # held-out synthetic scenes for the running evaluation (never trained on)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--phase", type=int, choices=(1, 2, 3), required=True)
+    parser.add_argument("--preset", default="lite", choices=sorted(RECIPES))
+    parser.add_argument("--no-edge", action="store_true", help="train CP-RPN (no edge branch; phases 2-3 only)")
+    parser.add_argument("--context-pyramid", default="P-2_4_8_16")
+    parser.add_argument("--init", type=Path, help="weights (.safetensors) or checkpoint (.pt) of the previous phase")
+    parser.add_argument("--out", type=Path, required=True, help="output folder: checkpoints, CSV log, weights")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/phase<N>_last.pt")
+    parser.add_argument("--iterations", type=int, help="override the recipe's iteration count")
+    parser.add_argument("--batch-size", type=int)
+    parser.add_argument("--lr", type=float)
+    parser.add_argument("--crop", type=int, nargs=2, default=(256, 384), metavar=("H", "W"), help="multiples of 64")
+    parser.add_argument("--dataset", default="synthetic", help="synthetic, or KIND:ROOT for a real dataset (see edgestereo_ros.data.loaders)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--threads", type=int, help="torch intra-op threads")
+    parser.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    parser.add_argument("--freeze-backbone", action="store_true")
+    parser.add_argument("--backbone-weights", type=Path, help="torchvision VGG-16 state dict for conv1-conv5")
+    parser.add_argument("--checkpoint-every", type=int, default=250)
+    parser.add_argument("--eval-every", type=int, default=500)
+    parser.add_argument("--grad-clip", type=float, default=1.0)
+
+
+def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
+    """Copy torchvision ``vgg16().state_dict()`` conv weights into the backbone and HED_beta."""
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    targets = {"conv1": model.backbone.conv1, "conv2": model.backbone.conv2, "conv3": model.backbone.conv3}
+    if model.edge_branch is not None:
+        targets.update(conv4=model.edge_branch.conv4, conv5=model.edge_branch.conv5)
+    for stage, indices in TORCHVISION_VGG16_LAYERS.items():
+        if stage not in targets:
+            continue
+        for layer, index in zip(targets[stage], indices):
+            conv = layer[0]
+            weight, bias = state.get(f"features.{index}.weight"), state.get(f"features.{index}.bias")
+            if weight is None or weight.shape != conv.weight.shape:
+                raise ValueError(
+                    f"{path}: features.{index}.weight is {None if weight is None else tuple(weight.shape)}, "
+                    f"the network's {stage} needs {tuple(conv.weight.shape)} (use --preset paper for VGG-16 widths)"
+                )
+            with torch.no_grad():
+                conv.weight.copy_(weight)
+                conv.bias.copy_(bias)
+
+
+def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[torch.nn.Parameter]:
+    """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all."""
+    for name, param in model.named_parameters():
+        in_backbone = name.startswith("backbone.")
+        in_edge = name.startswith("edge_branch.")
+        if phase == 1:
+            param.requires_grad = in_backbone or in_edge
+        elif phase == 2:
+            param.requires_grad = not in_edge
+        else:
+            param.requires_grad = True
+        if freeze_backbone and in_backbone:
+            param.requires_grad = False
+    return [p for p in model.parameters() if p.requires_grad]
+
+
+def phase_loss(model: torch.nn.Module, net: EdgeStereo, batch: dict, phase: int, smoothness_weight: float) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Loss of one batch and the full-size disparity prediction (None in phase 1)."""
+    if phase == 1:
+        label = batch["edge"]
+        edges = net.detect_edges(batch["left"])
+        return edge_supervision(edges.side_logits + [edges.fused_logits], label), None
+    out = model(batch["left"], batch["right"])
+    gt = batch["disparity"]
+    edge = out.edge.detach() if (phase == 2 and out.edge is not None) else None
+    loss = deep_supervision(out.disparities, gt, edge=edge, smoothness_weight=smoothness_weight if phase == 2 else 0.0)
+    if out.cost_prior is not None:
+        prior = resize_disparity(out.cost_prior, tuple(out.disparities[-1].shape[-2:]))[..., : gt.shape[-2], : gt.shape[-1]]
+        loss = loss + COST_PRIOR_WEIGHT * masked_l1(prior, gt)
+    return loss, out.disparity
+
+
+def _batch_epe(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    mask = valid_mask(gt)
+    return float((pred - gt).abs()[mask].mean()) if mask.any() else float("nan")
+
+
+@torch.no_grad()
+def evaluate_synthetic(net: EdgeStereo, crop: tuple[int, int], count: int = 8) -> float:
+    """Mean EPE on ``count`` held-out synthetic scenes (seed EVAL_SEED)."""
+    was_training = net.training
+    net.eval()
+    data = synthetic_pairs(EVAL_SEED, crop)
+    errors = []
+    for i in range(count):
+        sample = data[i]
+        out = net(sample["left"][None], sample["right"][None])
+        errors.append(_batch_epe(out.disparity, sample["disparity"][None]))
+    net.train(was_training)
+    return float(np.mean(errors))
+
+
+def _dataset(spec: str, seed: int, crop: tuple[int, int]):
+    if spec == "synthetic":
+        return synthetic_pairs(seed, crop)
+    from ..data import loaders
+
+    return TensorPairs(loaders.open_dataset(spec), crop=crop, seed=seed)
+
+
+def _initial_model(args, ctx: DistributedContext) -> EdgeStereo:
+    if args.init is None:
+        model = build_model(args.preset, edge=not args.no_edge, context_pyramid=args.context_pyramid)
+    elif args.init.suffix == ".pt":
+        state = load_checkpoint(args.init)
+        model = EdgeStereo(state["config"])
+        model.load_state_dict(state["model"])
+    else:
+        model, _ = load_weights(args.init)
+    if args.backbone_weights is not None:
+        load_vgg16_backbone(model, args.backbone_weights)
+    return model.to(ctx.device)
+
+
+def train_phase(args) -> Path:
+    """Run one phase; returns the path of the exported weights (OUT/phase<N>.safetensors)."""
+    ctx = init_distributed(args.device)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    if args.phase == 1 and args.no_edge:
+        raise ValueError("--phase 1 trains the edge branch; CP-RPN (--no-edge) has none")
+    if any(c % 64 for c in args.crop):
+        raise ValueError(f"--crop {args.crop[0]} {args.crop[1]}: both must be multiples of 64")
+    recipe = RECIPES[args.preset][args.phase]
+    iterations = args.iterations or recipe.iterations
+    batch_size = args.batch_size or recipe.batch_size
+    base_lr = args.lr or recipe.lr
+    torch.manual_seed(args.seed + ctx.rank)
+    out_dir: Path = args.out
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    net = _initial_model(args, ctx)
+    params = set_trainable(net, args.phase, args.freeze_backbone)
+    optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.999))
+    start = 0
+    resume_from = latest_checkpoint(out_dir, args.phase) if args.resume else None
+    if args.resume and resume_from is None:
+        raise FileNotFoundError(f"--resume: no checkpoint {out_dir / f'phase{args.phase}_last.pt'}")
+    if resume_from is not None:
+        state = load_checkpoint(resume_from)
+        net.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        start = state["step"]
+    net.train().to(memory_format=torch.channels_last)
+    model = torch.nn.parallel.DistributedDataParallel(net, find_unused_parameters=True) if ctx.enabled else net
+
+    data = _dataset(args.dataset, args.seed * 1000 + ctx.rank * 100_003 + start, tuple(args.crop))
+    loader = DataLoader(data, batch_size=batch_size, num_workers=args.workers, persistent_workers=args.workers > 0, shuffle=False)
+    log_path = out_dir / f"phase{args.phase}_log.csv"
+    new_log = not log_path.exists() or start == 0
+    log_file = open(log_path, "w" if new_log else "a", newline="")
+    log = csv.writer(log_file)
+    if new_log:
+        log.writerow(["step", "phase", "loss", "train_epe", "lr", "sec_per_it", "eval_epe"])
+    bar = tqdm(total=iterations, initial=start, disable=not ctx.is_main, desc=f"phase {args.phase}", dynamic_ncols=True)
+    running_loss, running_epe = None, None
+    step, tick = start, time.perf_counter()
+    try:
+        for batch in loader:
+            if step >= iterations:
+                break
+            batch = {k: v.to(ctx.device, non_blocking=True).contiguous(memory_format=torch.channels_last) for k, v in batch.items()}
+            lr = learning_rate(recipe, step, iterations, base_lr)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+            loss, pred = phase_loss(model, net, batch, args.phase, recipe.smoothness_weight)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if args.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(params, args.grad_clip)
+            optimizer.step()
+            step += 1
+            value = float(loss.detach())
+            running_loss = value if running_loss is None else 0.95 * running_loss + 0.05 * value
+            if pred is not None:
+                epe = _batch_epe(pred.detach(), batch["disparity"])
+                running_epe = epe if running_epe is None else 0.95 * running_epe + 0.05 * epe
+            now = time.perf_counter()
+            sec, tick = now - tick, now
+            eval_epe = ""
+            if ctx.is_main and args.phase > 1 and args.eval_every and step % args.eval_every == 0:
+                eval_epe = f"{evaluate_synthetic(net, tuple(args.crop)):.4f}"
+            if ctx.is_main:
+                bar.set_postfix(loss=f"{running_loss:.3f}", epe=f"{running_epe:.2f}" if running_epe is not None else "-", lr=f"{lr:.1e}")
+                bar.update(1)
+                log.writerow([step, args.phase, f"{value:.5f}", f"{running_epe:.4f}" if running_epe is not None else "", f"{lr:.3e}", f"{sec:.3f}", eval_epe])
+                if step % args.checkpoint_every == 0 or step == iterations:
+                    log_file.flush()
+                    save_checkpoint(out_dir / f"phase{args.phase}_last.pt", net, optimizer, step, args.phase)
+    finally:
+        bar.close()
+        log_file.close()
+    weights = out_dir / f"phase{args.phase}.safetensors"
+    if ctx.is_main:
+        save_checkpoint(out_dir / f"phase{args.phase}_last.pt", net, optimizer, step, args.phase)
+        save_weights(net, weights, metadata={"phase": args.phase, "iterations": step, "dataset": args.dataset})
+    if ctx.enabled:
+        torch.distributed.barrier()
+        torch.distributed.destroy_process_group()
+    return weights
+
+
+def run(args) -> int:
+    path = train_phase(args)
+    print(f"phase {args.phase} done: weights {path}")
+    return 0

@@ -1,0 +1,11 @@
+"""Tiny network configs shared by the model tests."""
+from edgestereo_ros.model import build_model
+
+TINY = dict(
+    backbone=(4, 4, 4, 4, 4), reduced_width=4, mixed_width=8, context_width=2,
+    encoder=(8, 8, 8, 8, 8), decoder=(8, 8, 8, 8, 8, 4, 4), edge_side_width=2,
+)
+
+
+def tiny_model(**overrides):
+    return build_model("lite", **{**TINY, **overrides})

@@ -1,0 +1,150 @@
+"""The composed network, presets, weights files and the predictor."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from edgestereo_ros.model import PRESETS, StereoPredictor, WeightsError, build_model, count_gflops, count_parameters, load_weights, save_weights
+from edgestereo_ros.model import predictor as predictor_module
+
+from model_fixtures import tiny_model
+
+torch.set_num_threads(1)
+
+
+@pytest.mark.parametrize("height,width", [(375, 1242), (500, 741), (64, 64), (97, 131)])
+def test_odd_sizes_give_input_sized_outputs(height, width):
+    model = tiny_model().eval()
+    with torch.no_grad():
+        out = model(torch.rand(1, 3, height, width), torch.rand(1, 3, height, width))
+    assert out.disparity.shape == (1, 1, height, width)
+    assert out.edge.shape == (1, 1, height, width)
+    assert float(out.disparity.min()) >= 0.0
+    assert 0.0 <= float(out.edge.min()) and float(out.edge.max()) <= 1.0
+    assert out.disparities is None
+
+
+def test_training_mode_returns_seven_scales_coarsest_first():
+    model = tiny_model().train()
+    out = model(torch.rand(2, 3, 100, 150), torch.rand(2, 3, 100, 150))
+    sizes = [tuple(d.shape[-2:]) for d in out.disparities]
+    assert sizes == [(128 // 2 ** s, 192 // 2 ** s) for s in range(6, -1, -1)]  # padded to 128 x 192
+    assert len(out.edge_logits) == 6 and out.cost_prior.shape[-2:] == (32, 48)
+
+
+def test_cp_rpn_has_no_edge_branch():
+    model = tiny_model(edge=False).eval()
+    assert model.edge_branch is None
+    with torch.no_grad():
+        out = model(torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128))
+    assert out.edge is None and out.disparity.shape == (1, 1, 64, 128)
+    assert count_parameters(model) < count_parameters(tiny_model())
+
+
+def test_default_build_is_the_lite_edgestereo():
+    model = build_model()
+    assert model.config.preset == "lite" and model.edge_branch is not None
+    assert model.context_pyramid.spec == "P-2_4_8_16"
+    assert model.config.max_displacement == 40
+
+
+def test_lite_costs_at_most_6_gflop_at_its_default_inference_size():
+    model = build_model("lite")
+    predictor = StereoPredictor(model)
+    h, w = predictor.inference_size(480, 640)
+    gflop = count_gflops(model, h, w)
+    assert gflop <= 6.0, f"lite at {h}x{w}: {gflop:.2f} GFLOP"
+    assert count_gflops(build_model("paper"), 480, 640) > 20 * gflop  # same topology, VGG-16 widths
+
+
+def test_presets_share_topology():
+    lite, paper = build_model("lite"), build_model("paper")
+    assert [n for n, _ in lite.named_modules() if n != "prior_logits"] == [n for n, _ in paper.named_modules()]
+    assert set(PRESETS) == {"lite", "paper"}
+
+
+def test_model_imports_without_rclpy():
+    code = (
+        "import sys\n"
+        "for name in ('rclpy', 'sensor_msgs', 'stereo_msgs', 'diagnostic_msgs'):\n"
+        "    sys.modules[name] = None  # importing any of them now fails\n"
+        "import edgestereo_ros.model as m\n"
+        "m.build_model('lite')\n"
+        "assert not any(k.startswith(('rclpy', 'sensor_msgs')) and sys.modules[k] for k in sys.modules)\n"
+        "print('ok')\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "ok"
+
+
+def test_weights_round_trip(tmp_path):
+    model = tiny_model(context_pyramid="D-12_9_6_3")
+    path = save_weights(model, tmp_path / "w.safetensors", metadata={"note": "test"})
+    loaded, meta = load_weights(path)
+    assert loaded.config == model.config and meta["note"] == "test"
+    for key, value in model.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[key], value)
+
+
+def test_corrupt_weights_file_names_the_file(tmp_path):
+    path = tmp_path / "broken.safetensors"
+    path.write_bytes(b"\x00\x01 definitely not safetensors")
+    with pytest.raises(WeightsError, match="broken.safetensors"):
+        StereoPredictor.from_pretrained(path)
+
+
+def test_missing_weights_file_names_the_file(tmp_path):
+    with pytest.raises(WeightsError, match="nowhere.safetensors.*does not exist"):
+        load_weights(tmp_path / "nowhere.safetensors")
+
+
+def test_mismatched_weights_say_what_differs(tmp_path):
+    from safetensors.torch import load_file, save_file
+
+    path = save_weights(tiny_model(), tmp_path / "w.safetensors")
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as handle:
+        meta = handle.metadata()
+    tensors = load_file(str(path))
+    tensors["reduce.0.weight"] = torch.zeros(3, 3, 3, 3)
+    del tensors["mix.0.bias"]
+    save_file(tensors, str(path), metadata=meta)
+    with pytest.raises(WeightsError) as info:
+        load_weights(path)
+    message = str(info.value)
+    assert "w.safetensors" in message and "mix.0.bias" in message and "reduce.0.weight" in message
+
+
+def test_weights_without_config_are_refused(tmp_path):
+    from safetensors.torch import save_file
+
+    path = tmp_path / "plain.safetensors"
+    save_file({"x": torch.zeros(1)}, str(path))
+    with pytest.raises(WeightsError, match="plain.safetensors.*edgestereo_config"):
+        load_weights(path)
+
+
+def test_from_pretrained_without_installed_weights_says_so(tmp_path, monkeypatch):
+    monkeypatch.setattr(predictor_module, "DEFAULT_WEIGHTS", tmp_path / "absent.safetensors")
+    with pytest.raises(WeightsError, match="no default weights are installed"):
+        StereoPredictor.from_pretrained()
+
+
+def test_predictor_numpy_in_numpy_out(tmp_path):
+    path = save_weights(tiny_model(), tmp_path / "w.safetensors")
+    predictor = StereoPredictor.from_pretrained(path, num_threads=1, inference_scale=0.5)
+    assert predictor.inference_size(375, 1242) == (188, 621)
+    rgb = np.random.default_rng(0).integers(0, 255, (75, 123, 3), dtype=np.uint8)
+    disp, edge = predictor.predict(rgb, rgb)
+    assert disp.shape == (75, 123) and disp.dtype == np.float32
+    assert edge.shape == (75, 123) and edge.dtype == np.float32
+    mono, _ = predictor.predict(rgb[..., 0], rgb[..., 0])
+    assert mono.shape == (75, 123)
+    with pytest.raises(ValueError, match="differ in size"):
+        predictor.predict(rgb, rgb[:-1])
+    with pytest.raises(ValueError, match="inference_scale"):
+        StereoPredictor.from_pretrained(path, inference_scale=1.5)

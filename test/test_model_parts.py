@@ -1,0 +1,120 @@
+"""Correlation, warp, context pyramids and the residual-pyramid sum (paper Sec. 3-4.1)."""
+import pytest
+import torch
+
+from edgestereo_ros.model.context_pyramid import ContextPyramid, parse_context_pyramid
+from edgestereo_ros.model.correlation import correlation_1d, soft_argmin
+from edgestereo_ros.model.layers import resize_disparity
+from edgestereo_ros.model.residual_pyramid import warp_right_to_left
+
+from model_fixtures import tiny_model
+
+torch.set_num_threads(1)
+
+
+def naive_correlation(fl, fr, max_d):
+    b, c, h, w = fl.shape
+    out = torch.zeros(b, max_d + 1, h, w, dtype=fl.dtype)
+    for d in range(max_d + 1):
+        for y in range(h):
+            for x in range(w):
+                if x - d >= 0:
+                    out[:, d, y, x] = (fl[:, :, y, x] * fr[:, :, y, x - d]).mean(dim=1)
+    return out
+
+
+def test_correlation_matches_naive_loop():
+    torch.manual_seed(0)
+    fl, fr = torch.randn(2, 5, 3, 11, dtype=torch.float64), torch.randn(2, 5, 3, 11, dtype=torch.float64)
+    got = correlation_1d(fl, fr, 6)
+    assert got.shape == (2, 7, 3, 11)
+    torch.testing.assert_close(got, naive_correlation(fl, fr, 6))
+
+
+def test_correlation_has_41_channels_and_zero_where_x_below_d():
+    fl = torch.rand(1, 3, 2, 50)
+    vol = correlation_1d(fl, fl, 40)
+    assert vol.shape[1] == 41
+    assert torch.all(vol[0, 40, :, :40] == 0)
+    assert torch.all(vol[0, 40, :, 40:] != 0)
+
+
+def test_correlation_peaks_at_true_shift():
+    torch.manual_seed(1)
+    right = torch.nn.functional.normalize(torch.randn(1, 256, 4, 60), dim=1)
+    left = torch.roll(right, shifts=7, dims=-1)  # left[x] = right[x - 7]
+    vol = correlation_1d(left, right, 20)
+    assert torch.all(vol[0, :, :, 20:].argmax(dim=0) == 7)
+
+
+def test_correlation_gradcheck():
+    fl = torch.randn(1, 2, 2, 6, dtype=torch.float64, requires_grad=True)
+    fr = torch.randn(1, 2, 2, 6, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda a, b: correlation_1d(a, b, 3), (fl, fr))
+
+
+def test_soft_argmin_of_peaked_logits():
+    logits = torch.full((1, 41, 1, 1), -50.0)
+    logits[0, 12] = 50.0
+    assert soft_argmin(logits).item() == pytest.approx(12.0)
+
+
+def test_warp_recovers_left_from_shifted_right():
+    torch.manual_seed(2)
+    left = torch.rand(1, 3, 16, 64)
+    d = 5
+    right = torch.zeros_like(left)
+    right[..., : 64 - d] = left[..., d:]  # right[x] = left[x + d], i.e. right pixel x - d matches left x
+    warped = warp_right_to_left(right, torch.full((1, 1, 16, 64), float(d)))
+    torch.testing.assert_close(warped[..., d:], left[..., d:])
+
+
+def test_warp_is_differentiable_in_disparity():
+    right = torch.rand(1, 1, 4, 12, dtype=torch.float64)
+    disp = torch.full((1, 1, 4, 12), 2.3, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda d: warp_right_to_left(right, d), (disp,))
+
+
+@pytest.mark.parametrize("spec", ["C-7_5_3_1", "C-9_7_5_3", "P-2_4_8_16", "P-1_2_4_8", "D-12_9_6_3", "D-6_3_2_1"])
+def test_every_context_pyramid_family(spec):
+    cp = ContextPyramid(spec, in_ch=6, branch_ch=3)
+    x = torch.rand(2, 6, 16, 24)
+    y = cp(x)
+    assert y.shape == (2, 6 + 4 * 3, 16, 24)
+    torch.testing.assert_close(y[:, :6], x)  # F_m passes through, then the four branches
+    model = tiny_model(context_pyramid=spec).eval()
+    with torch.no_grad():
+        assert model(torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)).disparity.shape == (1, 1, 64, 128)
+
+
+def test_pooling_pyramid_pools_to_the_named_cells():
+    cp = ContextPyramid("P-2_4_8_16", in_ch=1, branch_ch=1)
+    assert [b.cells for b in cp.branches] == [2, 4, 8, 16]
+    family, values = parse_context_pyramid("D-12_9_6_3")
+    assert family == "D" and values == (12, 9, 6, 3)
+
+
+@pytest.mark.parametrize("spec", ["P-2_4_8", "X-1_2_3_4", "C-4_3_2_1", "P-0_2_4_8", ""])
+def test_bad_context_pyramid_spec_is_refused(spec):
+    with pytest.raises(ValueError, match="context_pyramid"):
+        parse_context_pyramid(spec)
+
+
+def test_residual_pyramid_sums_upsampled_disparity_and_residual():
+    torch.manual_seed(3)
+    model = tiny_model().train()
+    for block in model.residual_pyramid.blocks:  # non-zero outputs so every residual matters
+        torch.nn.init.normal_(block.out.weight, std=0.1)
+    residuals = []
+    hooks = [b.register_forward_hook(lambda m, i, o: residuals.append(o.detach())) for b in model.residual_pyramid.blocks]
+    out = model(torch.rand(1, 3, 128, 192), torch.rand(1, 3, 128, 192))
+    for h in hooks:
+        h.remove()
+    ds = [d.detach() for d in out.disparities]
+    assert len(ds) == 7 and ds[0].shape[-2:] == (2, 3) and ds[-1].shape[-2:] == (128, 192)
+    torch.testing.assert_close(ds[0], residuals[0])  # d_6 regressed directly
+    for s in range(1, 7):
+        expected = resize_disparity(ds[s - 1], tuple(ds[s].shape[-2:])) + residuals[s]  # Eq. (1)
+        torch.testing.assert_close(ds[s], expected)
+    up = resize_disparity(torch.ones(1, 1, 2, 3), (4, 6))
+    assert torch.allclose(up, torch.full_like(up, 2.0))  # u() doubles the values
