@@ -1,0 +1,83 @@
+"""Disparity accuracy: end-point error, bad-t and KITTI D1 over valid ground truth.
+
+Valid ground truth is finite and > 0. bad-t is the percentage of valid pixels with
+|d - d_gt| > t px (Middlebury); D1 the percentage with |d - d_gt| > 3 px and > 5 % of d_gt
+(KITTI 2015, Menze and Geiger). Predictions must be dense: finite at every valid pixel.
+Several pairs pool their pixels, as the KITTI devkit does.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["BAD_THRESHOLDS", "DisparityMetrics", "ErrorCounts", "valid_mask", "error_counts", "disparity_metrics"]
+
+BAD_THRESHOLDS = (1.0, 2.0, 3.0)
+
+
+class DisparityMetrics(NamedTuple):
+    epe: float  # px
+    bad1: float  # %
+    bad2: float  # %
+    bad3: float  # %
+    d1: float  # %
+    valid_pixels: int
+
+
+@dataclass(frozen=True)
+class ErrorCounts:
+    """Sums over valid pixels from which the metrics follow; ``a + b`` pools two sets."""
+
+    valid_pixels: int = 0
+    abs_error_sum: float = 0.0
+    bad: tuple[int, int, int] = (0, 0, 0)  # pixels with error above BAD_THRESHOLDS
+    d1: int = 0
+
+    def __add__(self, other: "ErrorCounts") -> "ErrorCounts":
+        return ErrorCounts(
+            self.valid_pixels + other.valid_pixels,
+            self.abs_error_sum + other.abs_error_sum,
+            tuple(a + b for a, b in zip(self.bad, other.bad)),
+            self.d1 + other.d1,
+        )
+
+    def summary(self) -> DisparityMetrics:
+        """Metrics in px and %; NaN when there is no valid pixel."""
+        n = self.valid_pixels
+        if n == 0:
+            return DisparityMetrics(*([float("nan")] * 5), 0)
+        percent = [100.0 * b / n for b in self.bad]
+        return DisparityMetrics(self.abs_error_sum / n, *percent, 100.0 * self.d1 / n, n)
+
+
+def valid_mask(gt: np.ndarray) -> np.ndarray:
+    """Pixels with ground truth: finite and > 0."""
+    gt = np.asarray(gt)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(gt) & (gt > 0)
+
+
+def error_counts(pred: np.ndarray, gt: np.ndarray) -> ErrorCounts:
+    """Error sums of one dense prediction against one ground-truth map of the same H x W."""
+    pred, gt = np.asarray(pred, dtype=np.float64), np.asarray(gt, dtype=np.float64)
+    if pred.shape != gt.shape or pred.ndim != 2:
+        raise ValueError(f"expected prediction and ground truth of one H x W shape, got {pred.shape} and {gt.shape}")
+    valid = valid_mask(gt)
+    p, g = pred[valid], gt[valid]
+    holes = int(np.count_nonzero(~np.isfinite(p)))
+    if holes:
+        raise ValueError(f"prediction is not dense: {holes} non-finite pixels where ground truth is valid; fill holes first")
+    err = np.abs(p - g)
+    return ErrorCounts(
+        valid_pixels=int(g.size),
+        abs_error_sum=float(err.sum()),
+        bad=tuple(int(np.count_nonzero(err > t)) for t in BAD_THRESHOLDS),
+        d1=int(np.count_nonzero((err > 3.0) & (err > 0.05 * g))),
+    )
+
+
+def disparity_metrics(pred: np.ndarray, gt: np.ndarray) -> DisparityMetrics:
+    """EPE, bad-1/2/3 and D1 of one prediction (see the module docstring)."""
+    return error_counts(pred, gt).summary()
