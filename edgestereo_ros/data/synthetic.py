@@ -28,6 +28,7 @@ class SceneSettings:
     layers: tuple[int, int] = (3, 10)
     photo_probability: float = 0.6
     textureless_probability: float = 0.08
+    photometric: bool = True  # per-view gain, gamma, blur and noise
 
 
 def _texture(rng: np.random.Generator, h: int, w: int, settings: SceneSettings) -> np.ndarray:
@@ -97,7 +98,9 @@ def _photometric(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
 
 
 def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings()) -> dict:
-    """One scene: 'left', 'right' (H x W x 3 uint8 RGB), 'disparity' (float32, left view), 'edge' (float32 0/1)."""
+    """One scene: 'left', 'right' (H x W x 3 uint8 RGB), 'disparity' (float32, left view),
+    'edge' (float32 0/1 on layer boundaries) and 'occlusion' (float32 1 where the right view
+    does not see the left pixel)."""
     rng = np.random.default_rng([seed, index])
     h, w = settings.height, settings.width
     d_max = rng.uniform(*settings.max_disparity)
@@ -112,6 +115,7 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
 
     left = np.zeros((h, cw, 3), np.uint8)
     right = np.zeros((h, w, 3), np.uint8)
+    label_right = np.zeros((h, w), np.int16)
     disp_left = np.zeros((h, cw), np.float32)
     label = np.zeros((h, cw), np.int16)
     for layer, d_center in enumerate([background, *depths]):
@@ -128,6 +132,7 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
         tex_r = cv2.remap(tex, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
         mask_r = cv2.remap(mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
         right[mask_r] = tex_r[mask_r]
+        label_right[mask_r] = layer
 
     left, disp_left, label = left[:, :w], disp_left[:, :w], label[:, :w]
     edge = np.zeros((h, w), np.float32)
@@ -137,11 +142,19 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
     edge[:, :-1][boundary_x] = 1.0
     edge[1:, :][boundary_y] = 1.0
     edge[:-1, :][boundary_y] = 1.0
+    # A left pixel is occluded when the right view shows another layer at x - d (or none).
+    x_match = np.round(xs[:, :w] - disp_left).astype(np.int64)
+    inside = (x_match >= 0) & (x_match < w)
+    seen = np.take_along_axis(label_right, np.clip(x_match, 0, w - 1), axis=1)
+    occluded = ~inside | (seen != label)
+    if settings.photometric:
+        left, right = _photometric(rng, left), _photometric(rng, right)
     return {
-        "left": _photometric(rng, left),
-        "right": _photometric(rng, right),
+        "left": np.ascontiguousarray(left),
+        "right": right,
         "disparity": np.ascontiguousarray(disp_left),
         "edge": edge,
+        "occlusion": occluded.astype(np.float32),
     }
 
 

@@ -225,8 +225,8 @@ def train_phase(args) -> Path:
                 bar.set_postfix(loss=f"{running_loss:.3f}", epe=f"{running_epe:.2f}" if running_epe is not None else "-", lr=f"{lr:.1e}")
                 bar.update(1)
                 log.writerow([step, args.phase, f"{value:.5f}", f"{running_epe:.4f}" if running_epe is not None else "", f"{lr:.3e}", f"{sec:.3f}", eval_epe])
+                log_file.flush()
                 if step % args.checkpoint_every == 0 or step == iterations:
-                    log_file.flush()
                     save_checkpoint(out_dir / f"phase{args.phase}_last.pt", net, optimizer, step, args.phase)
     finally:
         bar.close()

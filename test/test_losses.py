@@ -1,0 +1,52 @@
+"""The training objectives on hand-computed cases (paper Eq. 2, Eq. 3, RCF loss, Sec. 3.5)."""
+import math
+
+import pytest
+import torch
+
+from edgestereo_ros.model.losses import class_balanced_bce, deep_supervision, edge_aware_smoothness, masked_l1
+
+
+def test_masked_l1_ignores_invalid_ground_truth():
+    pred = torch.tensor([[[[1.0, 2.0, 3.0, 9.0]]]])
+    gt = torch.tensor([[[[1.0, 0.0, 5.0, float("inf")]]]])  # 0 (KITTI) and inf (Middlebury) are unknown
+    assert masked_l1(pred, gt).item() == pytest.approx(1.0)  # (|1-1| + |3-5|) / 2
+
+
+def test_masked_l1_with_no_valid_pixel_is_zero_and_differentiable():
+    pred = torch.ones(1, 1, 2, 2, requires_grad=True)
+    loss = masked_l1(pred, torch.zeros(1, 1, 2, 2))
+    loss.backward()
+    assert loss.item() == 0.0 and pred.grad is not None
+
+
+def test_edge_aware_smoothness_eq2():
+    disp = torch.tensor([[[[0.0, 1.0], [0.0, 3.0]]]])
+    flat = torch.zeros(1, 1, 2, 2)
+    # |dx d| = 1, 3 ; |dy d| = 0, 2 ; N = 4
+    assert edge_aware_smoothness(disp, flat).item() == pytest.approx(6 / 4)
+    edge = torch.tensor([[[[0.0, 1.0], [0.0, 1.0]]]])  # |dx E| = 1 on both rows, |dy E| = 0
+    assert edge_aware_smoothness(disp, edge).item() == pytest.approx((4 * math.exp(-1) + 2) / 4)
+
+
+def test_class_balanced_cross_entropy_rcf_weights():
+    logits = torch.zeros(1, 1, 1, 5)  # p = 0.5 everywhere
+    label = torch.tensor([[[[1.0, 0.0, 0.0, 0.0, 0.3]]]])  # last pixel: 0 < y < eta, ignored
+    alpha, beta = 1.1 * 3 / 4, 1 / 4  # |Y+| = 1, |Y-| = 3, |Y| = 4
+    expected = (alpha * math.log(2) + 3 * beta * math.log(2)) / 5
+    assert class_balanced_bce(logits, label).item() == pytest.approx(expected)
+
+
+def test_class_balanced_cross_entropy_rewards_correct_edges():
+    label = torch.tensor([[[[1.0, 0.0, 0.0, 0.0]]]])
+    good = torch.tensor([[[[4.0, -4.0, -4.0, -4.0]]]])
+    assert class_balanced_bce(good, label) < class_balanced_bce(-good, label)
+
+
+def test_deep_supervision_sums_scales_at_full_size():
+    gt = torch.full((1, 1, 2, 4), 2.0)
+    coarse = torch.ones(1, 1, 1, 2)  # u() -> 2 px at full size: no error
+    fine = torch.full((1, 1, 2, 4), 3.0)  # 1 px off
+    assert deep_supervision([coarse, fine], gt).item() == pytest.approx(1.0)
+    smooth = deep_supervision([coarse, fine], gt, edge=torch.zeros(1, 1, 2, 4), smoothness_weight=0.1)
+    assert smooth.item() == pytest.approx(1.0)  # constant maps are smooth

@@ -1,0 +1,118 @@
+"""Training: loss goes down, checkpoints resume, phases freeze the right layers, DDP runs."""
+import argparse
+import csv
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from edgestereo_ros.model import load_weights, save_weights
+from edgestereo_ros.training import train as train_module
+from edgestereo_ros.training.data import synthetic_pairs
+from edgestereo_ros.training.schedules import RECIPES, learning_rate
+from edgestereo_ros.training.train import phase_loss, set_trainable
+
+from model_fixtures import tiny_model
+
+torch.set_num_threads(1)
+
+
+def make_args(tmp_path, init, phase=2, iterations=6, resume=False, extra=()):
+    parser = argparse.ArgumentParser()
+    train_module.add_arguments(parser)
+    argv = ["--phase", str(phase), "--init", str(init), "--out", str(tmp_path / "run"), "--iterations", str(iterations),
+            "--batch-size", "2", "--crop", "64", "128", "--workers", "0", "--checkpoint-every", "3", "--eval-every", "3", *extra]
+    if resume:
+        argv.append("--resume")
+    return parser.parse_args(argv)
+
+
+def batch_of(count, crop=(64, 128)):
+    data = synthetic_pairs(11, crop)
+    samples = [data[i] for i in range(count)]
+    return {k: torch.stack([s[k] for s in samples]) for k in samples[0]}
+
+
+@pytest.mark.parametrize("phase,lr", [(1, 2e-2), (2, 2e-3), (3, 2e-3)])
+def test_a_few_steps_lower_the_loss(phase, lr):
+    torch.manual_seed(0)
+    model = tiny_model().train()
+    params = set_trainable(model, phase, freeze_backbone=False)
+    optimizer = torch.optim.Adam(params, lr=lr)
+    batch = batch_of(2)
+    losses = []
+    for _ in range(25):
+        loss, _ = phase_loss(model, model, batch, phase, smoothness_weight=0.1)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert sum(losses[-3:]) / 3 < 0.9 * sum(losses[:3]) / 3
+
+
+def test_phases_freeze_what_the_paper_freezes():
+    model = tiny_model()
+    set_trainable(model, 1, freeze_backbone=False)
+    assert all(p.requires_grad == n.startswith(("backbone.", "edge_branch.")) for n, p in model.named_parameters())
+    set_trainable(model, 2, freeze_backbone=False)
+    assert all(p.requires_grad == (not n.startswith("edge_branch.")) for n, p in model.named_parameters())
+    set_trainable(model, 3, freeze_backbone=True)
+    assert all(p.requires_grad == (not n.startswith("backbone.")) for n, p in model.named_parameters())
+
+
+def test_schedules():
+    paper = RECIPES["paper"][3]
+    assert learning_rate(paper, 0, paper.iterations, 1e-4) == pytest.approx(1e-4)
+    assert learning_rate(paper, 300_000, paper.iterations, 1e-4) == pytest.approx(5e-5)
+    assert learning_rate(paper, 599_999, paper.iterations, 1e-4) == pytest.approx(2.5e-5)
+    lite = RECIPES["lite"][2]
+    assert learning_rate(lite, 0, 1000, 1e-3) < 1e-3  # warm-up
+    assert learning_rate(lite, 999, 1000, 1e-3) == pytest.approx(1e-3 * lite.final_lr_fraction, rel=0.05)
+    assert RECIPES["lite"][2].smoothness_weight == 0.1 and RECIPES["lite"][3].smoothness_weight == 0.0
+
+
+def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
+    init = save_weights(tiny_model(), tmp_path / "init.safetensors")
+    weights = train_module.train_phase(make_args(tmp_path, init, iterations=6))
+    model, meta = load_weights(weights)
+    assert meta["iterations"] == "6" and meta["phase"] == "2"
+    with open(tmp_path / "run" / "phase2_log.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == list(range(1, 7))
+    assert rows[2]["eval_epe"] and float(rows[-1]["train_epe"]) > 0
+    train_module.train_phase(make_args(tmp_path, init, iterations=9, resume=True))
+    with open(tmp_path / "run" / "phase2_log.csv") as f:
+        steps = [int(r["step"]) for r in csv.DictReader(f)]
+    assert steps == list(range(1, 10))  # continued from step 6, not restarted
+    state = torch.load(tmp_path / "run" / "phase2_last.pt", weights_only=True)
+    assert state["step"] == 9
+
+
+def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
+    init = save_weights(tiny_model(), tmp_path / "init.safetensors")
+    with pytest.raises(FileNotFoundError, match="phase2_last.pt"):
+        train_module.train_phase(make_args(tmp_path, init, resume=True))
+
+
+def test_backbone_weights_of_wrong_width_are_refused(tmp_path):
+    state = {f"features.{i}.weight": torch.zeros(64, 3, 3, 3) for i in (0,)}
+    state["features.0.bias"] = torch.zeros(64)
+    torch.save(state, tmp_path / "vgg16.pth")
+    with pytest.raises(ValueError, match="vgg16.pth.*features.0.weight"):
+        train_module.load_vgg16_backbone(tiny_model(), tmp_path / "vgg16.pth")
+
+
+@pytest.mark.skipif(shutil.which("torchrun", path=os.path.dirname(sys.executable)) is None, reason="torchrun not installed")
+def test_torchrun_two_cpu_processes_with_gloo(tmp_path):
+    init = save_weights(tiny_model(), tmp_path / "init.safetensors")
+    torchrun = os.path.join(os.path.dirname(sys.executable), "torchrun")
+    cmd = [torchrun, "--standalone", "--nproc_per_node", "2", "-m", "edgestereo_ros.cli", "train", "--phase", "3",
+           "--init", str(init), "--out", str(tmp_path / "ddp"), "--iterations", "3", "--batch-size", "1",
+           "--crop", "64", "64", "--workers", "0", "--threads", "1", "--device", "cpu", "--eval-every", "0"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert result.returncode == 0, result.stderr[-3000:]
+    model, meta = load_weights(tmp_path / "ddp" / "phase3.safetensors")
+    assert meta["iterations"] == "3"
