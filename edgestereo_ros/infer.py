@@ -1,0 +1,96 @@
+"""``edgestereo infer LEFT RIGHT --out DIR``: run the network on one rectified pair and write its maps.
+
+Writes, named after the left image: ``<stem>_disp.png`` (16-bit, disparity x 256, 0 = invalid:
+the KITTI convention), ``<stem>_disp.pfm`` and ``<stem>_disp.npy`` (float32 px),
+``<stem>_disp_color.png`` (TURBO with a labelled colour bar) and ``<stem>_edge.png``.
+``--example motorcycle`` runs scikit-image's Middlebury Motorcycle pair with its ground truth.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = ["add_arguments", "run", "write_outputs"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("left", type=Path, nargs="?", help="rectified left image")
+    parser.add_argument("right", type=Path, nargs="?", help="rectified right image")
+    parser.add_argument("--example", choices=("motorcycle",), help="use a bundled pair (and its ground truth) instead of LEFT RIGHT")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--weights", type=Path, help="weights file (.safetensors); default: the weights shipped in the package")
+    parser.add_argument("--inference-scale", type=float, help="network input scale in [0.1, 1] (default: the weights' own)")
+    parser.add_argument("--threads", type=int, help="torch threads (default: torch's own)")
+    parser.add_argument("--gt", type=Path, help="ground-truth disparity (.pfm, KITTI 16-bit .png or .npy) to score against")
+    parser.add_argument("--vmin", type=float, help="disparity at the bottom of the colour bar (default: 1st percentile)")
+    parser.add_argument("--vmax", type=float, help="disparity at the top of the colour bar (default: 99th percentile)")
+
+
+def _imwrite(path: Path, image: np.ndarray) -> Path:
+    if not cv2.imwrite(str(path), image):
+        raise OSError(f"cannot write image file {path}")
+    return path
+
+
+def write_outputs(out_dir: Path, stem: str, disp: np.ndarray, edge: np.ndarray | None, vmin: float | None = None, vmax: float | None = None) -> list[Path]:
+    """Write the disparity (16-bit PNG, PFM, NPY, colorized PNG) and edge PNG; returns the paths."""
+    from .data.loaders import write_kitti_disparity
+    from .data.pfm import write_pfm
+    from .visualize import colorize_disparity, edge_to_png
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [write_kitti_disparity(out_dir / f"{stem}_disp.png", disp), write_pfm(out_dir / f"{stem}_disp.pfm", disp)]
+    np.save(out_dir / f"{stem}_disp.npy", disp.astype(np.float32))
+    paths.append(out_dir / f"{stem}_disp.npy")
+    paths.append(_imwrite(out_dir / f"{stem}_disp_color.png", cv2.cvtColor(colorize_disparity(disp, vmin, vmax), cv2.COLOR_RGB2BGR)))
+    if edge is not None:
+        paths.append(_imwrite(out_dir / f"{stem}_edge.png", edge_to_png(edge)))
+    return paths
+
+
+def run(args: argparse.Namespace) -> int:
+    from .data.loaders import DatasetError, motorcycle, read_disparity, read_rgb
+    from .evaluation.metrics import disparity_metrics
+    from .model import StereoPredictor, WeightsError
+
+    def fail(message: str) -> int:
+        print(f"edgestereo infer: error: {message}", file=sys.stderr)
+        return 2
+
+    if args.example and (args.left or args.right):
+        return fail("give either LEFT RIGHT or --example, not both")
+    if not args.example and not (args.left and args.right):
+        return fail("expected LEFT and RIGHT image paths (or --example motorcycle)")
+    try:
+        if args.example:
+            sample = motorcycle()
+            left, right, gt, stem = sample["left"], sample["right"], sample["disparity"], "motorcycle"
+        else:
+            left, right, gt, stem = read_rgb(args.left), read_rgb(args.right), None, args.left.stem
+        if args.gt is not None:
+            gt = read_disparity(args.gt)
+        if left.shape != right.shape:
+            return fail(f"left and right images differ in size: {left.shape[1]}x{left.shape[0]} vs {right.shape[1]}x{right.shape[0]}")
+        if gt is not None and gt.shape != left.shape[:2]:
+            return fail(f"ground truth {args.gt} is {gt.shape[1]}x{gt.shape[0]}; expected the image size {left.shape[1]}x{left.shape[0]}")
+        predictor = StereoPredictor.from_pretrained(args.weights, num_threads=args.threads, inference_scale=args.inference_scale)
+        start = time.perf_counter()
+        disp, edge = predictor.predict(left, right)
+        elapsed_ms = 1000.0 * (time.perf_counter() - start)
+        paths = write_outputs(args.out, stem, disp, edge, args.vmin, args.vmax)
+    except (DatasetError, WeightsError, ValueError, OSError) as exc:
+        return fail(str(exc))
+    h, w = left.shape[:2]
+    ih, iw = predictor.inference_size(h, w)
+    print(f"EdgeStereo {predictor.name}: {w}x{h} pair (network at {iw}x{ih}) in {elapsed_ms:.1f} ms")
+    if gt is not None:
+        m = disparity_metrics(disp, gt)
+        print(f"accuracy: EPE {m.epe:.3f} px, bad-1 {m.bad1:.2f} %, bad-2 {m.bad2:.2f} %, bad-3 {m.bad3:.2f} %, D1 {m.d1:.2f} % over {m.valid_pixels} valid pixels")
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
