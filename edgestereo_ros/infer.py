@@ -19,16 +19,16 @@ __all__ = ["add_arguments", "run", "write_outputs"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("left", type=Path, nargs="?", help="rectified left image")
-    parser.add_argument("right", type=Path, nargs="?", help="rectified right image")
+    parser.add_argument("left", type=Path, nargs="?", metavar="LEFT", help="rectified left image")
+    parser.add_argument("right", type=Path, nargs="?", metavar="RIGHT", help="rectified right image")
     parser.add_argument("--example", choices=("motorcycle",), help="use a bundled pair (and its ground truth) instead of LEFT RIGHT")
-    parser.add_argument("--out", type=Path, required=True, help="output folder")
-    parser.add_argument("--weights", type=Path, help="weights file (.safetensors); default: the weights shipped in the package")
-    parser.add_argument("--inference-scale", type=float, help="network input scale in [0.1, 1] (default: the weights' own)")
-    parser.add_argument("--threads", type=int, help="torch threads (default: torch's own)")
-    parser.add_argument("--gt", type=Path, help="ground-truth disparity (.pfm, KITTI 16-bit .png or .npy) to score against")
-    parser.add_argument("--vmin", type=float, help="disparity at the bottom of the colour bar (default: 1st percentile)")
-    parser.add_argument("--vmax", type=float, help="disparity at the top of the colour bar (default: 99th percentile)")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    parser.add_argument("--weights", type=Path, metavar="FILE", help="weights file (.safetensors); default: the weights shipped in the package")
+    parser.add_argument("--inference-scale", type=float, metavar="S", help="network input scale in [0.1, 1] (default: the weights' own)")
+    parser.add_argument("--threads", type=int, metavar="N", help="torch threads (default: torch's own)")
+    parser.add_argument("--gt", type=Path, metavar="FILE", help="ground-truth disparity (.pfm, KITTI 16-bit .png or .npy) to score against")
+    parser.add_argument("--vmin", type=float, metavar="D", help="disparity at the bottom of the colour bar (default: 1st percentile)")
+    parser.add_argument("--vmax", type=float, metavar="D", help="disparity at the top of the colour bar (default: 99th percentile)")
 
 
 def _imwrite(path: Path, image: np.ndarray) -> Path:

@@ -191,7 +191,6 @@ class SceneFlow(_PairList):
     keeps FlyingThings3D's ``TRAIN`` or ``TEST`` part.
     """
 
-
     def __init__(self, root: str | Path, rendering: str = "clean", split: Optional[str] = None) -> None:
         root = Path(root)
         if rendering not in ("clean", "final"):
@@ -228,8 +227,11 @@ class _Kitti(_PairList):
         if images is not None and images not in self.IMAGES:
             raise ValueError(f"{type(self).__name__} images must be one of {sorted(self.IMAGES)}, got {images!r}")
         kinds = [images] if images else list(self.IMAGES)
-        layout = (f"{split}/{{{'|'.join(f'{a},{b}' for a, b in (self.IMAGES[k] for k in kinds))}}}/*_10.png"
-                  f"{f' and {split}/{self.GROUND_TRUTH[occlusion]}/*_10.png' if split == 'training' else ''} under root or in root itself")
+        image_dirs = "|".join(",".join(self.IMAGES[k]) for k in kinds)
+        layout = f"{split}/{{{image_dirs}}}/*_10.png"
+        if split == "training":
+            layout += f" and {split}/{self.GROUND_TRUTH[occlusion]}/*_10.png"
+        layout += " under root or in root itself"
         found = [(b, k) for b in (root / split, root) for k in kinds if (b / self.IMAGES[k][0]).is_dir()]
         self.files = []
         if found:

@@ -16,6 +16,7 @@ from typing import Any, Callable, Iterable, Mapping, NamedTuple, Optional
 
 import cv2
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from .metrics import DisparityMetrics, ErrorCounts, error_counts
@@ -141,16 +142,16 @@ def open_pairs(spec: str, limit: Optional[int] = None, synthetic_count: int = 16
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--weights", type=Path, help="weights file (.safetensors); default: the weights shipped in the package")
+    parser.add_argument("--weights", type=Path, metavar="FILE", help="weights file (.safetensors); default: the weights shipped in the package")
     parser.add_argument("--dataset", action="append", metavar="SPEC",
                         help="motorcycle | synthetic | kitti2012:ROOT | kitti2015:ROOT | middlebury:ROOT | sceneflow:ROOT; "
                              f"repeatable (default: {' and '.join(DEFAULT_DATASETS)})")
-    parser.add_argument("--limit", type=int, help="evaluate only the first N pairs of each dataset")
-    parser.add_argument("--synthetic-count", type=int, default=16, help="held-out synthetic pairs (default 16)")
-    parser.add_argument("--synthetic-size", type=int, nargs=2, default=(256, 384), metavar=("H", "W"))
-    parser.add_argument("--inference-scale", type=float, help="network input scale in [0.1, 1] (default: the weights' own)")
-    parser.add_argument("--sgbm-num-disparities", type=int, help="fixed SGBM range, a multiple of 16 (default: cover each pair's ground truth)")
-    parser.add_argument("--threads", type=int, help="torch and OpenCV threads (default: the libraries' own)")
+    parser.add_argument("--limit", type=int, metavar="N", help="evaluate only the first N pairs of each dataset")
+    parser.add_argument("--synthetic-count", type=int, default=16, metavar="N", help="held-out synthetic pairs (default 16)")
+    parser.add_argument("--synthetic-size", type=int, nargs=2, default=(256, 384), metavar=("H", "W"), help="synthetic pair size (default 256 384)")
+    parser.add_argument("--inference-scale", type=float, metavar="S", help="network input scale in [0.1, 1] (default: the weights' own)")
+    parser.add_argument("--sgbm-num-disparities", type=int, metavar="N", help="fixed SGBM range, a multiple of 16 (default: cover each pair's ground truth)")
+    parser.add_argument("--threads", type=int, metavar="N", help="torch and OpenCV threads (default: the libraries' own)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the tables, with per-pair rows, as JSON")
 
 
@@ -166,7 +167,10 @@ def run(args: argparse.Namespace) -> int:
             cv2.setNumThreads(args.threads)
         predictor = StereoPredictor.from_pretrained(args.weights, num_threads=args.threads, inference_scale=args.inference_scale)
         method = f"EdgeStereo {predictor.name}"
-        print(f"{method}: weights {Path(predictor.source).name}, inference scale {predictor.inference_scale:g}\n")
+        sgbm_range = args.sgbm_num_disparities or "the smallest multiple of 16 covering each pair's ground truth"
+        print(f"{method}: weights {Path(predictor.source).name}, inference scale {predictor.inference_scale:g}")
+        print(f"{SGBM.name}: blockSize 5, numDisparities {sgbm_range}, holes filled (Middlebury)")
+        print(f"threads: torch {torch.get_num_threads()}, OpenCV {cv2.getNumThreads()}\n")
         tables = []
         for spec in args.dataset or DEFAULT_DATASETS:
             pairs = open_pairs(spec, args.limit, args.synthetic_count, tuple(args.synthetic_size))
