@@ -1,0 +1,133 @@
+"""``edgestereo bag``: every stereo pair of a rosbag2 through the network, outputs to a new bag.
+
+Bags are read and written with rosbags (sqlite3 or mcap); messages are (de)serialized by
+rclpy and built by the same code as the live node's, so both give the same stamps and maps.
+Offline nothing is dropped: each matched pair is processed.
+"""
+from __future__ import annotations
+
+import argparse
+import posixpath
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import CameraInfo, Image
+from tqdm import tqdm
+
+from .conversions import MAX_IMAGE_PIXELS, ImageError, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
+from .model import StereoPredictor, WeightsError
+from .sync import LEFT, RIGHT, StereoSynchronizer
+
+__all__ = ["add_arguments", "run", "process_bag", "BagError"]
+
+IMAGE_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
+OUTPUT_TYPES = {"disparity": "stereo_msgs/msg/DisparityImage", "disparity_image": IMAGE_TYPE, "edge": IMAGE_TYPE}
+STORAGES = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}
+
+
+class BagError(RuntimeError):
+    """The input bag lacks a topic, or the output cannot be written."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", type=Path, help="rosbag2 directory (sqlite3 or mcap), or a .db3 / .mcap file")
+    parser.add_argument("output", type=Path, help="rosbag2 directory to create (must not exist)")
+    parser.add_argument("--left", required=True, help="left rectified image topic (sensor_msgs/Image)")
+    parser.add_argument("--right", required=True, help="right rectified image topic (sensor_msgs/Image)")
+    parser.add_argument("--left-info", help="left camera_info topic")
+    parser.add_argument("--right-info", help="right camera_info topic (gives DisparityImage f and t)")
+    parser.add_argument("--namespace", help="namespace of the output topics; default: two levels above --left (/stereo/left/image_rect -> /stereo)")
+    parser.add_argument("--storage", choices=sorted(STORAGES), help="output storage; default: the input's")
+    parser.add_argument("--weights", default="", help="weights file; default: the weights shipped in the package")
+    parser.add_argument("--threads", type=int, help="torch threads; default: torch's choice")
+    parser.add_argument("--inference-scale", type=float, help="network input size / image size; default: the weights' own")
+    parser.add_argument("--approximate-sync", type=float, metavar="SECONDS", help="pair by nearest stamp within SECONDS instead of equal stamps")
+    parser.add_argument("--queue-size", type=int, default=100, help="frames per side waiting for a partner (default 100)")
+    parser.add_argument("--max-image-pixels", type=int, default=MAX_IMAGE_PIXELS, help=f"larger images are skipped (default {MAX_IMAGE_PIXELS})")
+    parser.add_argument("--no-edge", action="store_true", help="do not write the edge topic")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        predictor = StereoPredictor.from_pretrained(args.weights or None, num_threads=args.threads, inference_scale=args.inference_scale)
+        summary = process_bag(predictor, args)
+    except (WeightsError, BagError, ValueError, FileNotFoundError) as exc:
+        print(f"edgestereo bag: {exc}", file=sys.stderr)
+        return 1
+    print(summary)
+    return 0
+
+
+def _input_storage(path: Path) -> str:
+    files = [path] if path.is_file() else list(path.iterdir())
+    return "mcap" if any(f.suffix == ".mcap" for f in files) else "sqlite3"
+
+
+def _connections(reader: Reader, topic: Optional[str], msgtype: str, option: str) -> list:
+    if topic is None:
+        return []
+    found = [c for c in reader.connections if c.topic == topic]
+    if not found or any(c.msgtype != msgtype for c in found):
+        offered = sorted({c.topic for c in reader.connections if c.msgtype == msgtype})
+        raise BagError(f"{option} {topic}: no {msgtype} topic of that name in the bag; it has {', '.join(offered) or 'none'}")
+    return found
+
+
+def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
+    """Run every pair of ``args.input``; returns a one-line summary."""
+    if args.output.exists():
+        raise BagError(f"output {args.output} already exists; choose a new directory")
+    namespace = args.namespace or posixpath.dirname(posixpath.dirname(args.left.rstrip("/"))) or "/"
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    sync = StereoSynchronizer(args.queue_size, args.approximate_sync is not None, args.approximate_sync or 0.0)
+    span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
+    infos: list[Optional[CameraInfo]] = [None, None]
+    written = rejected = 0
+    start = time.monotonic()
+    with Reader(args.input) as reader:
+        images = {c.id: side for side, topic, option in ((LEFT, args.left, "--left"), (RIGHT, args.right, "--right"))
+                  for c in _connections(reader, topic, IMAGE_TYPE, option)}
+        cameras = {c.id: side for side, topic, option in ((LEFT, args.left_info, "--left-info"), (RIGHT, args.right_info, "--right-info"))
+                   for c in _connections(reader, topic, INFO_TYPE, option)}
+        wanted = [c for c in reader.connections if c.id in images or c.id in cameras]
+        storage = args.storage or _input_storage(args.input)
+        with Writer(args.output, version=9, storage_plugin=STORAGES[storage]) as writer:
+            outputs = {name: writer.add_connection(posixpath.join(namespace, name), msgtype, typestore=typestore)
+                       for name, msgtype in OUTPUT_TYPES.items() if not (args.no_edge and name == "edge")}
+            messages = tqdm(reader.messages(connections=wanted), total=sum(c.msgcount for c in wanted), unit="msg", disable=args.quiet, file=sys.stderr)
+            for connection, log_ns, raw in messages:
+                if connection.id in cameras:
+                    infos[cameras[connection.id]] = deserialize_message(bytes(raw), CameraInfo)
+                    continue
+                msg = deserialize_message(bytes(raw), Image)
+                pair = sync.add(images[connection.id], msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, (log_ns, msg))
+                if pair is None:
+                    continue
+                (left_ns, left_msg), (right_ns, right_msg) = pair.left, pair.right
+                try:
+                    left = image_to_array(left_msg, args.max_image_pixels, args.left)
+                    right = image_to_array(right_msg, args.max_image_pixels, args.right)
+                    validate_pair(left, right, args.left, args.right)
+                except ImageError as exc:
+                    rejected += 1
+                    messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)
+                    continue
+                disp, edge = predictor.predict(left, right)
+                disparity, edge_image = output_messages(disp, None if args.no_edge else edge, left_msg.header, stereo_geometry(*infos), span)
+                stamp = max(left_ns, right_ns)  # when the pair was complete in the recording
+                writer.write(outputs["disparity"], stamp, serialize_message(disparity))
+                writer.write(outputs["disparity_image"], stamp, serialize_message(disparity.image))
+                if edge_image is not None:
+                    writer.write(outputs["edge"], stamp, serialize_message(edge_image))
+                written += 1
+    if written == 0 and rejected == 0:
+        raise BagError(f"no stereo pair matched between {args.left} and {args.right} ({sync.unmatched} unmatched frames); try --approximate-sync")
+    topics = ", ".join(posixpath.join(namespace, name) for name in outputs)
+    return (f"{written} pairs written to {args.output} ({storage}: {topics}) in {time.monotonic() - start:.1f} s; "
+            f"{sync.unmatched} unmatched frames, {rejected} rejected pairs")

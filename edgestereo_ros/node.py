@@ -1,0 +1,295 @@
+"""EdgeStereoNode: a synchronized rectified pair in; disparity, edge map and diagnostics out.
+
+Topics and parameters follow stereo_image_proc's DisparityNode; the network runs on a worker
+thread that only ever holds the newest pair (docs/NODE.md).
+"""
+from __future__ import annotations
+
+import platform
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, NamedTuple, Optional
+
+import rclpy
+import torch
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.time import Time
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Header
+from stereo_msgs.msg import DisparityImage
+
+from .conversions import MAX_IMAGE_PIXELS, ImageError, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
+from .diagnostics import DiagnosticsReporter, NodeStats, Throttle
+from .model import StereoPredictor, WeightsError
+from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
+from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
+
+__all__ = ["EdgeStereoNode", "PARAMETERS", "main"]
+
+IMAGE_TOPICS = ("left/image_rect", "right/image_rect")
+INFO_TOPICS = ("left/camera_info", "right/camera_info")
+OUTPUT_DEPTH = 5
+QOS_REFRESH_S = 0.5
+
+
+class Spec(NamedTuple):
+    default: Any
+    description: str
+    low: Optional[float] = None
+    high: Optional[float] = None
+    read_only: bool = False
+
+
+PARAMETERS: dict[str, Spec] = {
+    "weights": Spec("", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True),
+    "num_threads": Spec(0, "torch intra-op threads; 0 = torch's default", 0, 256, read_only=True),
+    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default, else 0.1..1.0", 0.0, 1.0),
+    "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
+    "max_image_pixels": Spec(MAX_IMAGE_PIXELS, "larger images are rejected (width x height)", 1, 1_000_000_000),
+    "approximate_sync": Spec(False, "pair left and right by nearest stamp instead of equal stamps"),
+    "approximate_sync_tolerance_seconds": Spec(0.01, "largest stamp difference of an approximate pair", 0.0, 10.0),
+    "queue_size": Spec(5, "frames per side waiting for a partner; also the subscription depth", 1, 1000, read_only=True),
+    "input_qos": Spec("auto", f"input subscriptions: {', '.join(INPUT_QOS_MODES)} (auto = match the publishers, like rosbag2)", read_only=True),
+}
+
+
+def _descriptor(name: str, spec: Spec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(name=name, description=spec.description, read_only=spec.read_only)
+    if isinstance(spec.default, float):
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif isinstance(spec.default, int) and not isinstance(spec.default, bool):
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    return descriptor
+
+
+def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
+    """The checks a descriptor range cannot express; rclpy checks ranges and types first."""
+    for parameter in parameters:
+        if parameter.name == "inference_scale" and 0.0 < parameter.value < 0.1:
+            return SetParametersResult(successful=False, reason=f"inference_scale must be 0.0 (weights default) or in [0.1, 1.0], got {parameter.value}")
+        if parameter.name == "input_qos" and parameter.value not in INPUT_QOS_MODES:
+            return SetParametersResult(successful=False, reason=f"input_qos must be one of {', '.join(INPUT_QOS_MODES)}, got '{parameter.value}'")
+    return SetParametersResult(successful=True)
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class Job(NamedTuple):
+    """A validated pair waiting for the network: the left header, two numpy views."""
+
+    header: Header
+    left: Any  # [H, W] or [H, W, 3]
+    right: Any
+
+
+class EdgeStereoNode(Node):
+    """The ``edgestereo`` node; ``kwargs`` go to ``Node`` (e.g. ``parameter_overrides``)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("edgestereo", **kwargs)
+        self.add_on_set_parameters_callback(validate_parameters)
+        for name, spec in PARAMETERS.items():
+            self.declare_parameter(name, spec.default, _descriptor(name, spec))
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+
+        self.predictor = StereoPredictor.from_pretrained(
+            p["weights"], num_threads=p["num_threads"] or None, inference_scale=p["inference_scale"] or None,
+        )
+        self.publish_edge = p["publish_edge"]
+        self.max_image_pixels = p["max_image_pixels"]
+        self._sync_lock = threading.Lock()
+        self.sync = StereoSynchronizer(p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"])
+        self.slot: LatestSlot[Job] = LatestSlot()
+        self.stats = NodeStats()
+        self._throttle = Throttle()
+        self._infos: list[Optional[CameraInfo]] = [None, None]
+        self._image_size: Optional[tuple[int, int]] = None
+        self._names = {topic: self.resolve_topic_name(topic) for topic in IMAGE_TOPICS + INFO_TOPICS}
+
+        overrides = QoSOverridingOptions.with_default_policies()
+        self.pub_disparity = self.create_publisher(DisparityImage, "disparity", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
+        self.pub_disparity_image = self.create_publisher(Image, "disparity_image", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
+        self.pub_edge = self.create_publisher(Image, "edge", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+        self.input_qos_mode = p["input_qos"]
+        self._depth = p["queue_size"]
+        self._inputs = MutuallyExclusiveCallbackGroup()
+        callbacks = (self._on_left, self._on_right, self._on_left_info, self._on_right_info)
+        self._subscriptions_by_topic = {}
+        for topic, msg_type, callback in zip(IMAGE_TOPICS + INFO_TOPICS, (Image, Image, CameraInfo, CameraInfo), callbacks):
+            self._subscribe(topic, msg_type, callback, input_qos(self.input_qos_mode, self._depth))
+        timers = MutuallyExclusiveCallbackGroup()
+        if self.input_qos_mode == "auto":
+            self.create_timer(QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers)
+        self._reporter = DiagnosticsReporter(self.get_name(), f"cpu {platform.machine()}", f"{self.predictor.name} ({Path(self.predictor.source).name})", torch.get_num_threads())
+        self.create_timer(1.0, self._publish_diagnostics, callback_group=timers)
+
+        self._worker = threading.Thread(target=self._run_worker, name="edgestereo-inference", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"ready: {self.predictor.name} from {self.predictor.source}, inference at {self.predictor.inference_scale:g} x image size, "
+            f"{torch.get_num_threads()} threads; waiting for {self._names[IMAGE_TOPICS[0]]} and {self._names[IMAGE_TOPICS[1]]}"
+        )
+
+    def _subscribe(self, topic: str, msg_type, callback, qos) -> None:
+        overrides = None if self.input_qos_mode == "auto" else QoSOverridingOptions.with_default_policies()
+        self._subscriptions_by_topic[topic] = (
+            self.create_subscription(msg_type, topic, callback, qos, callback_group=self._inputs, qos_overriding_options=overrides),
+            msg_type, callback, qos,
+        )
+
+    def _refresh_input_qos(self) -> None:
+        """``input_qos: auto``: resubscribe a topic whose publishers now call for other QoS."""
+        for topic, (subscription, msg_type, callback, qos) in list(self._subscriptions_by_topic.items()):
+            publishers = self.get_publishers_info_by_topic(subscription.topic_name)
+            wanted = input_qos("auto", self._depth, publishers)
+            if publishers and (wanted.reliability, wanted.durability) != (qos.reliability, qos.durability):
+                self.destroy_subscription(subscription)
+                self._subscribe(topic, msg_type, callback, wanted)
+                self.get_logger().info(f"{subscription.topic_name}: publishers changed, subscribing {describe(wanted)}")
+
+    def input_qos_of(self, topic: str) -> str:
+        """Current QoS of an input ('left/image_rect'...), as 'reliable/volatile'."""
+        return describe(self._subscriptions_by_topic[topic][3])
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        values = {parameter.name: parameter.value for parameter in parameters}
+        self.publish_edge = values.get("publish_edge", self.publish_edge)
+        self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
+        if "inference_scale" in values:
+            self.predictor.inference_scale = values["inference_scale"] or self.predictor.model.config.inference_scale
+        if {"approximate_sync", "approximate_sync_tolerance_seconds"} & set(values):
+            with self._sync_lock:
+                self.sync.configure(
+                    self.sync.queue_size, self.get_parameter("approximate_sync").value,
+                    self.get_parameter("approximate_sync_tolerance_seconds").value,
+                )
+
+    def _on_left(self, msg: Image) -> None:
+        self._on_image(LEFT, msg)
+
+    def _on_right(self, msg: Image) -> None:
+        self._on_image(RIGHT, msg)
+
+    def _on_left_info(self, msg: CameraInfo) -> None:
+        self._infos[LEFT] = msg
+
+    def _on_right_info(self, msg: CameraInfo) -> None:
+        self._infos[RIGHT] = msg
+
+    def _on_image(self, side: int, msg: Image) -> None:
+        self.stats.frame(side)
+        with self._sync_lock:
+            pair = self.sync.add(side, _stamp_ns(msg), msg)
+        if pair is None:
+            return
+        self.stats.pair()
+        left_topic, right_topic = (self._names[topic] for topic in IMAGE_TOPICS)
+        try:
+            left = image_to_array(pair.left, self.max_image_pixels, left_topic)
+            right = image_to_array(pair.right, self.max_image_pixels, right_topic)
+            validate_pair(left, right, left_topic, right_topic)
+        except ImageError as exc:
+            self._reject(exc)
+            return
+        self.slot.put(Job(pair.left.header, left, right))
+
+    def _reject(self, exc: ImageError) -> None:
+        self.stats.rejected(str(exc))
+        held = self._throttle.ready(exc.kind, time.monotonic())
+        if held is not None:
+            self.get_logger().warning(f"rejected input: {exc}" + (f" ({held} more like it not logged)" if held else ""))
+
+    def _run_worker(self) -> None:
+        while (job := self.slot.take()) is not None:
+            try:
+                self._process(job)
+            except (RuntimeError, ValueError) as exc:
+                if not self.context.ok():
+                    return  # shutting down: the publishers are gone
+                self.stats.rejected(f"inference failed: {exc}")
+                stamp = f"{job.header.stamp.sec}.{job.header.stamp.nanosec:09d}"
+                self.get_logger().error(f"inference failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
+
+    def _process(self, job: Job) -> None:
+        start = time.perf_counter()
+        disp, edge = self.predictor.predict(job.left, job.right)
+        inference_ms = (time.perf_counter() - start) * 1e3
+        header = job.header
+        span = search_range(self.predictor.model.config.max_displacement, self.predictor.inference_scale)
+        disparity, edge_image = output_messages(disp, edge if self.publish_edge else None, header, stereo_geometry(*self._infos), span)
+        self.pub_disparity.publish(disparity)
+        self.pub_disparity_image.publish(disparity.image)
+        if edge_image is not None:
+            self.pub_edge.publish(edge_image)
+        latency_ms = (self.get_clock().now() - Time.from_msg(header.stamp, clock_type=self.get_clock().clock_type)).nanoseconds / 1e6
+        self._image_size = disp.shape
+        self.stats.published(inference_ms, latency_ms, self.predictor.inference_size(*disp.shape))
+
+    def _camera_warnings(self) -> list[str]:
+        warnings = []
+        for side, topic in ((LEFT, INFO_TOPICS[0]), (RIGHT, INFO_TOPICS[1])):
+            info = self._infos[side]
+            name = self._names[topic]
+            if info is None:
+                warnings.append(f"no {name} received yet" + (": disparity f and t are 0" if side == RIGHT else ""))
+            elif info.p[0] == 0.0:
+                warnings.append(f"{name} has no projection matrix P" + (": disparity f and t are 0" if side == RIGHT else ""))
+            elif self._image_size and info.width and (info.height, info.width) != self._image_size:
+                warnings.append(f"{name} is for {info.width}x{info.height} but the images are {self._image_size[1]}x{self._image_size[0]}")
+        return warnings
+
+    def _publish_diagnostics(self) -> None:
+        with self._sync_lock:
+            unmatched = self.sync.unmatched
+        snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
+        extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in IMAGE_TOPICS))]
+        status = self._reporter.status(snap, time.monotonic(), self._camera_warnings(), extra)
+        self.pub_diagnostics.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+
+    def destroy_node(self) -> None:
+        """Stop the inference thread (it finishes the pair it holds), then the node."""
+        self.slot.close()
+        self._worker.join()
+        super().destroy_node()
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = EdgeStereoNode()
+    except (WeightsError, ParameterException) as exc:
+        rclpy.logging.get_logger("edgestereo").fatal(f"cannot start: {exc}")
+        rclpy.try_shutdown()
+        return 1
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return 0
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

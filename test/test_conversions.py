@@ -1,0 +1,112 @@
+"""Image <-> numpy for every supported encoding and layout; DisparityImage fields."""
+import numpy as np
+import pytest
+from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, camera_info, image_msg
+from std_msgs.msg import Header
+
+from edgestereo_ros.conversions import (
+    DELTA_D, ImageError, StereoGeometry, disparity_message, float_image, image_to_array, stereo_geometry, validate_pair,
+)
+
+TOPIC = "/stereo/left/image_rect"
+RNG = np.random.default_rng(0)
+RGB = RNG.integers(0, 256, (5, 7, 3), dtype=np.uint8)
+MONO8 = RNG.integers(0, 256, (5, 7), dtype=np.uint8)
+MONO16 = RNG.integers(0, 65536, (5, 7), dtype=np.uint16)
+ALPHA = np.full((5, 7, 1), 200, np.uint8)
+
+# encoding -> (pixels as sent, the array expected back)
+CASES = {
+    "rgb8": (RGB, RGB),
+    "bgr8": (RGB[..., ::-1], RGB),
+    "8UC3": (RGB[..., ::-1], RGB),
+    "rgba8": (np.concatenate([RGB, ALPHA], axis=2), RGB),
+    "bgra8": (np.concatenate([RGB[..., ::-1], ALPHA], axis=2), RGB),
+    "mono8": (MONO8, MONO8),
+    "8UC1": (MONO8, MONO8),
+    "mono16": (MONO16, MONO16),
+    "16UC1": (MONO16, MONO16),
+}
+
+
+@pytest.mark.parametrize("pad", [0, 5])
+@pytest.mark.parametrize("encoding", sorted(CASES))
+def test_every_encoding_decodes(encoding, pad):
+    sent, expected = CASES[encoding]
+    decoded = image_to_array(image_msg(sent, encoding, 0, pad=pad), 10_000, TOPIC)
+    assert decoded.shape == expected.shape and decoded.dtype == expected.dtype
+    np.testing.assert_array_equal(decoded, expected)
+
+
+@pytest.mark.parametrize("encoding", ["mono16", "16UC1"])
+def test_big_endian_16_bit(encoding):
+    decoded = image_to_array(image_msg(MONO16, encoding, 0, pad=2, bigendian=True), 10_000, TOPIC)
+    assert decoded.dtype.isnative
+    np.testing.assert_array_equal(decoded, MONO16)
+
+
+@pytest.mark.parametrize("encoding", ["rgb8", "bgr8", "mono8", "mono16", "bgra8"])
+def test_decoding_is_zero_copy(encoding):
+    msg = image_msg(CASES[encoding][0], encoding, 0, pad=3)
+    decoded = image_to_array(msg, 10_000, TOPIC)
+    assert np.shares_memory(decoded, np.frombuffer(msg.data, np.uint8))
+
+
+def _bad(**fields):
+    msg = image_msg(RGB, "rgb8", 0)
+    for name, value in fields.items():
+        setattr(msg, name, value)
+    return msg
+
+
+@pytest.mark.parametrize("msg, kind, words", [
+    (_bad(encoding="yuv422"), "encoding", ["yuv422", "rgb8"]),
+    (_bad(height=0, width=0, step=0, data=b""), "empty", ["empty"]),
+    (_bad(step=20, data=bytes(20 * 5)), "step", ["step 20", "21"]),
+    (_bad(data=bytes(10)), "data length", ["10 bytes", "105"]),
+    (image_msg(np.zeros((100, 200), np.uint8), "mono8", 0), "too large", ["20000", "max_image_pixels = 10000"]),
+])
+def test_bad_images_raise_with_the_topic_and_the_reason(msg, kind, words):
+    with pytest.raises(ImageError) as info:
+        image_to_array(msg, 10_000, TOPIC)
+    assert info.value.kind == kind
+    assert TOPIC in str(info.value)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_pair_size_mismatch_names_both_topics():
+    with pytest.raises(ImageError, match="left.* 7x5 .*right.* 8x5") as info:
+        validate_pair(np.zeros((5, 7)), np.zeros((5, 8)), "/left", "/right")
+    assert info.value.kind == "size mismatch"
+
+
+def test_float_image_round_trip():
+    values = RNG.random((4, 6), dtype=np.float32)
+    header = Header(frame_id="cam")
+    msg = float_image(values, header)
+    assert (msg.encoding, msg.height, msg.width, msg.step, msg.header.frame_id) == ("32FC1", 4, 6, 24, "cam")
+    dtype = np.dtype(np.float32).newbyteorder(">" if msg.is_bigendian else "<")
+    np.testing.assert_array_equal(np.frombuffer(msg.data, dtype).reshape(4, 6), values)
+
+
+def test_geometry_from_camera_info():
+    left, right = camera_info(0, CX_LEFT, 0.0), camera_info(0, CX_RIGHT, -F_PX * BASELINE_M)
+    geometry = stereo_geometry(left, right)
+    assert geometry == pytest.approx(StereoGeometry(F_PX, BASELINE_M, CX_LEFT - CX_RIGHT))
+    assert stereo_geometry(None, None) == StereoGeometry(0.0, 0.0, 0.0)
+    assert stereo_geometry(None, right) == pytest.approx(StereoGeometry(F_PX, BASELINE_M, 0.0))
+
+
+def test_disparity_message_fields_and_principal_point_correction():
+    disp = np.full((4, 6), 20.0, np.float32)
+    header = Header(frame_id="left_optical")
+    header.stamp.sec, header.stamp.nanosec = 12, 34
+    msg = disparity_message(disp, header, StereoGeometry(F_PX, BASELINE_M, -10.0), 160.0)
+    assert (msg.f, msg.t, msg.delta_d) == pytest.approx((F_PX, BASELINE_M, DELTA_D))
+    assert (msg.min_disparity, msg.max_disparity) == pytest.approx((10.0, 170.0))
+    window = msg.valid_window
+    assert (window.x_offset, window.y_offset, window.width, window.height) == (0, 0, 6, 4)
+    assert msg.header == header and msg.image.header == header
+    # d' = d - (cx_l - cx_r), so that Z = f * T / d'
+    np.testing.assert_array_equal(np.frombuffer(msg.image.data, np.float32), 30.0)
