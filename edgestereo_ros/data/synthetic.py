@@ -17,7 +17,9 @@ import numpy as np
 
 from .textures import photo_textures, procedural_texture
 
-__all__ = ["SyntheticStereo", "SceneSettings", "render_scene", "write_dataset"]
+__all__ = ["SyntheticStereo", "SceneSettings", "render_scene", "write_dataset", "HELD_OUT_SEED"]
+
+HELD_OUT_SEED = 7_000_000  # scenes for evaluation during and after training; training seeds stay far below
 
 
 @dataclass(frozen=True)

@@ -22,9 +22,8 @@ from tqdm import tqdm
 from .metrics import DisparityMetrics, ErrorCounts, error_counts
 from .sgbm import SGBM, num_disparities_for
 
-__all__ = ["MethodResult", "EvaluationTable", "evaluate_pairs", "open_pairs", "add_arguments", "run", "SYNTHETIC_SEED"]
+__all__ = ["MethodResult", "EvaluationTable", "evaluate_pairs", "open_pairs", "add_arguments", "run"]
 
-SYNTHETIC_SEED = 7_000_000  # held out: the seed of training's running evaluation, never trained on
 DEFAULT_DATASETS = ("motorcycle", "synthetic")
 COLUMNS = ("EPE (px)", "bad-1 (%)", "bad-2 (%)", "bad-3 (%)", "D1 (%)", "time (ms/pair)")
 
@@ -128,10 +127,10 @@ def open_pairs(spec: str, limit: Optional[int] = None, synthetic_count: int = 16
     if spec == "motorcycle":
         return [loaders.motorcycle()]
     if spec == "synthetic":
-        from ..data.synthetic import SyntheticStereo
+        from ..data.synthetic import HELD_OUT_SEED, SyntheticStereo
 
         height, width = synthetic_size
-        data = SyntheticStereo(seed=SYNTHETIC_SEED, length=synthetic_count, height=height, width=width)
+        data = SyntheticStereo(seed=HELD_OUT_SEED, length=synthetic_count, height=height, width=width)
     elif spec.partition(":")[0].lower() == "bsds500":
         raise loaders.DatasetError(f"dataset {spec!r}: BSDS500 has no disparity; expected motorcycle, synthetic or one of "
                                    f"{sorted(k for k in loaders.DATASETS if k != 'bsds500')} as KIND:ROOT")

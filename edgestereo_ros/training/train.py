@@ -22,15 +22,15 @@ from ..model import EdgeStereo, build_model, load_weights, save_weights
 from ..model.backbone import TORCHVISION_VGG16_LAYERS
 from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
 from ..model.layers import resize_disparity
+from ..data.synthetic import HELD_OUT_SEED
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
-from .data import TensorPairs, synthetic_pairs
+from .data import synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
 from .schedules import RECIPES, learning_rate
 
 __all__ = ["add_arguments", "run", "train_phase", "phase_loss", "load_vgg16_backbone", "COST_PRIOR_WEIGHT"]
 
 COST_PRIOR_WEIGHT = 0.5  # L1 weight of the soft-argmin cost prior (deviation, see model/edgestereo.py)
-EVAL_SEED = 7_000_000  # held-out synthetic scenes for the running evaluation (never trained on)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -118,10 +118,10 @@ def _batch_epe(pred: torch.Tensor, gt: torch.Tensor) -> float:
 
 @torch.no_grad()
 def evaluate_synthetic(net: EdgeStereo, crop: tuple[int, int], count: int = 8) -> float:
-    """Mean EPE on ``count`` held-out synthetic scenes (seed EVAL_SEED)."""
+    """Mean EPE on ``count`` held-out synthetic scenes (seed HELD_OUT_SEED)."""
     was_training = net.training
     net.eval()
-    data = synthetic_pairs(EVAL_SEED, crop)
+    data = synthetic_pairs(HELD_OUT_SEED, crop)
     errors = []
     for i in range(count):
         sample = data[i]
@@ -129,14 +129,6 @@ def evaluate_synthetic(net: EdgeStereo, crop: tuple[int, int], count: int = 8) -
         errors.append(_batch_epe(out.disparity, sample["disparity"][None]))
     net.train(was_training)
     return float(np.mean(errors))
-
-
-def _dataset(spec: str, seed: int, crop: tuple[int, int]):
-    if spec == "synthetic":
-        return synthetic_pairs(seed, crop)
-    from ..data import loaders
-
-    return TensorPairs(loaders.open_dataset(spec), crop=crop, seed=seed)
 
 
 def _initial_model(args, ctx: DistributedContext) -> EdgeStereo:
@@ -185,7 +177,7 @@ def train_phase(args) -> Path:
     net.train().to(memory_format=torch.channels_last)
     model = torch.nn.parallel.DistributedDataParallel(net, find_unused_parameters=True) if ctx.enabled else net
 
-    data = _dataset(args.dataset, args.seed * 1000 + ctx.rank * 100_003 + start, tuple(args.crop))
+    data = training_pairs(args.dataset, args.seed * 1000 + ctx.rank * 100_003 + start, tuple(args.crop))
     loader = DataLoader(data, batch_size=batch_size, num_workers=args.workers, persistent_workers=args.workers > 0, shuffle=False)
     log_path = out_dir / f"phase{args.phase}_log.csv"
     new_log = not log_path.exists() or start == 0
