@@ -17,6 +17,7 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -132,10 +133,11 @@ class EdgeStereoNode(Node):
         for topic, msg_type, callback in zip(IMAGE_TOPICS + INFO_TOPICS, (Image, Image, CameraInfo, CameraInfo), callbacks):
             self._subscribe(topic, msg_type, callback, input_qos(self.input_qos_mode, self._depth))
         timers = MutuallyExclusiveCallbackGroup()
+        wall = Clock(clock_type=ClockType.STEADY_TIME)  # keeps ticking while a simulated clock is paused
         if self.input_qos_mode == "auto":
-            self.create_timer(QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers)
+            self.create_timer(QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers, clock=wall)
         self._reporter = DiagnosticsReporter(self.get_name(), f"cpu {platform.machine()}", f"{self.predictor.name} ({Path(self.predictor.source).name})", torch.get_num_threads())
-        self.create_timer(1.0, self._publish_diagnostics, callback_group=timers)
+        self.create_timer(1.0, self._publish_diagnostics, callback_group=timers, clock=wall)
 
         self._worker = threading.Thread(target=self._run_worker, name="edgestereo-inference", daemon=True)
         self._worker.start()
@@ -154,12 +156,12 @@ class EdgeStereoNode(Node):
     def _refresh_input_qos(self) -> None:
         """``input_qos: auto``: resubscribe a topic whose publishers now call for other QoS."""
         for topic, (subscription, msg_type, callback, qos) in list(self._subscriptions_by_topic.items()):
-            publishers = self.get_publishers_info_by_topic(subscription.topic_name)
+            publishers = self.get_publishers_info_by_topic(self._names[topic])
             wanted = input_qos("auto", self._depth, publishers)
             if publishers and (wanted.reliability, wanted.durability) != (qos.reliability, qos.durability):
                 self.destroy_subscription(subscription)
                 self._subscribe(topic, msg_type, callback, wanted)
-                self.get_logger().info(f"{subscription.topic_name}: publishers changed, subscribing {describe(wanted)}")
+                self.get_logger().info(f"{self._names[topic]}: publishers changed, subscribing {describe(wanted)}")
 
     def input_qos_of(self, topic: str) -> str:
         """Current QoS of an input ('left/image_rect'...), as 'reliable/volatile'."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 import array
 import os
 import random
+import subprocess
 import sys
 import threading
 import time
@@ -105,9 +106,9 @@ def random_pair(height: int = 480, width: int = 640, shift: int = 8, seed: int =
 class Rig:
     """The node under test plus a peer node that feeds it and records what it publishes."""
 
-    def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None) -> None:
+    def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None, namespace: str = "") -> None:
         self.node = node
-        self.peer = rclpy.create_node("edgestereo_test_peer", context=context)
+        self.peer = rclpy.create_node("edgestereo_test_peer", namespace=namespace, context=context)
         qos = qos or QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_left = self.peer.create_publisher(Image, "left/image_rect", qos)
         self.pub_right = self.peer.create_publisher(Image, "right/image_rect", qos)
@@ -204,6 +205,45 @@ def make_rig(context, tiny_weights):
         rig.close()
 
 
-def python_env() -> dict:
+def python_env(**extra: str) -> dict:
     """The environment for a child process: this interpreter's, with the session's DDS settings."""
-    return {**os.environ, "PYTHONUNBUFFERED": "1", "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")}
+    return {**os.environ, "PYTHONUNBUFFERED": "1", "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""), **extra}
+
+
+class OutputReader:
+    """Collects a child process's output lines on a thread, so waiting for one never blocks."""
+
+    def __init__(self, process: subprocess.Popen) -> None:
+        self.process = process
+        self.lines: list[str] = []
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        for line in self.process.stdout:
+            self.lines.append(line)
+
+    @property
+    def text(self) -> str:
+        return "".join(self.lines)
+
+    def wait_for(self, word: str, timeout: float = TIMEOUT_S) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if word in self.text:
+                return True
+            if self.process.poll() is not None:
+                self._thread.join(timeout=5)
+                return word in self.text
+            time.sleep(0.05)
+        return False
+
+    def finish(self, timeout: float = TIMEOUT_S) -> int:
+        """Wait for the process to exit (killing it after ``timeout``); returns its exit status."""
+        try:
+            self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        self._thread.join(timeout=5)
+        return self.process.returncode

@@ -1,0 +1,22 @@
+# Parameters of the edgestereo node (docs/NODE.md has the full table).
+#   ros2 run edgestereo_ros edgestereo_node --ros-args \
+#     --params-file $(ros2 pkg prefix edgestereo_ros)/share/edgestereo_ros/config/edgestereo.yaml
+/**:
+  ros__parameters:
+    # Weights file (.safetensors); "" = the weights shipped in the package. Read-only.
+    weights: ""
+    # torch intra-op threads, 0..256; 0 = torch's default (one per physical core). Read-only.
+    num_threads: 0
+    # Network input size / image size: 0.0 = the weights' own default, else 0.1..1.0.
+    inference_scale: 0.0
+    # Publish the edge probability map on 'edge'.
+    publish_edge: true
+    # Images with more pixels (width x height) are rejected, 1..1e9. Default: 3840 x 2160.
+    max_image_pixels: 8294400
+    # Pair left and right by nearest stamp (within the tolerance) instead of equal stamps.
+    approximate_sync: false
+    approximate_sync_tolerance_seconds: 0.01
+    # Frames per side waiting for a partner, and the input subscriptions' depth, 1..1000. Read-only.
+    queue_size: 5
+    # Input QoS: auto (match the publishers, like rosbag2), sensor_data, reliable, system_default. Read-only.
+    input_qos: auto

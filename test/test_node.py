@@ -1,0 +1,259 @@
+"""EdgeStereoNode over loopback DDS: outputs, sync, bad input, backpressure, parameters, QoS, shutdown."""
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, TIMEOUT_S, OutputReader, Rig, image_msg, ns_of, python_env, random_pair, stamp_of
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image
+
+from edgestereo_ros.model import WeightsError
+from edgestereo_ros.node import EdgeStereoNode
+
+KEYS = ["input rate Hz", "output rate Hz", "inference ms mean", "inference ms p95", "latency ms p95", "dropped pairs",
+        "unmatched frames", "rejected inputs", "model", "inference size", "threads"]
+S = 1_000_000_000
+
+
+def _count(rig, topic: str, n: int) -> bool:
+    return rig.wait_for(lambda: len(rig.messages(topic)) >= n)
+
+
+def test_pair_in_outputs_out(make_rig):
+    rig = make_rig()
+    rig.send_info()
+    assert rig.wait_for(lambda: rig.node._infos[1] is not None)
+    left, right = random_pair()
+    stamp = 1_700_000_000 * S + 123_456_789
+    rig.send_pair(stamp, left, right)
+    assert _count(rig, "disparity", 1) and _count(rig, "disparity_image", 1) and _count(rig, "edge", 1)
+
+    disparity, image, edge = (rig.messages(t)[0] for t in ("disparity", "disparity_image", "edge"))
+    for msg in (disparity, disparity.image, image, edge):
+        assert ns_of(msg.header.stamp) == stamp and msg.header.frame_id == "left_optical"
+    for msg in (disparity.image, image, edge):
+        assert (msg.encoding, msg.height, msg.width, msg.step) == ("32FC1", 480, 640, 640 * 4)
+    assert disparity.f == pytest.approx(F_PX) and disparity.t == pytest.approx(BASELINE_M)
+    offset = CX_LEFT - CX_RIGHT
+    assert disparity.min_disparity == pytest.approx(-offset)
+    assert disparity.max_disparity == pytest.approx(4 * 40 / 0.75 - offset, rel=1e-5)
+    assert disparity.delta_d > 0
+    window = disparity.valid_window
+    assert (window.x_offset, window.y_offset, window.width, window.height) == (0, 0, 640, 480)
+    assert bytes(image.data) == bytes(disparity.image.data)
+    edge_values = np.frombuffer(edge.data, np.float32)
+    assert edge_values.min() >= 0.0 and edge_values.max() <= 1.0
+    assert np.isfinite(np.frombuffer(image.data, np.float32)).all()
+
+    status, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert status.name == "edgestereo: edgestereo" and status.hardware_id
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert list(values)[: len(KEYS)] == KEYS
+    assert (values["threads"], values["inference size"], values["left frames"], values["right frames"]) == ("1", "480x360", "1", "1")
+    assert values["model"].startswith("lite") and float(values["inference ms mean"]) > 0
+
+
+def test_without_camera_info_f_and_t_are_zero_and_diagnostics_warn(make_rig):
+    rig = make_rig()
+    rig.send_pair(5 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 1)
+    assert (rig.messages("disparity")[0].f, rig.messages("disparity")[0].t) == (0.0, 0.0)
+    status, _ = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert status.level == DiagnosticStatus.WARN and "right/camera_info" in status.message
+
+
+def test_approximate_sync_pairs_jittered_stamps(make_rig):
+    rig = make_rig(approximate_sync=True, approximate_sync_tolerance_seconds=0.005)
+    left, right = random_pair(96, 128)
+    stamps = [10 * S + i * S // 30 for i in range(4)]
+    for i, (stamp, jitter_ms) in enumerate(zip(stamps, (3, -2, 4, -1))):
+        rig.send_pair(stamp, left, right, right_stamp_ns=stamp + jitter_ms * 1_000_000)
+        assert _count(rig, "disparity", i + 1)
+    assert [ns_of(m.header.stamp) for m in rig.messages("disparity")] == stamps
+    _, values = rig.wait_status(lambda v: v.get("pairs published") == "4")
+    assert values["unmatched frames"] == "0"
+
+
+def test_unmatched_frames_are_counted_and_a_good_pair_still_goes_through(make_rig):
+    rig = make_rig(queue_size=2)
+    left, right = random_pair(96, 128)
+    for i in range(3):  # exact sync; the right stamps are 1 ms off
+        rig.send_pair(20 * S + i * S // 10, left, right, right_stamp_ns=20 * S + i * S // 10 + 1_000_000)
+        assert rig.wait_for(lambda: rig.node.stats.snapshot(0, 0)[:2] == (i + 1, i + 1))  # the subscription depth is 2 too
+    status, values = rig.wait_status(lambda v: v.get("left frames") == "3" and v.get("right frames") == "3")
+    assert values["pairs matched"] == "0" and values["unmatched frames"] == "2"  # queues of 2 per side
+    rig.send_pair(21 * S, left, right)
+    assert _count(rig, "disparity", 1) and ns_of(rig.messages("disparity")[0].header.stamp) == 21 * S
+    _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert values["unmatched frames"] == "6"  # the 4 waiting frames aged out by the match
+    assert any(a.status[0].level == DiagnosticStatus.WARN and "no partner" in a.status[0].message for a in rig.messages("diagnostics"))
+
+
+def _mutate(msg: Image, **fields) -> Image:
+    for name, value in fields.items():
+        setattr(msg, name, value)
+    return msg
+
+
+BAD_INPUTS = {
+    "unsupported encoding": (lambda l, s: _mutate(image_msg(l, "rgb8", s), encoding="yuv422"), "yuv422"),
+    "size mismatch": (None, "a rectified pair has one size"),
+    "data length": (lambda l, s: _mutate(image_msg(l, "rgb8", s), data=bytes(100)), "expected step x height"),
+    "step too small": (lambda l, s: _mutate(image_msg(l[:, :-1], "rgb8", s), width=l.shape[1]), "smaller than width x bytes per pixel"),
+    "zero size": (lambda l, s: _mutate(image_msg(l, "rgb8", s), height=0, width=0, step=0, data=b""), "empty image"),
+    "too large": (lambda l, s: image_msg(np.zeros((200, 200, 3), np.uint8), "rgb8", s), "exceeds max_image_pixels"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_INPUTS))
+def test_bad_input_is_rejected_counted_and_the_next_pair_processed(make_rig, kind):
+    rig = make_rig(max_image_pixels=128 * 96)
+    left, right = random_pair(96, 128)
+    make_bad, reason = BAD_INPUTS[kind]
+    bad_left = image_msg(left[:48, :64], "rgb8", S) if make_bad is None else make_bad(left, S)
+    rig.send_pair(S, bad_left, image_msg(right, "rgb8", S))
+    status, values = rig.wait_status(lambda v: v.get("rejected inputs") == "1")
+    assert status.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+    assert reason in status.message and "/left/image_rect" in status.message
+    rig.send_pair(2 * S, left, right)
+    assert _count(rig, "disparity", 1)
+    assert [ns_of(m.header.stamp) for m in rig.messages("disparity")] == [2 * S]
+    _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert values["rejected inputs"] == "1"
+
+
+@pytest.mark.parametrize("encoding, pad, bigendian", [("bgr8", 7, False), ("mono16", 4, True), ("bgra8", 0, False)])
+def test_other_encodings_and_layouts_over_dds(make_rig, encoding, pad, bigendian):
+    rig = make_rig()
+    left, right = random_pair(64, 96)
+    if encoding == "mono16":
+        left, right = (x[..., 0].astype(np.uint16) * 257 for x in (left, right))
+    elif encoding == "bgra8":
+        left, right = (np.concatenate([x, np.zeros_like(x[..., :1])], axis=2) for x in (left, right))
+    rig.send_pair(3 * S, *(image_msg(x, encoding, 3 * S, pad=pad, bigendian=bigendian) for x in (left, right)))
+    assert _count(rig, "disparity", 1)
+    assert (rig.messages("disparity")[0].image.width, rig.messages("disparity")[0].image.height) == (96, 64)
+
+
+def test_a_burst_faster_than_the_model_keeps_only_the_newest_pair(make_rig, lite_weights):
+    rig = make_rig(weights=lite_weights, qos=QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE), queue_size=50)
+    left, right = random_pair()
+    stamps = [30 * S + i * S // 30 for i in range(20)]
+    for stamp in stamps:
+        rig.send_pair(stamp, left, right)
+        assert rig.node.sync.pending <= 2 * rig.node.sync.queue_size
+    assert rig.wait_for(lambda: any(ns_of(m.header.stamp) == stamps[-1] for m in rig.messages("disparity")))
+    published = [ns_of(m.header.stamp) for m in rig.messages("disparity")]
+    assert len(published) < len(stamps) and published == sorted(published)
+    _, values = rig.wait_status(lambda v: v.get("pairs matched") == "20" and v.get("pairs published") == str(len(published)))
+    assert int(values["dropped pairs"]) == 20 - len(published) > 0
+
+
+def test_use_sim_time_latency_follows_the_simulated_clock(make_rig):
+    rig = make_rig(use_sim_time=True)
+    sim_now = 1000 * S
+    clock = rig.peer.create_publisher(Clock, "/clock", 10)
+    rig.peer.create_timer(0.05, lambda: clock.publish(Clock(clock=stamp_of(sim_now))))
+    assert rig.wait_for(lambda: rig.node.get_clock().now().nanoseconds == sim_now)
+    rig.send_pair(sim_now - S // 2, *random_pair(96, 128))
+    assert _count(rig, "disparity", 1)
+    assert ns_of(rig.messages("disparity")[0].header.stamp) == sim_now - S // 2
+    _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert float(values["latency ms p95"]) == pytest.approx(500.0, abs=0.5)  # the simulated clock stands still
+
+
+def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
+    rig = make_rig()
+    refused = {
+        "inference_scale": (0.05, ["inference_scale", "0.1", "1.0"]),
+        "max_image_pixels": (0, ["max_image_pixels", "Min: 1"]),
+        "approximate_sync_tolerance_seconds": (-1.0, ["approximate_sync_tolerance_seconds", "Min: 0.0"]),
+    }
+    for name, (value, words) in refused.items():
+        result = rig.node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful
+        for word in words:
+            assert word in result.reason
+    assert not rig.node.set_parameters([Parameter("weights", value="other.safetensors")])[0].successful
+
+    client = AsyncParameterClient(rig.peer, "edgestereo")
+    assert client.wait_for_services(timeout_sec=TIMEOUT_S)
+    future = client.set_parameters([Parameter("publish_edge", value=False), Parameter("inference_scale", value=0.5)])
+    assert rig.wait_for(future.done) and all(r.successful for r in future.result().results)
+    rig.send_pair(4 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 1)
+    assert rig.messages("edge") == []
+    assert rig.messages("disparity")[0].max_disparity == pytest.approx(4 * 40 / 0.5)
+
+
+def test_invalid_startup_values_name_the_parameter(context, tiny_weights):
+    with pytest.raises(InvalidParameterValueException, match="input_qos must be one of auto, sensor_data, reliable, system_default"):
+        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("input_qos", value="fast")])
+    with pytest.raises(InvalidParameterValueException, match="num_threads out of range"):
+        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("num_threads", value=-1)])
+
+
+def test_missing_or_corrupt_weights_name_the_file(context, tmp_path):
+    corrupt = tmp_path / "corrupt.safetensors"
+    corrupt.write_bytes(b"not a safetensors file")
+    for path in (tmp_path / "missing.safetensors", corrupt):
+        with pytest.raises(WeightsError, match=str(path)):
+            EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(path))])
+
+
+def test_auto_qos_follows_the_publishers(make_rig):
+    rig = make_rig(input_qos="auto")
+    assert rig.wait_for(lambda: rig.node.input_qos_of("left/image_rect") == "reliable/volatile")
+    best_effort = rig.peer.create_publisher(Image, "left/image_rect", QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+    assert rig.wait_for(lambda: rig.node.input_qos_of("left/image_rect") == "best_effort/volatile")
+    assert rig.node.input_qos_of("right/image_rect") == "reliable/volatile"
+    rig.peer.destroy_publisher(best_effort)
+    assert rig.wait_for(lambda: rig.node.input_qos_of("left/image_rect") == "reliable/volatile")
+    assert rig.wait_for(lambda: rig.pub_left.get_subscription_count() == 1)
+    rig.send_pair(6 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 1)
+
+
+def test_namespace_and_node_name_remap(context, tiny_weights):
+    node = EdgeStereoNode(
+        context=context, namespace="/robot/stereo", cli_args=["--ros-args", "-r", "__node:=front_stereo"],
+        parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("input_qos", value="reliable")],
+    )
+    assert node.pub_disparity.topic_name == "/robot/stereo/disparity"
+    rig = Rig(context, node, namespace="/robot/stereo")
+    try:
+        rig.send_pair(7 * S, *random_pair(96, 128))
+        assert _count(rig, "disparity", 1)
+        status, _ = rig.wait_status(lambda v: v.get("pairs published") == "1")
+        assert status.name == "edgestereo: front_stereo"
+    finally:
+        rig.close()
+
+
+def _start(weights) -> OutputReader:
+    command = [sys.executable, "-m", "edgestereo_ros.node", "--ros-args", "-p", f"weights:={weights}", "-p", "num_threads:=1"]
+    return OutputReader(subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=python_env()))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_executable_shuts_down_cleanly_on_signals(tiny_weights, sig):
+    node = _start(tiny_weights)
+    assert node.wait_for("ready:"), node.text
+    node.process.send_signal(sig)
+    assert node.finish() == 0, node.text
+    assert "Traceback" not in node.text
+
+
+def test_executable_with_missing_weights_exits_with_one_error_line(tmp_path):
+    missing = tmp_path / "none.safetensors"
+    node = _start(missing)
+    assert node.finish() == 1
+    lines = [line for line in node.lines if line.strip()]
+    assert len(lines) == 1 and str(missing) in lines[0] and "Traceback" not in node.text, node.text
