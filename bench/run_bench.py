@@ -1,0 +1,10 @@
+"""``edgestereo bench`` as a plain script: ``python bench/run_bench.py --out out/bench [options]``.
+
+Takes the options of ``edgestereo bench`` (``--help`` lists them); see bench/README.md.
+"""
+import sys
+
+from edgestereo_ros.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main(["bench", *sys.argv[1:]]))

@@ -1,0 +1,96 @@
+"""``edgestereo bench``: the harness runs on tiny inputs and writes its reports (no timing assertions)."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from edgestereo_ros.backends import BACKENDS, make_predictor
+from edgestereo_ros.cli import main
+from edgestereo_ros.model import build_model, save_weights
+
+torch.set_num_threads(1)
+TINY = dict(backbone=(4, 4, 4, 4, 4), reduced_width=4, mixed_width=8, context_width=2, encoder=(8, 8, 8, 8, 8), decoder=(8, 8, 8, 8, 8, 4, 4), edge_side_width=2)
+QUICK = ["--threads", "1", "--warmup", "1", "--repeats", "1", "--matmul-size", "64"]
+
+
+@pytest.fixture(scope="module")
+def tiny_weights(tmp_path_factory):
+    torch.manual_seed(0)
+    return save_weights(build_model("lite", **TINY), tmp_path_factory.mktemp("bench") / "tiny.safetensors")
+
+
+def test_predictor_bench_writes_markdown_and_json(tiny_weights, tmp_path, capsys):
+    out = tmp_path / "bench"
+    args = ["bench", "--out", str(out), "--sizes", "96x64,80x48", "--presets", "lite", "--backends", "eager,trace", "--weights", str(tiny_weights)]
+    assert main(args + QUICK) == 0
+    report = json.loads((out / "bench.json").read_text())
+    assert {"cpu_model", "logical_cores", "usable_cores", "torch_threads", "torch", "opencv"} <= set(report["machine"])
+    assert report["machine"]["torch_threads"] == 1
+    assert {"size", "gflops_start", "gflops_end", "gflops"} <= set(report["matmul"])
+    sgbm = [row for row in report["rows"] if row["method"] == "StereoSGBM_3WAY"]
+    nets = [row for row in report["rows"] if row["method"] == "lite"]
+    assert [row["size"] for row in sgbm] == [[96, 64], [80, 48]] and all(row["num_disparities"] == 16 for row in sgbm)
+    assert [(row["size"], row["backend"]) for row in nets] == [([96, 64], "eager"), ([96, 64], "trace"), ([80, 48], "eager"), ([80, 48], "trace")]
+    for row in nets:
+        assert "error" not in row and not row["random_init"] and row["weights"] == "tiny.safetensors"
+        assert {"latency_ms", "network_ms", "first_ms", "pairs_per_s", "gflop", "gflops_per_s", "matmul_share", "sgbm_ratio"} <= set(row)
+        assert {"median", "p95", "mean", "min", "n"} <= set(row["latency_ms"]) and row["latency_ms"]["n"] == 1
+        assert row["gflop"] > 0
+    assert nets[0]["inference_size"] == [72, 48]  # lite runs at 0.75 x the input size
+    markdown = (out / "bench.md").read_text()
+    assert "| size | method | backend |" in markdown and "StereoSGBM_3WAY (16 disp)" in markdown
+    assert "Targets" not in markdown  # only reported at 640x480
+    assert "wrote " in capsys.readouterr().out
+
+
+def test_presets_without_weights_are_marked_random_init(tmp_path):
+    out = tmp_path / "bench"
+    assert main(["bench", "--out", str(out), "--sizes", "64x32", "--presets", "paper", "--backends", "eager", "--repeats-paper", "1", "--warmup-paper", "0"] + QUICK) == 0
+    (row,) = [row for row in json.loads((out / "bench.json").read_text())["rows"] if row["method"] == "paper"]
+    assert row["random_init"] and "random init" in row["weights"]
+    assert "the timing is valid, the maps are not" in (out / "bench.md").read_text()
+
+
+def test_bench_argument_errors(tiny_weights, tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["bench", "--out", str(tmp_path), "--sizes", "640by480"])
+    assert "expected a size WIDTHxHEIGHT" in capsys.readouterr().err
+    assert main(["bench", "--out", str(tmp_path), "--backends", "eager,onnx"]) == 2
+    assert "unknown --backends onnx" in capsys.readouterr().err
+    assert main(["bench", "--out", str(tmp_path), "--weights", str(tiny_weights), "--presets", "paper"]) == 2
+    assert "holds a 'lite' network" in capsys.readouterr().err
+    assert main(["bench", "--out", str(tmp_path), "--repeats", "0"]) == 2
+    assert "--repeats must be >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("backend", [name for name in BACKENDS if name != "compile"])  # compiling takes minutes
+def test_backends_match_eager(backend):
+    torch.manual_seed(0)
+    model = build_model("lite", **TINY)
+    with torch.no_grad():
+        for name, module in model.named_modules():
+            if name.endswith(".out"):  # zero-initialised output convs would make every disparity 0
+                module.weight.normal_(0.0, 0.05)
+                module.bias.fill_(0.5)
+    rng = np.random.default_rng(0)
+    left, right = rng.integers(0, 256, (2, 40, 72, 3), dtype=np.uint8)
+    eager = make_predictor("eager", model).predict(left, right)
+    other = make_predictor(backend, model).predict(left, right)
+    assert np.abs(eager[0]).max() > 0
+    np.testing.assert_allclose(other[0], eager[0], atol=1e-3)
+    np.testing.assert_allclose(other[1], eager[1], atol=1e-5)
+
+
+def test_e2e_bench_runs_the_node(tiny_weights, tmp_path):
+    out = tmp_path / "e2e"
+    assert main(["bench", "--e2e", "--out", str(out), "--weights", str(tiny_weights), "--threads", "1",
+                 "--duration", "1.5", "--e2e-warmup", "0.5", "--e2e-size", "96x64"]) == 0
+    report = json.loads((out / "e2e.json").read_text())
+    assert report["config"]["size"] == [96, 64] and report["config"]["weights"] == "tiny.safetensors"
+    assert report["pairs_sent"] > 0 and report["outputs"] > 0
+    assert {"input_rate_hz", "output_rate_hz", "latency_ms", "dropped_pairs", "not_published", "node_timing", "diagnostics"} <= set(report)
+    assert {"median", "p95"} <= set(report["latency_ms"])
+    assert {"receive_ms_mean", "publish_ms_mean", "inference_ms", "overhead_share"} <= set(report["node_timing"])
+    markdown = (out / "e2e.md").read_text()
+    assert "| output rate Hz |" in markdown and "| node overhead / inference |" in markdown
