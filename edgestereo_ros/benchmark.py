@@ -91,6 +91,7 @@ def machine_info(threads: int) -> dict:
         "cpu_model": cpu, "logical_cores": os.cpu_count(), "usable_cores": len(os.sched_getaffinity(0)),
         "torch_threads": threads, "torch": torch.__version__, "opencv": cv2.__version__, "numpy": np.__version__,
         "python": platform.python_version(), "platform": platform.platform(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "load_average_1min": os.getloadavg()[0],
     }
 
 
@@ -183,7 +184,11 @@ def _time_sgbm(left: np.ndarray, right: np.ndarray, num_disparities: int, warmup
     return times[warmup:]
 
 
-def predictor_bench(args: argparse.Namespace, log=print) -> dict:
+def _log(message: str) -> None:
+    print(message, flush=True)
+
+
+def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
     """Every (size, preset, backend) row plus one SGBM row per size; returns the JSON report."""
     import cv2
     import torch
@@ -204,7 +209,7 @@ def predictor_bench(args: argparse.Namespace, log=print) -> dict:
     gflops_cache: dict[tuple[str, tuple[int, int]], float] = {}
     for width, height in args.sizes:
         left, right = motorcycle_pair(width, height)
-        disparities = args.sgbm_disparities or num_disparities_for(63 * width / MOTORCYCLE_WIDTH)
+        disparities = args.sgbm_disparities or num_disparities_for(63 * width / MOTORCYCLE_WIDTH)  # 64 at 741 px
         sgbm_ms = _stats(_time_sgbm(left, right, disparities, min(args.warmup, 2), args.repeats))
         report["rows"].append({
             "method": "StereoSGBM_3WAY", "backend": "opencv", "size": [width, height], "inference_size": [width, height],
@@ -248,7 +253,8 @@ def predictor_bench(args: argparse.Namespace, log=print) -> dict:
 def _machine_line(machine: dict) -> str:
     return (
         f"{machine['cpu_model']}, {machine['usable_cores']} usable of {machine['logical_cores']} logical cores, "
-        f"{machine['torch_threads']} threads; torch {machine['torch']}, OpenCV {machine['opencv']}; {machine['date']}"
+        f"{machine['torch_threads']} threads; torch {machine['torch']}, OpenCV {machine['opencv']}; "
+        f"load average {machine['load_average_1min']:.2f} at the start; {machine['date']}"
     )
 
 
@@ -515,6 +521,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
 
     if args.duration <= 0 or args.rate <= 0 or args.e2e_warmup < 0:
         raise ValueError(f"--duration and --rate must be > 0 and --e2e-warmup >= 0, got {args.duration}, {args.rate}, {args.e2e_warmup}")
+    machine = machine_info(args.threads)
     domain = random.SystemRandom().randint(*E2E_DOMAINS)
     profile = fastdds_profile_path()
     dds_env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FASTRTPS_DEFAULT_PROFILES_FILE": str(profile)}
@@ -558,7 +565,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
     outputs = [(stamp, received) for stamp, received in peer.outputs if in_window(stamp)]
     first, last = window["first"], window["last"]
     return {
-        "machine": machine_info(args.threads),
+        "machine": machine,
         "config": {
             "size": list(args.e2e_size), "encoding": "rgb8", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
             "weights": label, "random_init": label == RANDOM_INIT, "threads": args.threads, "input_qos": args.input_qos,
