@@ -28,14 +28,17 @@ class EdgeCues:
         self.side_features = side_features  # five maps at 1, 1/2, 1/4, 1/8, 1/16
         self.side_logits = side_logits  # five [B, 1, H, W] logits at full size
         self.fused_logits = fused_logits  # [B, 1, H, W]
+        self._features: dict[tuple[int, int], torch.Tensor] = {}
 
     @property
     def probability(self) -> torch.Tensor:
         return torch.sigmoid(self.fused_logits)
 
     def feature(self, size: tuple[int, int]) -> torch.Tensor:
-        """F_e at ``size``: the five side features resized and concatenated."""
-        return torch.cat([resize(f, size) for f in self.side_features], dim=1)
+        """F_e at ``size``: the five side features resized and concatenated (computed once per size)."""
+        if size not in self._features:
+            self._features[size] = torch.cat([resize(f, size) for f in self.side_features], dim=1)
+        return self._features[size]
 
     def edge_map(self, size: tuple[int, int]) -> torch.Tensor:
         return resize(self.probability, size)
