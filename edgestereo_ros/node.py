@@ -148,16 +148,14 @@ class EdgeStereoNode(Node):
 
     def _subscribe(self, topic: str, msg_type, callback, qos) -> None:
         overrides = None if self.input_qos_mode == "auto" else QoSOverridingOptions.with_default_policies()
-        self._subscriptions_by_topic[topic] = (
-            self.create_subscription(msg_type, topic, callback, qos, callback_group=self._inputs, qos_overriding_options=overrides),
-            msg_type, callback, qos,
-        )
+        subscription = self.create_subscription(msg_type, topic, callback, qos, callback_group=self._inputs, qos_overriding_options=overrides)
+        self._subscriptions_by_topic[topic] = (subscription, msg_type, callback)
 
     def _refresh_input_qos(self) -> None:
         """``input_qos: auto``: resubscribe a topic whose publishers now call for other QoS."""
-        for topic, (subscription, msg_type, callback, qos) in list(self._subscriptions_by_topic.items()):
+        for topic, (subscription, msg_type, callback) in list(self._subscriptions_by_topic.items()):
             publishers = self.get_publishers_info_by_topic(self._names[topic])
-            wanted = input_qos("auto", self._depth, publishers)
+            wanted, qos = input_qos("auto", self._depth, publishers), subscription.qos_profile
             if publishers and (wanted.reliability, wanted.durability) != (qos.reliability, qos.durability):
                 self.destroy_subscription(subscription)
                 self._subscribe(topic, msg_type, callback, wanted)
@@ -165,7 +163,7 @@ class EdgeStereoNode(Node):
 
     def input_qos_of(self, topic: str) -> str:
         """Current QoS of an input ('left/image_rect'...), as 'reliable/volatile'."""
-        return describe(self._subscriptions_by_topic[topic][3])
+        return describe(self._subscriptions_by_topic[topic][0].qos_profile)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         values = {parameter.name: parameter.value for parameter in parameters}

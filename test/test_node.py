@@ -3,9 +3,11 @@ import signal
 import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
-from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, TIMEOUT_S, OutputReader, Rig, image_msg, ns_of, python_env, random_pair, stamp_of
+import yaml
+from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, REPO, TIMEOUT_S, OutputReader, Rig, image_msg, ns_of, python_env, random_pair, stamp_of
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
@@ -13,9 +15,10 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
+from stereo_msgs.msg import DisparityImage
 
 from edgestereo_ros.model import WeightsError
-from edgestereo_ros.node import EdgeStereoNode
+from edgestereo_ros.node import PARAMETERS, EdgeStereoNode
 
 KEYS = ["input rate Hz", "output rate Hz", "inference ms mean", "inference ms p95", "latency ms p95", "dropped pairs",
         "unmatched frames", "rejected inputs", "model", "inference size", "threads"]
@@ -257,3 +260,52 @@ def test_executable_with_missing_weights_exits_with_one_error_line(tmp_path):
     assert node.finish() == 1
     lines = [line for line in node.lines if line.strip()]
     assert len(lines) == 1 and str(missing) in lines[0] and "Traceback" not in node.text, node.text
+
+
+def test_config_file_holds_the_declared_defaults(context, tiny_weights):
+    params = REPO / "config" / "edgestereo.yaml"
+    values = yaml.safe_load(params.read_text())["/**"]["ros__parameters"]
+    assert values == {name: spec.default for name, spec in PARAMETERS.items()}
+    node = EdgeStereoNode(context=context, cli_args=["--ros-args", "--params-file", str(params), "-p", f"weights:={tiny_weights}"])
+    try:
+        assert node.get_parameter("queue_size").value == values["queue_size"]
+        assert node.get_parameter("input_qos").value == "auto"
+    finally:
+        node.destroy_node()
+
+
+def test_demo_replays_the_motorcycle_pair_through_the_node(tmp_path, tiny_weights):
+    demo = [sys.executable, "-m", "edgestereo_ros.demo", "--out", str(tmp_path / "demo"), "--repeat", "2", "--timeout", str(TIMEOUT_S)]
+    result = subprocess.run([*demo, "--weights", str(tiny_weights)], capture_output=True, text=True, timeout=300, env=python_env(OMP_NUM_THREADS="1"))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "latency" in result.stdout
+    disparity, edge = (cv2.imread(str(tmp_path / "demo" / name), cv2.IMREAD_UNCHANGED) for name in ("disparity.png", "edge.png"))
+    assert disparity.shape[0] == 500 and disparity.ndim == 3 and edge.shape == (500, 741)
+
+    missing = tmp_path / "missing.safetensors"
+    result = subprocess.run([*demo, "--weights", str(missing)], capture_output=True, text=True, timeout=300, env=python_env())
+    assert result.returncode != 0 and str(missing) in result.stderr and "did not start" in result.stderr
+
+
+def test_outputs_reach_reliable_and_best_effort_readers(make_rig):
+    rig = make_rig()
+    best_effort = []
+    rig.peer.create_subscription(DisparityImage, "disparity", best_effort.append, QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+    assert rig.wait_for(lambda: rig.node.pub_disparity.get_subscription_count() == 2)
+    rig.send_pair(8 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 1) and rig.wait_for(lambda: len(best_effort) == 1)
+
+
+def test_qos_overrides_apply_to_outputs_and_fixed_inputs(context, tiny_weights):
+    overrides = {
+        "weights": str(tiny_weights), "input_qos": "reliable",
+        "qos_overrides./disparity.publisher.depth": 1,
+        "qos_overrides./left/image_rect.subscription.reliability": "best_effort",
+    }
+    node = EdgeStereoNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+    try:
+        assert node.pub_disparity.qos_profile.depth == 1
+        assert node.input_qos_of("left/image_rect") == "best_effort/volatile"
+        assert node.input_qos_of("right/image_rect") == "reliable/volatile"
+    finally:
+        node.destroy_node()
