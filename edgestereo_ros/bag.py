@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Optional
 
 from rclpy.serialization import deserialize_message, serialize_message
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import CameraInfo, Image
 from tqdm import tqdm
@@ -34,6 +34,27 @@ class BagError(RuntimeError):
     """The input bag lacks a topic, or the output cannot be written."""
 
 
+def _at_least_one(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return value
+
+
+def _scale(text: str) -> float:
+    value = float(text)
+    if not 0.1 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a value in [0.1, 1.0], got {text}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text}")
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", type=Path, help="rosbag2 directory (sqlite3 or mcap), or a .db3 / .mcap file")
     parser.add_argument("output", type=Path, help="rosbag2 directory to create (must not exist)")
@@ -44,20 +65,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--namespace", help="namespace of the output topics; default: two levels above --left (/stereo/left/image_rect -> /stereo)")
     parser.add_argument("--storage", choices=sorted(STORAGES), help="output storage; default: the input's")
     parser.add_argument("--weights", default="", help="weights file; default: the weights shipped in the package")
-    parser.add_argument("--threads", type=int, help="torch threads; default: torch's choice")
-    parser.add_argument("--inference-scale", type=float, help="network input size / image size; default: the weights' own")
-    parser.add_argument("--approximate-sync", type=float, metavar="SECONDS", help="pair by nearest stamp within SECONDS instead of equal stamps")
-    parser.add_argument("--queue-size", type=int, default=100, help="frames per side waiting for a partner (default 100)")
-    parser.add_argument("--max-image-pixels", type=int, default=MAX_IMAGE_PIXELS, help=f"larger images are skipped (default {MAX_IMAGE_PIXELS})")
+    parser.add_argument("--threads", type=_at_least_one, help="torch threads; default: torch's choice")
+    parser.add_argument("--inference-scale", type=_scale, help="network input size / image size, 0.1..1.0; default: the weights' own")
+    parser.add_argument("--approximate-sync", type=_non_negative, metavar="SECONDS", help="pair by nearest stamp within SECONDS instead of equal stamps")
+    parser.add_argument("--queue-size", type=_at_least_one, default=100, help="frames per side waiting for a partner (default 100)")
+    parser.add_argument("--max-image-pixels", type=_at_least_one, default=MAX_IMAGE_PIXELS, help=f"larger images are skipped (default {MAX_IMAGE_PIXELS})")
     parser.add_argument("--no-edge", action="store_true", help="do not write the edge topic")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     try:
+        if not args.input.exists():
+            raise BagError(f"input {args.input} does not exist")
+        if args.output.exists():
+            raise BagError(f"output {args.output} already exists; choose a new directory")
         predictor = StereoPredictor.from_pretrained(args.weights or None, num_threads=args.threads, inference_scale=args.inference_scale)
         summary = process_bag(predictor, args)
-    except (WeightsError, BagError, ValueError, FileNotFoundError) as exc:
+    except (WeightsError, BagError, ReaderError, WriterError) as exc:
         print(f"edgestereo bag: {exc}", file=sys.stderr)
         return 1
     print(summary)
@@ -81,8 +106,6 @@ def _connections(reader: Reader, topic: Optional[str], msgtype: str, option: str
 
 def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
     """Run every pair of ``args.input``; returns a one-line summary."""
-    if args.output.exists():
-        raise BagError(f"output {args.output} already exists; choose a new directory")
     namespace = args.namespace or posixpath.dirname(posixpath.dirname(args.left.rstrip("/"))) or "/"
     typestore = get_typestore(Stores.ROS2_JAZZY)
     sync = StereoSynchronizer(args.queue_size, args.approximate_sync is not None, args.approximate_sync or 0.0)

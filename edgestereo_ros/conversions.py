@@ -158,6 +158,8 @@ def disparity_message(disp: np.ndarray, header: Header, geometry: StereoGeometry
     )
 
 
-def output_messages(disp: np.ndarray, edge: Optional[np.ndarray], header: Header, geometry: StereoGeometry, search_range: float) -> tuple[DisparityImage, Optional[Image]]:
+def output_messages(
+    disp: np.ndarray, edge: Optional[np.ndarray], header: Header, geometry: StereoGeometry, search_range: float,
+) -> tuple[DisparityImage, Optional[Image]]:
     """The ``disparity`` message (its ``image`` is also ``disparity_image``) and the ``edge`` image."""
     return disparity_message(disp, header, geometry, search_range), (float_image(edge, header) if edge is not None else None)

@@ -48,23 +48,24 @@ class Spec(NamedTuple):
     low: Optional[float] = None
     high: Optional[float] = None
     read_only: bool = False
+    constraints: str = ""  # what a range cannot say, for 'ros2 param describe'
 
 
 PARAMETERS: dict[str, Spec] = {
     "weights": Spec("", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True),
     "num_threads": Spec(0, "torch intra-op threads; 0 = torch's default", 0, 256, read_only=True),
-    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default, else 0.1..1.0", 0.0, 1.0),
+    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_image_pixels": Spec(MAX_IMAGE_PIXELS, "larger images are rejected (width x height)", 1, 1_000_000_000),
     "approximate_sync": Spec(False, "pair left and right by nearest stamp instead of equal stamps"),
     "approximate_sync_tolerance_seconds": Spec(0.01, "largest stamp difference of an approximate pair", 0.0, 10.0),
     "queue_size": Spec(5, "frames per side waiting for a partner; also the subscription depth", 1, 1000, read_only=True),
-    "input_qos": Spec("auto", f"input subscriptions: {', '.join(INPUT_QOS_MODES)} (auto = match the publishers, like rosbag2)", read_only=True),
+    "input_qos": Spec("auto", "QoS of the inputs; auto = match the publishers, like rosbag2", read_only=True, constraints=f"one of {', '.join(INPUT_QOS_MODES)}"),
 }
 
 
 def _descriptor(name: str, spec: Spec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(name=name, description=spec.description, read_only=spec.read_only)
+    descriptor = ParameterDescriptor(name=name, description=spec.description, read_only=spec.read_only, additional_constraints=spec.constraints)
     if isinstance(spec.default, float):
         descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
     elif isinstance(spec.default, int) and not isinstance(spec.default, bool):
@@ -136,7 +137,8 @@ class EdgeStereoNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # keeps ticking while a simulated clock is paused
         if self.input_qos_mode == "auto":
             self.create_timer(QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers, clock=wall)
-        self._reporter = DiagnosticsReporter(self.get_name(), f"cpu {platform.machine()}", f"{self.predictor.name} ({Path(self.predictor.source).name})", torch.get_num_threads())
+        model = f"{self.predictor.name} ({Path(self.predictor.source).name})"
+        self._reporter = DiagnosticsReporter(self.get_name(), f"cpu {platform.machine()}", model, torch.get_num_threads())
         self.create_timer(1.0, self._publish_diagnostics, callback_group=timers, clock=wall)
 
         self._worker = threading.Thread(target=self._run_worker, name="edgestereo-inference", daemon=True)

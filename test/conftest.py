@@ -154,10 +154,11 @@ class Rig:
         self.pub_left_info.publish(camera_info(stamp_ns, CX_LEFT, 0.0, width, height))
         self.pub_right_info.publish(camera_info(stamp_ns, CX_RIGHT, -F_PX * BASELINE_M, width, height))
 
-    def send_pair(self, stamp_ns: int, left: Image | np.ndarray, right: Image | np.ndarray, right_stamp_ns: Optional[int] = None, encoding: str = "rgb8") -> None:
+    def send_pair(self, stamp_ns: int, left: Image | np.ndarray, right: Image | np.ndarray, right_stamp_ns: Optional[int] = None) -> None:
+        """Messages go as they are; arrays as rgb8 stamped ``stamp_ns`` (right: ``right_stamp_ns``)."""
         right_ns = stamp_ns if right_stamp_ns is None else right_stamp_ns
-        left_msg = left if isinstance(left, Image) else image_msg(left, encoding, stamp_ns, "left_optical")
-        right_msg = right if isinstance(right, Image) else image_msg(right, encoding, right_ns, "right_optical")
+        left_msg = left if isinstance(left, Image) else image_msg(left, "rgb8", stamp_ns, "left_optical")
+        right_msg = right if isinstance(right, Image) else image_msg(right, "rgb8", right_ns, "right_optical")
         self.pub_left.publish(left_msg)
         self.pub_right.publish(right_msg)
 

@@ -18,6 +18,8 @@ STAMPS = [50 * S + i * 33 * MS for i in range(3)]
 LEFT, RIGHT = "/stereo/left/image_rect", "/stereo/right/image_rect"
 LEFT_INFO, RIGHT_INFO = "/stereo/left/camera_info", "/stereo/right/camera_info"
 SIZE = (96, 128)
+DISPARITY = ("/stereo/disparity", "stereo_msgs/msg/DisparityImage")
+DISPARITY_IMAGE, EDGE = ("/stereo/disparity_image", "sensor_msgs/msg/Image"), ("/stereo/edge", "sensor_msgs/msg/Image")
 
 
 def _pair(i: int):
@@ -76,12 +78,12 @@ def test_round_trip(tmp_path, tiny_weights, storage, capsys):
     assert any(p.suffix == (".mcap" if storage == "mcap" else ".db3") for p in output.iterdir())
 
     found = read_output(output)
-    assert set(found) == {("/stereo/disparity", "stereo_msgs/msg/DisparityImage"), ("/stereo/disparity_image", "sensor_msgs/msg/Image"), ("/stereo/edge", "sensor_msgs/msg/Image")}
-    disparities = found[("/stereo/disparity", "stereo_msgs/msg/DisparityImage")]
+    assert set(found) == {DISPARITY, DISPARITY_IMAGE, EDGE}
+    disparities = found[DISPARITY]
     assert [ns_of(m.header.stamp) for _, m in disparities] == STAMPS
     assert [log for log, _ in disparities] == [s + 7 * MS for s in STAMPS]  # when each pair was complete
     predictor = StereoPredictor.from_pretrained(tiny_weights, num_threads=1)
-    for (_, msg), (_, image), (_, edge), i in zip(disparities, found[("/stereo/disparity_image", "sensor_msgs/msg/Image")], found[("/stereo/edge", "sensor_msgs/msg/Image")], range(3)):
+    for i, ((_, msg), (_, image), (_, edge)) in enumerate(zip(disparities, found[DISPARITY_IMAGE], found[EDGE])):
         assert (msg.f, msg.t, msg.header.frame_id) == (pytest.approx(F_PX), pytest.approx(BASELINE_M), "left_optical")
         assert (edge.header.stamp.sec, edge.header.stamp.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
         expected, expected_edge = predictor.predict(*_pair(i))
@@ -118,7 +120,7 @@ def test_live_node_under_sim_time_gives_the_offline_stamps_and_maps(tmp_path, ti
     write_input_bag(source, "sqlite3")
     status, output = run_tool(tmp_path, source, tiny_weights)
     assert status == 0
-    offline = read_output(output)[("/stereo/disparity", "stereo_msgs/msg/DisparityImage")]
+    offline = read_output(output)[DISPARITY]
 
     rig = make_rig(use_sim_time=True)
     clock = rig.peer.create_publisher(Clock, "/clock", 10)

@@ -38,7 +38,8 @@ def test_install_layout(install):
 
 def test_the_installed_package_is_found_through_the_ament_index(install):
     code = "import edgestereo_ros, edgestereo_ros.qos as q; print(edgestereo_ros.__file__); print(q.fastdds_profile_path())"
-    result = subprocess.run(_sourced(install, f"{shlex.quote(sys.executable)} -c {shlex.quote(code)}"), capture_output=True, text=True, timeout=TIMEOUT_S, env=python_env(), cwd=install)
+    command = _sourced(install, f"{shlex.quote(sys.executable)} -c {shlex.quote(code)}")
+    result = subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT_S, env=python_env(), cwd=install)
     module, profile = result.stdout.split()
     assert module.startswith(str(install)) and profile.startswith(str(install)), result.stdout + result.stderr
 
