@@ -91,6 +91,12 @@ def _rgb8(pixels: np.ndarray, stamp, frame_id: str) -> Image:
     return msg
 
 
+def _keep_status(got: dict, array_msg: DiagnosticArray) -> None:
+    for status in array_msg.status:
+        if status.name == "edgestereo: edgestereo":
+            got["diagnostics"] = {kv.key: kv.value for kv in status.values}
+
+
 def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> tuple[np.ndarray, np.ndarray, list[float], dict]:
     """Publish the pair ``repeat`` times, each after the previous result came back.
 
@@ -106,7 +112,7 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
     subs = [
         node.create_subscription(DisparityImage, "disparity", lambda m: got.__setitem__("disparity", (time.time_ns(), m)), qos),
         node.create_subscription(Image, "edge", lambda m: got.__setitem__("edge", m), qos),
-        node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: got.__setitem__("diagnostics", m), 10),
+        node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: _keep_status(got, m), 10),
     ]
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -134,8 +140,8 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
             spin_until(lambda: "disparity" in got and "edge" in got, "disparity and edge maps")
             received_ns, disparity = got["disparity"]
             latencies.append((received_ns - now) / 1e6)
-        spin_until(lambda: "diagnostics" in got, "diagnostics")
-        values = {kv.key: kv.value for kv in got["diagnostics"].status[0].values}
+        spin_until(lambda: got.get("diagnostics", {}).get("pairs published") == str(repeat), "diagnostics report of every pair")
+        values = got["diagnostics"]
         disp = np.frombuffer(disparity.image.data, np.float32).reshape(disparity.image.height, disparity.image.width)
         edge_msg = got["edge"]
         edge = np.frombuffer(edge_msg.data, np.float32).reshape(edge_msg.height, edge_msg.width)

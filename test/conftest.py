@@ -171,15 +171,20 @@ class Rig:
         return status, {kv.key: kv.value for kv in status.values}
 
     def wait_status(self, predicate: Callable[[dict], bool], timeout: float = TIMEOUT_S):
-        """Wait for a diagnostics report whose values satisfy ``predicate``."""
+        """The first new diagnostics report whose values satisfy ``predicate``, as (status, values)."""
         start = len(self.messages("diagnostics"))
+        found = []
 
         def fresh_match() -> bool:
-            arrays = self.messages("diagnostics")[start:]
-            return any(predicate({kv.key: kv.value for kv in a.status[0].values}) for a in arrays)
+            for array_msg in self.messages("diagnostics")[start:]:
+                values = {kv.key: kv.value for kv in array_msg.status[0].values}
+                if predicate(values):
+                    found.append((array_msg.status[0], values))
+                    return True
+            return False
 
         assert self.wait_for(fresh_match, timeout), f"no diagnostics report matched; last: {self.status()}"
-        return self.status()
+        return found[0]
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -123,7 +123,7 @@ def test_bad_input_is_rejected_counted_and_the_next_pair_processed(make_rig, kin
     bad_left = image_msg(left[:48, :64], "rgb8", S) if make_bad is None else make_bad(left, S)
     rig.send_pair(S, bad_left, image_msg(right, "rgb8", S))
     status, values = rig.wait_status(lambda v: v.get("rejected inputs") == "1")
-    assert status.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+    assert status.level == DiagnosticStatus.ERROR  # nothing was published since the previous report
     assert reason in status.message and "/left/image_rect" in status.message
     rig.send_pair(2 * S, left, right)
     assert _count(rig, "disparity", 1)
