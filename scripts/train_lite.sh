@@ -5,7 +5,7 @@ set -euo pipefail
 out=${1:?usage: scripts/train_lite.sh OUT_DIR}
 py=${PYTHON:-python3}
 threads=${THREADS:-2}
-common=(--preset lite --out "$out" --threads "$threads" --workers 1 --crop 256 384 --seed 0)
+common=(--preset lite --out "$out" --threads "$threads" --workers 1 --crop 192 384 --seed 0)
 resume() { [ -f "$out/phase$1_last.pt" ] && echo --resume || true; }
 [ -f "$out/phase1.safetensors" ] || $py -m edgestereo_ros.cli train --phase 1 "${common[@]}" $(resume 1)
 [ -f "$out/phase2.safetensors" ] || $py -m edgestereo_ros.cli train --phase 2 --init "$out/phase1.safetensors" "${common[@]}" $(resume 2)

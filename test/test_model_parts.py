@@ -53,10 +53,12 @@ def test_correlation_gradcheck():
     assert torch.autograd.gradcheck(lambda a, b: correlation_1d(a, b, 3), (fl, fr))
 
 
-def test_soft_argmin_of_peaked_logits():
-    logits = torch.full((1, 41, 1, 1), -50.0)
+def test_soft_argmin_of_peaked_logits_ignores_displacements_outside_the_image():
+    logits = torch.full((1, 41, 1, 50), -50.0)
     logits[0, 12] = 50.0
-    assert soft_argmin(logits).item() == pytest.approx(12.0)
+    disp = soft_argmin(logits)[0, 0, 0]
+    torch.testing.assert_close(disp[12:], torch.full((38,), 12.0))
+    assert torch.all(disp[:12] <= torch.arange(12.0))  # x < 12: only d <= x can match
 
 
 def test_warp_recovers_left_from_shifted_right():

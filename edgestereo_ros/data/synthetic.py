@@ -26,10 +26,10 @@ HELD_OUT_SEED = 7_000_000  # scenes for evaluation during and after training; tr
 class SceneSettings:
     height: int = 256
     width: int = 384
-    max_disparity: tuple[float, float] = (12.0, 90.0)  # the scene's largest disparity is drawn from this range
-    layers: tuple[int, int] = (3, 10)
-    photo_probability: float = 0.6
-    textureless_probability: float = 0.08
+    max_disparity: tuple[float, float] = (8.0, 64.0)  # the scene's largest disparity is drawn from this range
+    layers: tuple[int, int] = (4, 12)
+    photo_probability: float = 0.7
+    textureless_probability: float = 0.05
     photometric: bool = True  # per-view gain, gamma, blur and noise
 
 
@@ -42,7 +42,7 @@ def _texture(rng: np.random.Generator, h: int, w: int, settings: SceneSettings) 
         return procedural_texture(rng, h, w)
     photos = photo_textures()
     photo = photos[rng.integers(len(photos))]
-    scale = rng.uniform(0.5, 2.0)
+    scale = rng.uniform(0.2, 1.0)  # shrink photos: natural scenes show fine detail at these sizes
     angle = rng.uniform(-30, 30)
     ph, pw = photo.shape[:2]
     matrix = cv2.getRotationMatrix2D((pw / 2, ph / 2), angle, scale)
@@ -57,8 +57,8 @@ def _shape_mask(rng: np.random.Generator, h: int, w: int, x_lo: int) -> np.ndarr
     """A random foreground silhouette (uint8 0/1) on an h x w canvas, centred right of ``x_lo``."""
     mask = np.zeros((h, w), np.uint8)
     cx, cy = rng.uniform(x_lo, w), rng.uniform(0, h)
-    size = rng.uniform(0.05, 0.4) * min(h, w - x_lo)
-    kind = rng.choice(["polygon", "polygon", "ellipse", "bar", "pole"])
+    size = rng.uniform(0.08, 0.5) * min(h, w - x_lo)
+    kind = rng.choice(["polygon", "polygon", "polygon", "ellipse", "ellipse", "bar", "pole"], p=[0.3, 0.15, 0.1, 0.15, 0.1, 0.1, 0.1])
     if kind == "polygon":
         n = rng.integers(3, 9)
         angles = np.sort(rng.uniform(0, 2 * np.pi, n))

@@ -36,12 +36,12 @@ def photo_textures() -> tuple[np.ndarray, ...]:
 def _fractal_noise(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
     img = np.zeros((h, w, 3), np.float32)
     amplitude, total = 1.0, 0.0
-    for octave in range(1, 7):
+    for octave in range(2, 8):
         cells = 2 ** octave
         small = rng.random((cells + 1, int(cells * w / h) + 2, 3), dtype=np.float32)
         img += amplitude * cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC)
         total += amplitude
-        amplitude *= rng.uniform(0.45, 0.8)
+        amplitude *= rng.uniform(0.6, 0.95)
     img /= total
     img = (img - img.min()) / max(float(img.max() - img.min()), 1e-6)
     return img
@@ -49,8 +49,9 @@ def _fractal_noise(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
 
 def procedural_texture(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
     """Fractal noise, stripes, checkers or a flat (textureless) colour; H x W x 3 uint8."""
-    kind = rng.choice(["noise", "noise", "stripes", "checkers", "flat"])
-    c0, c1 = rng.random(3), rng.random(3)
+    kind = rng.choice(["noise", "noise", "noise", "stripes", "checkers", "flat"])
+    c0 = rng.random(3)
+    c1 = np.clip(1.0 - c0 + rng.uniform(-0.2, 0.2, 3), 0, 1)  # contrasting colours
     if kind == "noise":
         img = _fractal_noise(rng, h, w)
         img = c0 * (1 - img) + c1 * img

@@ -29,7 +29,13 @@ def correlation_1d(feat_left: torch.Tensor, feat_right: torch.Tensor, max_displa
 
 
 def soft_argmin(logits: torch.Tensor) -> torch.Tensor:
-    """Expected displacement under softmax(logits) over dim 1: [B, D+1, H, W] -> [B, 1, H, W]."""
+    """Expected displacement under softmax(logits) over dim 1: [B, D+1, H, W] -> [B, 1, H, W].
+
+    Displacements d > x (the right pixel would lie outside the image) are left out.
+    """
+    d_max, w = logits.shape[1], logits.shape[-1]
+    outside = torch.arange(d_max, device=logits.device).view(-1, 1) > torch.arange(w, device=logits.device).view(1, -1)
+    logits = logits.masked_fill(outside.view(1, d_max, 1, w), float("-inf"))
     prob = torch.softmax(logits, dim=1)
     disp = torch.arange(logits.shape[1], dtype=logits.dtype, device=logits.device).view(1, -1, 1, 1)
     return (prob * disp).sum(dim=1, keepdim=True)

@@ -61,11 +61,7 @@ class EdgeStereo(nn.Module):
         self.reduce = conv_relu(c3, config.reduced_width)  # F_r^l
         self.edge_branch = HEDBeta(config.backbone, config.edge_side_width) if config.edge else None
         edge_ch = self.edge_branch.feature_channels if config.edge else 0
-        self.prior_logits = nn.Conv2d(d, d, 1) if config.cost_prior else None
-        if self.prior_logits is not None:
-            nn.init.zeros_(self.prior_logits.bias)
-            with torch.no_grad():
-                self.prior_logits.weight.copy_(torch.eye(d).view(d, d, 1, 1) * 10.0)
+        self.prior_logits = nn.Conv2d(d, d, 1, bias=False) if config.cost_prior else None
         prior_ch = 1 if config.cost_prior else 0
         self.mix = conv_relu(config.reduced_width + d + edge_ch + prior_ch, config.mixed_width, kernel=1)  # F_m
         self.context_pyramid = ContextPyramid(config.context_pyramid, config.mixed_width, config.context_width)
@@ -73,8 +69,24 @@ class EdgeStereo(nn.Module):
         skip_channels = list(config.encoder[::-1]) + [c2, c1]  # 1/64 .. 1/4, then 1/2, 1/1
         cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
         self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder)
+        self._init_weights()
         self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1), persistent=False)
+
+    def _init_weights(self) -> None:
+        """He initialisation for the ReLU convolutions (no pretrained backbone exists here); the
+        residual-pyramid outputs start at zero and the cost-prior logits at 10 x identity."""
+        outputs = {block.out for block in self.residual_pyramid.blocks}
+        for module in self.modules():
+            if isinstance(module, nn.Conv2d) and module not in outputs and module is not self.prior_logits:
+                nn.init.kaiming_normal_(module.weight, nonlinearity="relu")
+                nn.init.zeros_(module.bias)
+        if self.edge_branch is not None:
+            nn.init.constant_(self.edge_branch.fuse.weight, 0.2)
+        if self.prior_logits is not None:
+            d = self.prior_logits.in_channels
+            with torch.no_grad():
+                self.prior_logits.weight.copy_(torch.eye(d).view(d, d, 1, 1) * 10.0)
 
     def detect_edges(self, left: torch.Tensor) -> EdgeCues:
         """HED_beta alone on [B, 3, H, W] RGB in [0, 1] (training phase 1); H, W multiples of 64."""
