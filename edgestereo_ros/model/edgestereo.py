@@ -7,6 +7,10 @@ correlation volume through a 1x1 convolution is fed, resized, to F_m and to ever
 residual-pyramid scale, with its own L1 term. Trained from scratch on a CPU the plain design
 sits for hundreds of iterations on the "predict the mean disparity" plateau; this cue removes
 it. The ``paper`` preset leaves it off.
+
+Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
+holds cosine similarities. Without pretrained features, raw products of ReLU features track
+feature magnitude rather than similarity, and matching is not learned in a CPU budget.
 """
 from __future__ import annotations
 
@@ -105,7 +109,8 @@ class EdgeStereo(nn.Module):
         feats = self.backbone(torch.cat((left, right), dim=0))  # siamese: both views in one batch
         feats_left = type(feats)(*(f[:b] for f in feats))
         conv3_l, conv3_r = feats.conv3_3[:b], feats.conv3_3[b:]  # F^l, F^r [B, c3, H/4, W/4]
-        cost = correlation_1d(conv3_l, conv3_r, self.config.max_displacement)  # F_c [B, 41, H/4, W/4]
+        unit = F.normalize(feats.conv3_3, dim=1) * feats.conv3_3.shape[1] ** 0.5  # channel mean of products = cosine
+        cost = correlation_1d(unit[:b], unit[b:], self.config.max_displacement)  # F_c [B, 41, H/4, W/4]
         size_s4 = tuple(conv3_l.shape[-2:])
 
         edges: Optional[EdgeCues] = self.edge_branch(feats_left) if self.edge_branch is not None else None

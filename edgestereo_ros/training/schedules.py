@@ -28,9 +28,9 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
         3: PhaseRecipe(600_000, 2, 1e-4, "steps", (300_000, 500_000), 0.5),
     },
     "lite": {
-        1: PhaseRecipe(150, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
-        2: PhaseRecipe(2_400, 4, 1e-3, "cosine", warmup=100, decay_start=0.7, final_lr_fraction=0.2, smoothness_weight=0.1),
-        3: PhaseRecipe(1_200, 4, 2e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1),
+        1: PhaseRecipe(100, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
+        2: PhaseRecipe(1_500, 4, 1e-3, "cosine", warmup=100, decay_start=0.7, final_lr_fraction=0.2, smoothness_weight=0.1),
+        3: PhaseRecipe(800, 4, 2e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1),
     },
 }
 
