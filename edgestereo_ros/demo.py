@@ -27,6 +27,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 from stereo_msgs.msg import DisparityImage
 
+from .evaluation.metrics import disparity_metrics
 from .qos import fastdds_profile_path
 from .visualize import colorize_disparity, edge_to_png
 
@@ -164,7 +165,7 @@ def main(argv: Optional[list[str]] = None) -> int:
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(fastdds_profile_path()))
-    left, right, _ = stereo_motorcycle()
+    left, right, ground_truth = stereo_motorcycle()
     node = NodeProcess(args.weights, dict(os.environ))
     try:
         if not node.wait_ready(args.timeout):
@@ -178,7 +179,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         node.stop()
 
     args.out.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(args.out / "disparity.png"), colorize_disparity(disp))
+    pixel_disp = disp - MOTORCYCLE["doffs"]  # back to image-pixel disparity, the ground truth's convention
+    cv2.imwrite(str(args.out / "disparity.png"), cv2.cvtColor(colorize_disparity(pixel_disp), cv2.COLOR_RGB2BGR))
     cv2.imwrite(str(args.out / "edge.png"), edge_to_png(edge))
     steady = latencies[1:] or latencies
     print(f"Motorcycle (Middlebury 2014, {left.shape[1]}x{left.shape[0]}) through {NAMESPACE}/edgestereo over loopback DDS, "
@@ -187,6 +189,9 @@ def main(argv: Optional[list[str]] = None) -> int:
           f"node inference mean {values['inference ms mean']} ms")
     print(f"disparity {float(disp.min()):.1f}..{float(disp.max()):.1f} px as DisparityImage (pixel disparity + {MOTORCYCLE['doffs']} px, "
           f"cx_right - cx_left, so that Z = f*T/d)")
+    accuracy = disparity_metrics(pixel_disp, ground_truth)
+    print(f"accuracy against the Middlebury ground truth ({accuracy.valid_pixels} valid pixels): EPE {accuracy.epe:.2f} px, "
+          f"bad-1 {accuracy.bad1:.1f} %, bad-3 {accuracy.bad3:.1f} %; `edgestereo eval` compares with StereoSGBM")
     print(f"wrote {args.out / 'disparity.png'} and {args.out / 'edge.png'}")
     return 0
 

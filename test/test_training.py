@@ -83,10 +83,12 @@ def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
         rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == list(range(1, 7))
     assert rows[2]["eval_epe"] and float(rows[-1]["train_epe"]) > 0
+    with open(tmp_path / "run" / "phase2_log.csv", "a", newline="") as f:  # rows a killed run wrote after its checkpoint
+        csv.writer(f).writerows([[7, 2, 1.0, 1.0, 1e-3, 0.1, ""], [8, 2, 1.0, 1.0, 1e-3, 0.1, ""]])
     train_module.train_phase(make_args(tmp_path, init, iterations=9, resume=True))
     with open(tmp_path / "run" / "phase2_log.csv") as f:
         steps = [int(r["step"]) for r in csv.DictReader(f)]
-    assert steps == list(range(1, 10))  # continued from step 6, not restarted
+    assert steps == list(range(1, 10))  # continued from step 6, not restarted, no duplicate rows
     state = torch.load(tmp_path / "run" / "phase2_last.pt", weights_only=True)
     assert state["step"] == 9
 

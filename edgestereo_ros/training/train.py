@@ -111,6 +111,18 @@ def phase_loss(model: torch.nn.Module, net: EdgeStereo, batch: dict, phase: int,
     return loss, out.disparity
 
 
+LOG_COLUMNS = ["step", "phase", "loss", "train_epe", "lr", "sec_per_it", "eval_epe"]
+
+
+def _log_rows_until(path: Path, step: int) -> list[list[str]]:
+    """Rows of an existing CSV log up to ``step``: a resumed run rewrites what came after."""
+    if step == 0 or not path.exists():
+        return []
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))[1:]
+    return [row for row in rows if row and int(row[0]) <= step]
+
+
 def _batch_epe(pred: torch.Tensor, gt: torch.Tensor) -> float:
     mask = valid_mask(gt)
     return float((pred - gt).abs()[mask].mean()) if mask.any() else float("nan")
@@ -180,11 +192,11 @@ def train_phase(args) -> Path:
     data = training_pairs(args.dataset, args.seed * 1000 + ctx.rank * 100_003 + start, tuple(args.crop))
     loader = DataLoader(data, batch_size=batch_size, num_workers=args.workers, persistent_workers=args.workers > 0, shuffle=False)
     log_path = out_dir / f"phase{args.phase}_log.csv"
-    new_log = not log_path.exists() or start == 0
-    log_file = open(log_path, "w" if new_log else "a", newline="")
+    kept = _log_rows_until(log_path, start)
+    log_file = open(log_path, "w", newline="")
     log = csv.writer(log_file)
-    if new_log:
-        log.writerow(["step", "phase", "loss", "train_epe", "lr", "sec_per_it", "eval_epe"])
+    log.writerow(LOG_COLUMNS)
+    log.writerows(kept)
     bar = tqdm(total=iterations, initial=start, disable=not ctx.is_main, desc=f"phase {args.phase}", dynamic_ncols=True)
     running_loss, running_epe = None, None
     step, tick = start, time.perf_counter()
