@@ -1,0 +1,49 @@
+"""The weights shipped in the package: they load by default and they see depth in a real pair.
+
+Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on).
+The bar here is a baseline computed from the pair itself: the best constant disparity (the
+median of the ground truth). docs/MODEL.md records the full numbers beside StereoSGBM.
+"""
+import numpy as np
+import pytest
+import torch
+
+from edgestereo_ros.evaluation.metrics import disparity_metrics
+from edgestereo_ros.model import StereoPredictor
+from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
+
+torch.set_num_threads(2)
+
+
+@pytest.fixture(scope="module")
+def motorcycle_result():
+    from skimage.data import stereo_motorcycle
+
+    left, right, gt = stereo_motorcycle()
+    predictor = StereoPredictor.from_pretrained()
+    disp, edge = predictor.predict(left, right)
+    return predictor, gt, disp, edge
+
+
+def test_shipped_weights_are_the_default_and_small():
+    assert DEFAULT_WEIGHTS.is_file(), f"no weights shipped at {DEFAULT_WEIGHTS}"
+    assert DEFAULT_WEIGHTS.stat().st_size <= 20 * 1024 * 1024
+
+
+def test_default_predictor_is_lite_edgestereo(motorcycle_result):
+    predictor, _, disp, edge = motorcycle_result
+    assert predictor.model.config.preset == "lite" and predictor.model.config.edge
+    assert disp.shape == (500, 741) and edge.shape == (500, 741)
+    assert np.isfinite(disp).all() and disp.min() >= 0
+    assert 0.0 <= edge.min() and edge.max() <= 1.0
+
+
+def test_shipped_model_beats_the_best_constant_on_motorcycle(motorcycle_result):
+    _, gt, disp, _ = motorcycle_result
+    valid = np.isfinite(gt)
+    model = disparity_metrics(disp, gt)
+    constant = disparity_metrics(np.full_like(disp, np.median(gt[valid])), gt)
+    assert model.epe < 0.6 * constant.epe, (model, constant)
+    assert model.bad3 < constant.bad3, (model, constant)
+    # depth order: the floor near the camera (bottom rows) is nearer than the back wall (top rows)
+    assert np.median(disp[-60:]) > np.median(disp[:60]) + 10
