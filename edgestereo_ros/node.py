@@ -19,6 +19,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
+from rclpy._rclpy_pybind11 import InvalidHandle
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -34,7 +35,7 @@ from .model import StereoPredictor, WeightsError
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
 from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
 
-__all__ = ["EdgeStereoNode", "PARAMETERS", "main"]
+__all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 
 IMAGE_TOPICS = ("left/image_rect", "right/image_rect")
 INFO_TOPICS = ("left/camera_info", "right/camera_info")
@@ -269,6 +270,21 @@ class EdgeStereoNode(Node):
         super().destroy_node()
 
 
+class ResilientExecutor(MultiThreadedExecutor):
+    """A MultiThreadedExecutor that outlives a subscription destroyed while it builds its wait set.
+
+    ``input_qos: auto`` replaces a subscription from a timer callback when the publishers
+    change; the executor thread may be adding that subscription to a wait set at that moment
+    and then raises InvalidHandle. The next turn builds the wait set afresh.
+    """
+
+    def spin_once(self, timeout_sec: Optional[float] = None) -> None:
+        try:
+            super().spin_once(timeout_sec)
+        except InvalidHandle:
+            pass
+
+
 def main(args: Optional[list[str]] = None) -> int:
     rclpy.init(args=args)
     try:
@@ -280,7 +296,7 @@ def main(args: Optional[list[str]] = None) -> int:
     except KeyboardInterrupt:
         rclpy.try_shutdown()
         return 0
-    executor = MultiThreadedExecutor(num_threads=2)
+    executor = ResilientExecutor(num_threads=2)
     executor.add_node(node)
     try:
         executor.spin()

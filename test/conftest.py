@@ -29,7 +29,7 @@ import torch  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.context import Context  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from edgestereo_ros.node import ResilientExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
@@ -120,7 +120,7 @@ class Rig:
         for topic, msg_type in (("disparity", DisparityImage), ("disparity_image", Image), ("edge", Image)):
             self.peer.create_subscription(msg_type, topic, self._recorder(topic), out_qos)
         self.peer.create_subscription(DiagnosticArray, "/diagnostics", self._recorder("diagnostics"), 10)
-        self.executor = MultiThreadedExecutor(num_threads=3, context=context)
+        self.executor = ResilientExecutor(num_threads=3, context=context)
         self.executor.add_node(node)
         self.executor.add_node(self.peer)
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
