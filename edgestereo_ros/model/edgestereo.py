@@ -108,15 +108,14 @@ class EdgeStereo(nn.Module):
 
         feats = self.backbone(torch.cat((left, right), dim=0))  # siamese: both views in one batch
         feats_left = type(feats)(*(f[:b] for f in feats))
-        conv3_l, conv3_r = feats.conv3_3[:b], feats.conv3_3[b:]  # F^l, F^r [B, c3, H/4, W/4]
         unit = F.normalize(feats.conv3_3, dim=1) * feats.conv3_3.shape[1] ** 0.5  # channel mean of products = cosine
         cost = correlation_1d(unit[:b], unit[b:], self.config.max_displacement)  # F_c [B, 41, H/4, W/4]
-        size_s4 = tuple(conv3_l.shape[-2:])
+        size_s4 = tuple(feats_left.conv3_3.shape[-2:])
 
         edges: Optional[EdgeCues] = self.edge_branch(feats_left) if self.edge_branch is not None else None
         prior_s4 = soft_argmin(self.prior_logits(cost)) if self.prior_logits is not None else None
 
-        mixed_inputs = [self.reduce(conv3_l), cost]
+        mixed_inputs = [self.reduce(feats_left.conv3_3), cost]  # F_r^l, F_c
         if edges is not None:
             mixed_inputs.append(edges.feature(size_s4))
         if prior_s4 is not None:
