@@ -7,6 +7,9 @@
     weights: ""
     # torch intra-op threads, 0..256; 0 = torch's default (one per physical core). Read-only.
     num_threads: 0
+    # How torch runs the network: trace (a TorchScript graph per image size, traced on the
+    # first pair: that pair takes a few seconds) or eager (plain PyTorch). Read-only.
+    backend: trace
     # Network input size / image size: 0.0 = the weights' own default, else 0.1..1.0.
     inference_scale: 0.0
     # Publish the edge probability map on 'edge'.

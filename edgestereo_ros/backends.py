@@ -13,7 +13,7 @@ from torch import nn
 
 from .model import EdgeStereo, StereoOutput, StereoPredictor
 
-__all__ = ["Backend", "BACKENDS", "TracedEdgeStereo", "CompiledEdgeStereo", "make_predictor"]
+__all__ = ["Backend", "BACKENDS", "NODE_BACKENDS", "TracedEdgeStereo", "CompiledEdgeStereo", "make_predictor", "load_predictor"]
 
 PROFILING_RUNS = 2  # TorchScript optimises a graph after it has seen it run
 
@@ -97,3 +97,12 @@ def make_predictor(backend: str, model: EdgeStereo, num_threads: Optional[int] =
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     return StereoPredictor(BACKENDS[backend].wrap(model.eval()), num_threads=num_threads, inference_scale=inference_scale, source=source)
+
+
+NODE_BACKENDS = ("trace", "eager")  # what the node offers: torch.compile needs minutes and a C++ compiler per size
+
+
+def load_predictor(backend: str, weights: Optional[str] = None, num_threads: Optional[int] = None, inference_scale: Optional[float] = None) -> StereoPredictor:
+    """``StereoPredictor.from_pretrained`` (``weights`` None = the shipped default) run through ``backend``."""
+    loaded = StereoPredictor.from_pretrained(weights, num_threads=num_threads, inference_scale=inference_scale)
+    return make_predictor(backend, loaded.model, inference_scale=loaded.inference_scale, source=loaded.source)

@@ -54,7 +54,7 @@ def _names(text: str) -> list[str]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from .backends import BACKENDS
+    from .backends import BACKENDS, NODE_BACKENDS
 
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="writes DIR/bench.md and DIR/bench.json (DIR/e2e.* with --e2e)")
     parser.add_argument("--threads", type=int, default=2, metavar="N", help="torch and OpenCV threads (default 2)")
@@ -73,6 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--e2e-warmup", type=float, default=5.0, metavar="S", help="--e2e: seconds fed before measuring (default 5)")
     parser.add_argument("--rate", type=float, default=30.0, metavar="HZ", help="--e2e: input pair rate (default 30)")
     parser.add_argument("--e2e-size", type=_size, default=(640, 480), metavar="WxH", help="--e2e: rgb8 input size (default 640x480)")
+    parser.add_argument("--e2e-backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"--e2e: the node's backend parameter (default {NODE_BACKENDS[0]})")
+    parser.add_argument("--e2e-scale", type=float, default=0.0, metavar="S", help="--e2e: the node's inference_scale (default 0.0 = the weights' own)")
     parser.add_argument("--input-qos", choices=("reliable", "sensor_data"), default="reliable", help="--e2e: QoS of the fed topics (default reliable)")
 
 
@@ -532,7 +534,8 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         weights, label = _e2e_weights(args.weights, Path(tmp))
         records_path, log_path = Path(tmp) / "node_timing.json", Path(tmp) / "node.log"
         command = [sys.executable, "-m", "edgestereo_ros.benchmark", "node", str(records_path),
-                   "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}"]
+                   "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}",
+                   "-p", f"backend:={args.e2e_backend}", "-p", f"inference_scale:={float(args.e2e_scale)}"]
         with open(log_path, "wb") as log_file:
             child = subprocess.Popen(command, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdout=log_file, stderr=subprocess.STDOUT)
         executor = None
@@ -569,6 +572,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         "config": {
             "size": list(args.e2e_size), "encoding": "rgb8", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
             "weights": label, "random_init": label == RANDOM_INIT, "threads": args.threads, "input_qos": args.input_qos,
+            "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None,
             "ros_domain_id": domain, "fastdds_profile": profile.name, "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
         },
         "pairs_sent": len(sent), "outputs": len(outputs), "not_published": len(sent) - len(outputs),
@@ -604,7 +608,8 @@ def e2e_markdown(report: dict) -> str:
         f"Machine: {_machine_line(report['machine'])}.",
         f"Input: Motorcycle resized to {config['size'][0]}x{config['size'][1]} {config['encoding']}, left/right image_rect and camera_info "
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
-        f"weights {config['weights']}; {config['threads']} threads; Fast DDS profile {config['fastdds_profile']}.", "",
+        f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}; "
+        f"{config['threads']} threads; Fast DDS profile {config['fastdds_profile']}.", "",
         "| measure | value | target (issue 5) |", "|---|---:|---|",
         *(f"| {name} | {value} | {target} |" for name, value, target in rows),
     ]

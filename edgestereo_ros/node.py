@@ -29,9 +29,10 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
+from .backends import NODE_BACKENDS, load_predictor
 from .conversions import MAX_IMAGE_PIXELS, ImageError, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
 from .diagnostics import DiagnosticsReporter, NodeStats, Throttle
-from .model import StereoPredictor, WeightsError
+from .model import WeightsError
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
 from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
 
@@ -55,6 +56,10 @@ class Spec(NamedTuple):
 PARAMETERS: dict[str, Spec] = {
     "weights": Spec("", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True),
     "num_threads": Spec(0, "torch intra-op threads; 0 = torch's default", 0, 256, read_only=True),
+    "backend": Spec(
+        "trace", "how torch runs the network: trace = a TorchScript graph per image size, traced on the first pair; eager = plain PyTorch",
+        read_only=True, constraints=f"one of {', '.join(NODE_BACKENDS)}",
+    ),
     "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_image_pixels": Spec(MAX_IMAGE_PIXELS, "larger images are rejected (width x height)", 1, 1_000_000_000),
@@ -79,6 +84,8 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
     for parameter in parameters:
         if parameter.name == "inference_scale" and 0.0 < parameter.value < 0.1:
             return SetParametersResult(successful=False, reason=f"inference_scale must be 0.0 (weights default) or in [0.1, 1.0], got {parameter.value}")
+        if parameter.name == "backend" and parameter.value not in NODE_BACKENDS:
+            return SetParametersResult(successful=False, reason=f"backend must be one of {', '.join(NODE_BACKENDS)}, got '{parameter.value}'")
         if parameter.name == "input_qos" and parameter.value not in INPUT_QOS_MODES:
             return SetParametersResult(successful=False, reason=f"input_qos must be one of {', '.join(INPUT_QOS_MODES)}, got '{parameter.value}'")
     return SetParametersResult(successful=True)
@@ -107,8 +114,8 @@ class EdgeStereoNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
 
-        self.predictor = StereoPredictor.from_pretrained(
-            p["weights"], num_threads=p["num_threads"] or None, inference_scale=p["inference_scale"] or None,
+        self.predictor = load_predictor(
+            p["backend"], p["weights"] or None, num_threads=p["num_threads"] or None, inference_scale=p["inference_scale"] or None,
         )
         self.publish_edge = p["publish_edge"]
         self.max_image_pixels = p["max_image_pixels"]
@@ -145,7 +152,7 @@ class EdgeStereoNode(Node):
         self._worker = threading.Thread(target=self._run_worker, name="edgestereo-inference", daemon=True)
         self._worker.start()
         self.get_logger().info(
-            f"ready: {self.predictor.name} from {self.predictor.source}, inference at {self.predictor.inference_scale:g} x image size, "
+            f"ready: {self.predictor.name} from {self.predictor.source} ({p['backend']} backend), inference at {self.predictor.inference_scale:g} x image size, "
             f"{torch.get_num_threads()} threads; waiting for {self._names[IMAGE_TOPICS[0]]} and {self._names[IMAGE_TOPICS[1]]}"
         )
 

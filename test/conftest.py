@@ -108,6 +108,7 @@ class Rig:
 
     def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None, namespace: str = "") -> None:
         self.node = node
+        self.closed = False
         self.peer = rclpy.create_node("edgestereo_test_peer", namespace=namespace, context=context)
         qos = qos or QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_left = self.peer.create_publisher(Image, "left/image_rect", qos)
@@ -187,6 +188,10 @@ class Rig:
         return found[0]
 
     def close(self) -> None:
+        """Stop both nodes; a second call does nothing."""
+        if self.closed:
+            return
+        self.closed = True
         self.executor.shutdown()
         self._thread.join(timeout=10)
         self.node.destroy_node()

@@ -18,6 +18,7 @@ from sensor_msgs.msg import Image
 from stereo_msgs.msg import DisparityImage
 
 from edgestereo_ros.model import WeightsError
+from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.node import PARAMETERS, EdgeStereoNode
 
 KEYS = ["input rate Hz", "output rate Hz", "inference ms mean", "inference ms p95", "latency ms p95", "dropped pairs",
@@ -61,6 +62,20 @@ def test_pair_in_outputs_out(make_rig):
     assert list(values)[: len(KEYS)] == KEYS
     assert (values["threads"], values["inference size"], values["left frames"], values["right frames"]) == ("1", "480x360", "1", "1")
     assert values["model"].startswith("lite") and float(values["inference ms mean"]) > 0
+
+
+def test_trace_and_eager_backends_publish_the_same_disparity(make_rig):
+    left, right = random_pair()
+    maps = []
+    for backend in ("trace", "eager"):
+        rig = make_rig(weights=DEFAULT_WEIGHTS, backend=backend)
+        rig.send_pair(1_700_000_000 * S, left, right)
+        assert _count(rig, "disparity_image", 1)
+        msg = rig.messages("disparity_image")[0]
+        maps.append(np.frombuffer(msg.data, np.float32).reshape(msg.height, msg.width))
+        rig.close()
+    assert maps[0].std() > 0
+    np.testing.assert_allclose(maps[0], maps[1], atol=1e-3)
 
 
 def test_without_camera_info_f_and_t_are_zero_and_diagnostics_warn(make_rig):
@@ -199,6 +214,8 @@ def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
 def test_invalid_startup_values_name_the_parameter(context, tiny_weights):
     with pytest.raises(InvalidParameterValueException, match="input_qos must be one of auto, sensor_data, reliable, system_default"):
         EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("input_qos", value="fast")])
+    with pytest.raises(InvalidParameterValueException, match="backend must be one of trace, eager, got 'compile'"):
+        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("backend", value="compile")])
     with pytest.raises(InvalidParameterValueException, match="num_threads out of range"):
         EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("num_threads", value=-1)])
 

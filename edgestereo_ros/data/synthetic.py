@@ -1,11 +1,14 @@
 """Layered synthetic stereo scenes (FlyingThings-like, 2.5-D) generated on the fly.
 
-A slanted background plane and several foreground layers (polygons, ellipses, thin bars and
-poles, shapes with holes), each with its own planar disparity d = a + b*x + c*y, are drawn back
-to front in both views, so occlusions in the right view are correct. Every layer is textured
-in left-view coordinates; the right view samples it at x_l = (x_r + a + c*y) / (1 - b), the
-exact inverse of x_r = x_l - d(x_l, y). Each sample gives left, right, dense disparity and an
-edge label on object and depth boundaries. Deterministic by (seed, index).
+A slanted background plane, often a ground plane below a horizon (disparity rising towards the
+bottom of the image, as in indoor and driving scenes), and several foreground layers (polygons,
+ellipses, thin bars and poles, shapes with holes), each with its own planar disparity
+d = a + b*x + c*y, some strongly slanted. Layers are composited per pixel by disparity (the
+nearer surface wins) in both views, so occlusions in the right view are correct even where
+planes intersect. Every layer is textured, with its own shading ramp, in left-view
+coordinates; the right view samples it at x_l = (x_r + a + c*y) / (1 - b), the exact inverse
+of x_r = x_l - d(x_l, y). Each sample gives left, right, dense disparity and an edge label on
+object and depth boundaries. Deterministic by (seed, index).
 """
 from __future__ import annotations
 
@@ -26,8 +29,10 @@ HELD_OUT_SEED = 7_000_000  # scenes for evaluation during and after training; tr
 class SceneSettings:
     height: int = 256
     width: int = 384
-    max_disparity: tuple[float, float] = (8.0, 64.0)  # the scene's largest disparity is drawn from this range
+    max_disparity: tuple[float, float] = (10.0, 80.0)  # the scene's largest disparity is drawn from this range
     layers: tuple[int, int] = (4, 12)
+    ground_probability: float = 0.5  # a ground plane below a horizon, rising to near d_max at the bottom
+    strong_slant_probability: float = 0.3  # foreground planes whose disparity changes by up to d across the image
     photo_probability: float = 0.7
     textureless_probability: float = 0.05
     photometric: bool = True  # per-view gain, gamma, blur and noise
@@ -88,11 +93,39 @@ def _plane(rng: np.random.Generator, d_center: float, h: int, w: int, slope: flo
     return a, b, c
 
 
+def _ramp(rng: np.random.Generator, h: int, w: int, strength: float) -> np.ndarray:
+    """A smooth H x W gain field 1 + gx*x + gy*y with |gx|, |gy| <= ``strength`` over the image."""
+    gx, gy = rng.uniform(-strength, strength, 2)
+    return (1.0 + gx * (np.arange(w, dtype=np.float32)[None] / w - 0.5) + gy * (np.arange(h, dtype=np.float32)[:, None] / h - 0.5)).astype(np.float32)
+
+
+def _shade(rng: np.random.Generator, tex: np.ndarray) -> np.ndarray:
+    """A surface's own lighting: a gain ramp over its texture, the same in both views."""
+    if rng.random() < 0.5:
+        return tex
+    gain = _ramp(rng, *tex.shape[:2], 0.6)[..., None]
+    return np.clip(tex.astype(np.float32) * gain, 0, 255).astype(np.uint8)
+
+
+def _ground_plane(rng: np.random.Generator, wall: tuple[float, float, float], d_max: float, h: int, w: int) -> tuple[float, float, float]:
+    """A ground plane meeting the background at a horizon row and nearest at the bottom edge."""
+    a0, b0, c0 = wall
+    y_horizon = rng.uniform(0.2, 0.7) * h
+    x_mid = w / 2
+    d_horizon = a0 + b0 * x_mid + c0 * y_horizon
+    d_bottom = max(d_horizon + 1.0, rng.uniform(0.6, 1.0) * d_max)
+    c = (d_bottom - d_horizon) / (h - y_horizon)
+    b = b0 + rng.uniform(-0.15, 0.15) * d_bottom / w  # a slightly turned horizon
+    a = d_horizon - b * x_mid - c * y_horizon
+    return a, b, c
+
+
 def _photometric(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """Per-view gain, gamma, colour shift, blur and noise (the views differ)."""
     img = image.astype(np.float32) / 255.0
     img = img ** rng.uniform(0.8, 1.25)
     img = img * rng.uniform(0.8, 1.2) * rng.uniform(0.95, 1.05, 3) + rng.uniform(-0.05, 0.05)
+    img = img * _ramp(rng, *img.shape[:2], 0.1)[..., None]  # uneven exposure across the view
     if rng.random() < 0.3:
         img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.3, 1.2))
     img = img + rng.normal(0, rng.uniform(0, 0.02), img.shape).astype(np.float32)
@@ -114,18 +147,27 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
     n_layers = int(rng.integers(settings.layers[0], settings.layers[1] + 1))
     background = rng.uniform(0.05, 0.6) * d_max
     depths = np.sort(rng.uniform(background, d_max, n_layers))
+    planes = [_plane(rng, max(background, 0.5), h, cw, slope=0.6)]
+    masks = [np.ones((h, cw), np.uint8)]
+    if rng.random() < settings.ground_probability:
+        planes.append(_ground_plane(rng, planes[0], d_max, h, cw))
+        masks.append(None)  # everywhere: the disparity test keeps it below its horizon
+    for d_center in depths:
+        slope = 1.0 if rng.random() < settings.strong_slant_probability else 0.3
+        planes.append(_plane(rng, max(d_center, 0.5), h, cw, slope=slope))
+        masks.append(_shape_mask(rng, h, cw, x_lo=0))
 
     left = np.zeros((h, cw, 3), np.uint8)
     right = np.zeros((h, w, 3), np.uint8)
     label_right = np.zeros((h, w), np.int16)
-    disp_left = np.zeros((h, cw), np.float32)
+    disp_right = np.full((h, w), -1.0, np.float32)  # z-buffers: the larger disparity is nearer
+    disp_left = np.full((h, cw), -1.0, np.float32)
     label = np.zeros((h, cw), np.int16)
-    for layer, d_center in enumerate([background, *depths]):
-        a, b, c = _plane(rng, max(d_center, 0.5), h, cw, slope=0.3 if layer else 0.6)
-        tex = _texture(rng, h, cw, settings)
-        mask = np.ones((h, cw), np.uint8) if layer == 0 else _shape_mask(rng, h, cw, x_lo=0)
-        d_plane = np.maximum(a + b * xs + c * ys, 0.0)
-        on = mask.astype(bool)
+    for layer, ((a, b, c), mask) in enumerate(zip(planes, masks)):
+        tex = _shade(rng, _texture(rng, h, cw, settings))
+        mask = np.ones((h, cw), np.uint8) if mask is None else mask
+        d_plane = a + b * xs + c * ys
+        on = mask.astype(bool) & (d_plane > 0) & (d_plane > disp_left)
         left[on] = tex[on]
         disp_left[on] = d_plane[on]
         label[on] = layer
@@ -133,7 +175,10 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
         map_y = ys[:, :w]
         tex_r = cv2.remap(tex, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
         mask_r = cv2.remap(mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+        d_seen = map_x - xr  # the plane's disparity at the left pixel this right pixel sees
+        mask_r &= (d_seen > 0) & (d_seen > disp_right)
         right[mask_r] = tex_r[mask_r]
+        disp_right[mask_r] = d_seen[mask_r]
         label_right[mask_r] = layer
 
     left, disp_left, label = left[:, :w], disp_left[:, :w], label[:, :w]

@@ -2,6 +2,11 @@
 
 Song et al., EdgeStereo, Sec. 3.1 and 4.1: the correlation of FlowNet restricted to the
 epipolar line, max displacement 40 at 1/4 resolution.
+
+Each image row is one matrix product: for a tile of ``TILE`` left pixels, the products with
+every right pixel they can match (the tile shifted by 0..D) come from one batched matmul over
+all rows, and the band x - d is gathered from it. On a CPU this runs at matmul speed instead
+of D + 1 elementwise passes over the features.
 """
 from __future__ import annotations
 
@@ -9,23 +14,33 @@ import torch
 
 __all__ = ["correlation_1d", "soft_argmin"]
 
+TILE = 64  # left pixels per batched matmul; each computes TILE x (TILE + D) products per row
+
 
 def correlation_1d(feat_left: torch.Tensor, feat_right: torch.Tensor, max_displacement: int) -> torch.Tensor:
     """Cost volume c[b, d, y, x] = mean_c  f_l[b, c, y, x] * f_r[b, c, y, x - d], d = 0..D.
 
     Zero where x < d (the right pixel would lie outside the image).
-    Shapes: [B, C, H, W] x2 -> [B, D + 1, H, W].
+    Shapes: [B, C, H, W] x2 -> [B, D + 1, H, W] (channels_last in memory).
     """
     if feat_left.shape != feat_right.shape:
         raise ValueError(f"correlation_1d needs equal shapes, got {tuple(feat_left.shape)} and {tuple(feat_right.shape)}")
     b, c, h, w = feat_left.shape
-    volume = feat_left.new_zeros(b, max_displacement + 1, h, w)
-    for d in range(min(max_displacement + 1, w)):
-        if d == 0:
-            volume[:, 0] = (feat_left * feat_right).mean(dim=1)
-        else:
-            volume[:, d, :, d:] = (feat_left[..., d:] * feat_right[..., :-d]).mean(dim=1)
-    return volume
+    d_count = max_displacement + 1
+    rows_left = feat_left.permute(0, 2, 3, 1).reshape(b * h, w, c)  # [N, W, C], N = B*H rows
+    rows_right = feat_right.permute(0, 2, 1, 3).reshape(b * h, c, w)  # [N, C, W]
+    shifts = torch.arange(d_count, device=feat_left.device)
+    tiles = []
+    for x0 in range(0, w, TILE):
+        x1 = min(x0 + TILE, w)
+        r0 = max(x0 - max_displacement, 0)
+        products = torch.bmm(rows_left[:, x0:x1], rows_right[:, :, r0:x1]) / c  # [N, x1-x0, x1-r0]
+        x_right = torch.arange(x0, x1, device=feat_left.device).view(-1, 1) - shifts.view(1, -1)  # [T, D+1]
+        inside = x_right >= 0
+        index = (x_right.clamp(min=0) - r0).clamp(min=0).expand(b * h, -1, -1)
+        tiles.append(products.gather(2, index) * inside)
+    volume = torch.cat(tiles, dim=1) if len(tiles) > 1 else tiles[0]  # [N, W, D+1]
+    return volume.view(b, h, w, d_count).permute(0, 3, 1, 2)
 
 
 def soft_argmin(logits: torch.Tensor) -> torch.Tensor:

@@ -8,7 +8,8 @@ upsampled side features, concatenated, are the edge feature F_e; the side maps a
 
 F_e is consumed at many scales (1/4 for F_m, every residual-pyramid scale); ``EdgeCues.feature``
 resizes each side feature straight from its own resolution to the requested one instead of
-materialising the full-size concatenation first.
+materialising the full-size concatenation first, and hands back the parts, so each consumer
+concatenates them once together with its other inputs.
 """
 from __future__ import annotations
 
@@ -28,16 +29,16 @@ class EdgeCues:
         self.side_features = side_features  # five maps at 1, 1/2, 1/4, 1/8, 1/16
         self.side_logits = side_logits  # five [B, 1, H, W] logits at full size
         self.fused_logits = fused_logits  # [B, 1, H, W]
-        self._features: dict[tuple[int, int], torch.Tensor] = {}
+        self._features: dict[tuple[int, int], list[torch.Tensor]] = {}
 
     @property
     def probability(self) -> torch.Tensor:
         return torch.sigmoid(self.fused_logits)
 
-    def feature(self, size: tuple[int, int]) -> torch.Tensor:
-        """F_e at ``size``: the five side features resized and concatenated (computed once per size)."""
+    def feature(self, size: tuple[int, int]) -> list[torch.Tensor]:
+        """F_e at ``size`` as its five resized side features, in channel order (computed once per size)."""
         if size not in self._features:
-            self._features[size] = torch.cat([resize(f, size) for f in self.side_features], dim=1)
+            self._features[size] = [resize(f, size) for f in self.side_features]
         return self._features[size]
 
     def edge_map(self, size: tuple[int, int]) -> torch.Tensor:

@@ -117,20 +117,20 @@ class EdgeStereo(nn.Module):
 
         mixed_inputs = [self.reduce(feats_left.conv3_3), cost]  # F_r^l, F_c
         if edges is not None:
-            mixed_inputs.append(edges.feature(size_s4))
+            mixed_inputs += edges.feature(size_s4)
         if prior_s4 is not None:
             mixed_inputs.append(prior_s4)
         scene_prior = self.context_pyramid(self.mix(torch.cat(mixed_inputs, dim=1)))
 
         skips = self.encoder(scene_prior)[::-1] + [feats_left.conv2_2, feats_left.conv1_2]
 
-        def cues(size: tuple[int, int]) -> Optional[torch.Tensor]:
+        def cues(size: tuple[int, int]) -> list[torch.Tensor]:
             parts = []
             if edges is not None:
-                parts += [edges.feature(size), edges.edge_map(size)]
+                parts += [*edges.feature(size), edges.edge_map(size)]
             if prior_s4 is not None:
                 parts.append(resize_disparity(prior_s4, size))
-            return torch.cat(parts, dim=1) if parts else None
+            return parts
 
         left_pyr, right_pyr = [left], [right]
         for _ in range(SCALES - 1):

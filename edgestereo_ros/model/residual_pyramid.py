@@ -82,14 +82,11 @@ class ResidualPyramid(nn.Module):
 
     def forward(self, skips: list[torch.Tensor], cues, left_pyramid: list[torch.Tensor], right_pyramid: list[torch.Tensor]) -> list[torch.Tensor]:
         """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to 1/1; ``cues(size)``
-        returns the per-scale cue tensor (or None)."""
+        returns the per-scale cue tensors (possibly none), concatenated here with the rest."""
         disparities: list[torch.Tensor] = []
         for i, (block, skip) in enumerate(zip(self.blocks, skips)):
             size = tuple(skip.shape[-2:])
-            inputs = [skip]
-            extra = cues(size)
-            if extra is not None:
-                inputs.append(extra)
+            inputs = [skip, *cues(size)]
             if i == 0:
                 disparities.append(block(torch.cat(inputs, dim=1)))
                 continue

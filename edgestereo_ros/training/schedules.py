@@ -19,6 +19,7 @@ class PhaseRecipe:
     decay_start: float = 0.6  # cosine: fraction of iterations after which the decay begins
     final_lr_fraction: float = 0.05
     smoothness_weight: float = 0.0  # lambda_ds
+    edge_weight: float = 0.0  # phase 3: weight of the edge loss kept beside L1 (0 in the paper)
 
 
 RECIPES: dict[str, dict[int, PhaseRecipe]] = {
@@ -30,7 +31,7 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
     "lite": {
         1: PhaseRecipe(100, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
         2: PhaseRecipe(3_000, 4, 1e-3, "cosine", warmup=100, decay_start=0.7, final_lr_fraction=0.2, smoothness_weight=0.1),
-        3: PhaseRecipe(1_500, 4, 2e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1),
+        3: PhaseRecipe(1_500, 4, 2e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1, edge_weight=0.5),
     },
 }
 

@@ -55,6 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint-every", type=int, default=250)
     parser.add_argument("--eval-every", type=int, default=500)
     parser.add_argument("--grad-clip", type=float, default=1.0)
+    parser.add_argument("--edge-loss-weight", type=float, help="phase 3: weight of the edge loss beside L1 (recipe default; the paper uses none)")
 
 
 def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
@@ -95,8 +96,13 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
     return [p for p in model.parameters() if p.requires_grad]
 
 
-def phase_loss(model: torch.nn.Module, net: EdgeStereo, batch: dict, phase: int, smoothness_weight: float) -> tuple[torch.Tensor, torch.Tensor | None]:
-    """Loss of one batch and the full-size disparity prediction (None in phase 1)."""
+def phase_loss(
+    model: torch.nn.Module, net: EdgeStereo, batch: dict, phase: int, smoothness_weight: float, edge_weight: float = 0.0
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Loss of one batch and the full-size disparity prediction (None in phase 1).
+
+    ``edge_weight`` (phase 3 only) keeps the class-balanced edge loss beside L1, a deviation
+    from Sec. 3.5 that keeps the published edge map sharp while the shared layers move."""
     if phase == 1:
         label = batch["edge"]
         edges = net.detect_edges(batch["left"])
@@ -108,6 +114,8 @@ def phase_loss(model: torch.nn.Module, net: EdgeStereo, batch: dict, phase: int,
     if out.cost_prior is not None:
         prior = resize_disparity(out.cost_prior, tuple(out.disparities[-1].shape[-2:]))[..., : gt.shape[-2], : gt.shape[-1]]
         loss = loss + COST_PRIOR_WEIGHT * masked_l1(prior, gt)
+    if phase == 3 and edge_weight > 0 and out.edge_logits is not None and "edge" in batch:
+        loss = loss + edge_weight * edge_supervision(out.edge_logits, batch["edge"])
     return loss, out.disparity
 
 
@@ -170,6 +178,7 @@ def train_phase(args) -> Path:
     iterations = args.iterations or recipe.iterations
     batch_size = args.batch_size or recipe.batch_size
     base_lr = args.lr or recipe.lr
+    edge_weight = recipe.edge_weight if args.edge_loss_weight is None else args.edge_loss_weight
     torch.manual_seed(args.seed + ctx.rank)
     out_dir: Path = args.out
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -208,7 +217,7 @@ def train_phase(args) -> Path:
             lr = learning_rate(recipe, step, iterations, base_lr)
             for group in optimizer.param_groups:
                 group["lr"] = lr
-            loss, pred = phase_loss(model, net, batch, args.phase, recipe.smoothness_weight)
+            loss, pred = phase_loss(model, net, batch, args.phase, recipe.smoothness_weight, edge_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if args.grad_clip > 0:
