@@ -118,3 +118,28 @@ def test_torchrun_two_cpu_processes_with_gloo(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     model, meta = load_weights(tmp_path / "ddp" / "phase3.safetensors")
     assert meta["iterations"] == "3"
+
+
+def test_warm_start_copies_matching_tensors_and_keeps_the_rest(tmp_path):
+    torch.manual_seed(0)
+    source = save_weights(tiny_model(), tmp_path / "narrow.safetensors")
+    wider = tiny_model(decoder=(8, 8, 8, 8, 16, 4, 4))
+    before = {k: v.clone() for k, v in wider.state_dict().items()}
+    fresh = train_module.warm_start(wider, source)
+    assert fresh and all(name.startswith("residual_pyramid.blocks.4.") for name in fresh)
+    narrow = load_weights(source)[0].state_dict()
+    for name, tensor in wider.state_dict().items():
+        torch.testing.assert_close(tensor, before[name] if name in fresh else narrow[name])
+
+
+def test_phase_3_keeps_an_edge_loss_when_asked():
+    torch.manual_seed(0)
+    model = tiny_model().train()
+    set_trainable(model, 3, freeze_backbone=False)
+    batch = batch_of(2)
+    plain, _ = phase_loss(model, model, batch, 3, smoothness_weight=0.0)
+    with_edge, _ = phase_loss(model, model, batch, 3, smoothness_weight=0.0, edge_weight=0.5)
+    assert with_edge > plain
+    with_edge.backward()
+    assert model.edge_branch.fuse.weight.grad.abs().sum() > 0
+    assert RECIPES["lite"][3].edge_weight > 0 and RECIPES["paper"][3].edge_weight == 0

@@ -29,7 +29,7 @@ class EdgeStereoConfig:
     context_pyramid: str = "P-2_4_8_16"
     context_width: int = 8
     encoder: tuple[int, int, int, int, int] = (32, 48, 64, 96, 128)
-    decoder: tuple[int, int, int, int, int, int, int] = (64, 48, 32, 24, 16, 8, 6)
+    decoder: tuple[int, int, int, int, int, int, int] = (64, 48, 32, 24, 32, 12, 4)
     max_displacement: int = 40
     cost_prior: bool = True
     inference_scale: float = 0.75
@@ -75,6 +75,8 @@ PRESETS: dict[str, EdgeStereoConfig] = {
         inference_scale=1.0,
     ),
     # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size).
+    # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most;
+    # the full-size estimation block is the narrowest (at 6 channels it refined nothing).
     "lite": EdgeStereoConfig(),
 }
 

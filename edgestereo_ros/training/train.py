@@ -28,7 +28,7 @@ from .data import synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
 from .schedules import RECIPES, learning_rate
 
-__all__ = ["add_arguments", "run", "train_phase", "phase_loss", "load_vgg16_backbone", "COST_PRIOR_WEIGHT"]
+__all__ = ["add_arguments", "run", "train_phase", "phase_loss", "load_vgg16_backbone", "warm_start", "COST_PRIOR_WEIGHT"]
 
 COST_PRIOR_WEIGHT = 0.5  # L1 weight of the soft-argmin cost prior (deviation, see model/edgestereo.py)
 
@@ -39,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-edge", action="store_true", help="train CP-RPN (no edge branch; phases 2-3 only)")
     parser.add_argument("--context-pyramid", default="P-2_4_8_16")
     parser.add_argument("--init", type=Path, help="weights (.safetensors) or checkpoint (.pt) of the previous phase")
+    parser.add_argument("--warm-start", type=Path, metavar="FILE",
+                        help="weights (.safetensors) or checkpoint (.pt) of another configuration: tensors whose name and shape match are copied into a new --preset network, the rest keep their initialisation")
     parser.add_argument("--out", type=Path, required=True, help="output folder: checkpoints, CSV log, weights")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/phase<N>_last.pt")
     parser.add_argument("--iterations", type=int, help="override the recipe's iteration count")
@@ -151,8 +153,30 @@ def evaluate_synthetic(net: EdgeStereo, crop: tuple[int, int], count: int = 8) -
     return float(np.mean(errors))
 
 
+def warm_start(model: EdgeStereo, path: Path) -> list[str]:
+    """Copy every tensor of ``path`` whose name and shape match into ``model``; returns the names
+    of the model's tensors left at their initialisation."""
+    if path.suffix == ".pt":
+        source = load_checkpoint(path)["model"]
+    else:
+        source = load_weights(path)[0].state_dict()
+    target = model.state_dict()
+    kept = {name: tensor for name, tensor in source.items() if name in target and target[name].shape == tensor.shape}
+    if not kept:
+        raise ValueError(f"--warm-start {path}: no tensor matches the {model.config.preset} network in name and shape")
+    model.load_state_dict(kept, strict=False)
+    return sorted(set(target) - set(kept))
+
+
 def _initial_model(args, ctx: DistributedContext) -> EdgeStereo:
-    if args.init is None:
+    if args.init is not None and args.warm_start is not None:
+        raise ValueError("--init and --warm-start exclude each other: --init continues one network, --warm-start seeds a new one")
+    if args.warm_start is not None:
+        model = build_model(args.preset, edge=not args.no_edge, context_pyramid=args.context_pyramid)
+        fresh = warm_start(model, args.warm_start)
+        if ctx.is_main:
+            print(f"warm start from {args.warm_start}: {len(fresh)} tensors keep their initialisation: {', '.join(fresh) or 'none'}")
+    elif args.init is None:
         model = build_model(args.preset, edge=not args.no_edge, context_pyramid=args.context_pyramid)
     elif args.init.suffix == ".pt":
         state = load_checkpoint(args.init)
