@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The recipe of the shipped default: the three phases of the lite preset on synthetic scenes.
-# Re-running it resumes each phase from its last checkpoint. Usage: scripts/train_lite.sh OUT_DIR
+# The lite recipe from scratch: the three phases of edgestereo_ros/training/schedules.py on
+# synthetic scenes (about 2 h on 2 CPU cores). The shipped weights came from an equivalent
+# lineage that docs/MODEL.md records step by step. Re-running resumes each phase from its
+# last checkpoint. Usage: scripts/train_lite.sh OUT_DIR
 set -euo pipefail
 out=${1:?usage: scripts/train_lite.sh OUT_DIR}
 py=${PYTHON:-python3}

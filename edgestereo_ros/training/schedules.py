@@ -31,7 +31,7 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
     "lite": {
         1: PhaseRecipe(100, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
         2: PhaseRecipe(3_000, 4, 1e-3, "cosine", warmup=100, decay_start=0.7, final_lr_fraction=0.2, smoothness_weight=0.1),
-        3: PhaseRecipe(1_500, 4, 2e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1, edge_weight=0.5),
+        3: PhaseRecipe(7_250, 4, 5e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1, edge_weight=0.5),
     },
 }
 
