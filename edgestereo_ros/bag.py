@@ -19,6 +19,7 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import CameraInfo, Image
 from tqdm import tqdm
 
+from .backends import NODE_BACKENDS, load_predictor
 from .conversions import MAX_IMAGE_PIXELS, ImageError, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
 from .model import StereoPredictor, WeightsError
 from .sync import LEFT, RIGHT, StereoSynchronizer
@@ -66,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--storage", choices=sorted(STORAGES), help="output storage; default: the input's")
     parser.add_argument("--weights", default="", help="weights file; default: the weights shipped in the package")
     parser.add_argument("--threads", type=_at_least_one, help="torch threads; default: torch's choice")
+    parser.add_argument("--backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"how torch runs the network, as the node's 'backend' parameter (default {NODE_BACKENDS[0]})")
     parser.add_argument("--inference-scale", type=_scale, help="network input size / image size, 0.1..1.0; default: the weights' own")
     parser.add_argument("--approximate-sync", type=_non_negative, metavar="SECONDS", help="pair by nearest stamp within SECONDS instead of equal stamps")
     parser.add_argument("--queue-size", type=_at_least_one, default=100, help="frames per side waiting for a partner (default 100)")
@@ -80,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
             raise BagError(f"input {args.input} does not exist")
         if args.output.exists():
             raise BagError(f"output {args.output} already exists; choose a new directory")
-        predictor = StereoPredictor.from_pretrained(args.weights or None, num_threads=args.threads, inference_scale=args.inference_scale)
+        predictor = load_predictor(args.backend, args.weights or None, num_threads=args.threads, inference_scale=args.inference_scale)
         summary = process_bag(predictor, args)
     except (WeightsError, BagError, ReaderError, WriterError) as exc:
         print(f"edgestereo bag: {exc}", file=sys.stderr)
