@@ -148,3 +148,22 @@ def test_predictor_numpy_in_numpy_out(tmp_path):
         predictor.predict(rgb, rgb[:-1])
     with pytest.raises(ValueError, match="inference_scale"):
         StereoPredictor.from_pretrained(path, inference_scale=1.5)
+
+
+def test_lite_uses_leaky_relu_and_paper_plain_relu():
+    def activations(model):
+        return {type(m) for m in model.modules() if isinstance(m, (torch.nn.ReLU, torch.nn.LeakyReLU))}
+
+    lite = build_model("lite")
+    assert activations(lite) == {torch.nn.LeakyReLU}
+    assert all(m.negative_slope == 0.1 for m in lite.modules() if isinstance(m, torch.nn.LeakyReLU))
+    assert activations(build_model("paper")) == {torch.nn.ReLU}
+    with pytest.raises(ValueError, match="leaky_relu_slope"):
+        build_model("lite", leaky_relu_slope=1.5)
+
+
+def test_a_weights_file_keeps_its_activation(tmp_path):
+    relu = tiny_model(leaky_relu_slope=0.0)
+    model, _ = load_weights(save_weights(relu, tmp_path / "relu.safetensors"))
+    assert model.config.leaky_relu_slope == 0.0
+    assert not any(isinstance(m, torch.nn.LeakyReLU) for m in model.modules())

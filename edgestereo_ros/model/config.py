@@ -32,6 +32,7 @@ class EdgeStereoConfig:
     decoder: tuple[int, int, int, int, int, int, int] = (64, 48, 32, 24, 32, 12, 4)
     max_displacement: int = 40
     cost_prior: bool = True
+    leaky_relu_slope: float = 0.0  # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
@@ -41,6 +42,8 @@ class EdgeStereoConfig:
                 f"(1/4..1/64) and 7 decoder widths (1/64..1/1); got {len(self.backbone)}, "
                 f"{len(self.encoder)}, {len(self.decoder)}"
             )
+        if not 0.0 <= self.leaky_relu_slope < 1.0:
+            raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
 
@@ -77,7 +80,7 @@ PRESETS: dict[str, EdgeStereoConfig] = {
     # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size).
     # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most;
     # the full-size estimation block is the narrowest (at 6 channels it refined nothing).
-    "lite": EdgeStereoConfig(),
+    "lite": EdgeStereoConfig(leaky_relu_slope=0.1),
 }
 
 

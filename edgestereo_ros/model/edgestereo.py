@@ -8,6 +8,11 @@ residual-pyramid scale, with its own L1 term. Trained from scratch on a CPU the 
 sits for hundreds of iterations on the "predict the mean disparity" plateau; this cue removes
 it. The ``paper`` preset leaves it off.
 
+Deviation (``leaky_relu_slope``, 0.1 in the ``lite`` preset): every ReLU becomes a LeakyReLU,
+as in DispNet. Trained from scratch without normalisation layers, most ReLU units of the CPU
+widths died (held-out activity: 4-13 % of units in the encoder and the residual pyramid), and the
+finest estimation blocks learned to output nothing.
+
 Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
 holds cosine similarities. Without pretrained features, raw products of ReLU features track
 feature magnitude rather than similarity, and matching is not learned in a CPU budget.
@@ -53,6 +58,14 @@ class StereoOutput:
     cost_prior: Optional[torch.Tensor] = None
 
 
+def _use_leaky_relu(model: nn.Module, slope: float) -> None:
+    """Replace every nn.ReLU inside ``model`` by an in-place LeakyReLU of negative slope ``slope``."""
+    for parent in model.modules():
+        for name, child in parent.named_children():
+            if isinstance(child, nn.ReLU):
+                setattr(parent, name, nn.LeakyReLU(slope, inplace=True))
+
+
 class EdgeStereo(nn.Module):
     """Multi-task stereo network; ``config.edge`` False gives CP-RPN."""
 
@@ -73,6 +86,8 @@ class EdgeStereo(nn.Module):
         skip_channels = list(config.encoder[::-1]) + [c2, c1]  # 1/64 .. 1/4, then 1/2, 1/1
         cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
         self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder)
+        if config.leaky_relu_slope > 0:
+            _use_leaky_relu(self, config.leaky_relu_slope)
         self._init_weights()
         self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1), persistent=False)
@@ -83,7 +98,7 @@ class EdgeStereo(nn.Module):
         outputs = {block.out for block in self.residual_pyramid.blocks}
         for module in self.modules():
             if isinstance(module, nn.Conv2d) and module not in outputs and module is not self.prior_logits:
-                nn.init.kaiming_normal_(module.weight, nonlinearity="relu")
+                nn.init.kaiming_normal_(module.weight, a=self.config.leaky_relu_slope, nonlinearity="leaky_relu")
                 nn.init.zeros_(module.bias)
         if self.edge_branch is not None:
             nn.init.constant_(self.edge_branch.fuse.weight, 0.2)
