@@ -5,6 +5,7 @@ thread that only ever holds the newest pair (docs/NODE.md).
 """
 from __future__ import annotations
 
+import os
 import platform
 import sys
 import threading
@@ -55,7 +56,7 @@ class Spec(NamedTuple):
 
 PARAMETERS: dict[str, Spec] = {
     "weights": Spec("", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True),
-    "num_threads": Spec(0, "torch intra-op threads; 0 = torch's default", 0, 256, read_only=True),
+    "num_threads": Spec(0, "torch intra-op threads; 0 = one fewer than the usable cores (at least 1), leaving a core to DDS and the executor", 0, 256, read_only=True),
     "backend": Spec(
         "trace", "how torch runs the network: trace = a TorchScript graph per image size, traced on the first pair; eager = plain PyTorch",
         read_only=True, constraints=f"one of {', '.join(NODE_BACKENDS)}",
@@ -91,6 +92,13 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
+def default_threads() -> int:
+    """``num_threads: 0``: one fewer than the usable cores. When torch's OpenMP threads fill every
+    core, the DDS and executor threads preempt them and each parallel region waits for its
+    slowest thread: on 2 cores under a 30 Hz feed, 2 threads ran inference 3x slower than 1."""
+    return max(1, len(os.sched_getaffinity(0)) - 1)
+
+
 def _stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
@@ -115,7 +123,7 @@ class EdgeStereoNode(Node):
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
 
         self.predictor = load_predictor(
-            p["backend"], p["weights"] or None, num_threads=p["num_threads"] or None, inference_scale=p["inference_scale"] or None,
+            p["backend"], p["weights"] or None, num_threads=p["num_threads"] or default_threads(), inference_scale=p["inference_scale"] or None,
         )
         self.publish_edge = p["publish_edge"]
         self.max_image_pixels = p["max_image_pixels"]

@@ -37,7 +37,7 @@ def test_predictor_bench_writes_markdown_and_json(tiny_weights, tmp_path, capsys
         assert {"latency_ms", "network_ms", "first_ms", "pairs_per_s", "gflop", "gflops_per_s", "matmul_share", "sgbm_ratio"} <= set(row)
         assert {"median", "p95", "mean", "min", "n"} <= set(row["latency_ms"]) and row["latency_ms"]["n"] == 1
         assert row["gflop"] > 0
-    assert nets[0]["inference_size"] == [72, 48]  # lite runs at 0.75 x the input size
+    assert nets[0]["inference_size"] == [48, 32]  # lite runs at 0.5 x the input size
     markdown = (out / "bench.md").read_text()
     assert "| size | method | backend |" in markdown and "StereoSGBM_3WAY (16 disp)" in markdown
     assert "Targets" not in markdown  # only reported at 640x480

@@ -47,7 +47,7 @@ def test_pair_in_outputs_out(make_rig):
     assert disparity.f == pytest.approx(F_PX) and disparity.t == pytest.approx(BASELINE_M)
     offset = CX_LEFT - CX_RIGHT
     assert disparity.min_disparity == pytest.approx(-offset)
-    assert disparity.max_disparity == pytest.approx(4 * 40 / 0.75 - offset, rel=1e-5)
+    assert disparity.max_disparity == pytest.approx(4 * 40 / 0.5 - offset, rel=1e-5)
     assert disparity.delta_d > 0
     window = disparity.valid_window
     assert (window.x_offset, window.y_offset, window.width, window.height) == (0, 0, 640, 480)
@@ -60,7 +60,7 @@ def test_pair_in_outputs_out(make_rig):
     assert status.name == "edgestereo: edgestereo" and status.hardware_id
     assert status.level == DiagnosticStatus.OK, status.message
     assert list(values)[: len(KEYS)] == KEYS
-    assert (values["threads"], values["inference size"], values["left frames"], values["right frames"]) == ("1", "480x360", "1", "1")
+    assert (values["threads"], values["inference size"], values["left frames"], values["right frames"]) == ("1", "320x240", "1", "1")
     assert values["model"].startswith("lite") and float(values["inference ms mean"]) > 0
 
 

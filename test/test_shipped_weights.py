@@ -1,8 +1,10 @@
 """The weights shipped in the package: they load by default and they see depth in a real pair.
 
 Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on).
-The bar here is a baseline computed from the pair itself: the best constant disparity (the
-median of the ground truth). docs/MODEL.md records the full numbers beside StereoSGBM.
+Two bars: a baseline computed from the pair itself, the best constant disparity (the median
+of the ground truth), and the model the shipped one replaced (EPE 3.556 px, bad-3 31.6 %),
+so that a retrained default can only ship if it is no worse. The project's target (EPE <= 2.0
+px, bad-3 <= 12 %) is not reached yet; docs/MODEL.md records the full numbers beside StereoSGBM.
 """
 import numpy as np
 import pytest
@@ -47,3 +49,9 @@ def test_shipped_model_beats_the_best_constant_on_motorcycle(motorcycle_result):
     assert model.bad3 < constant.bad3, (model, constant)
     # depth order: the floor near the camera (bottom rows) is nearer than the back wall (top rows)
     assert np.median(disp[-60:]) > np.median(disp[:60]) + 10
+
+
+def test_shipped_model_is_no_worse_than_the_one_it_replaced(motorcycle_result):
+    _, gt, disp, _ = motorcycle_result
+    model = disparity_metrics(disp, gt)
+    assert model.epe <= 3.556 and model.bad3 <= 31.6, model
