@@ -5,7 +5,7 @@
   ros__parameters:
     # Weights file (.safetensors); "" = the weights shipped in the package. Read-only.
     weights: ""
-    # torch intra-op threads, 0..256; 0 = torch's default (one per physical core). Read-only.
+    # torch intra-op threads, 0..256; 0 = one fewer than the usable cores (at least 1). Read-only.
     num_threads: 0
     # How torch runs the network: trace (a TorchScript graph per image size, traced on the
     # first pair: that pair takes a few seconds) or eager (plain PyTorch). Read-only.
