@@ -42,6 +42,11 @@ __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 IMAGE_TOPICS = ("left/image_rect", "right/image_rect")
 INFO_TOPICS = ("left/camera_info", "right/camera_info")
 OUTPUT_DEPTH = 5
+# Python's GIL switch interval in the node process (default 5 ms). Every eager torch op
+# releases the GIL and must win it back from the executor threads; at 5 ms each hand-off can
+# cost a whole interval. Measured on 2 cores beside one busy Python thread: traced inference
+# 76 -> 174 ms at 5 ms, 77 -> 90 ms at 0.5 ms (eager 83 -> 2102 ms and 82 -> 288 ms).
+GIL_SWITCH_INTERVAL_S = 0.0005
 QOS_REFRESH_S = 0.5
 
 
@@ -301,6 +306,7 @@ class ResilientExecutor(MultiThreadedExecutor):
 
 
 def main(args: Optional[list[str]] = None) -> int:
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     rclpy.init(args=args)
     try:
         node = EdgeStereoNode()
