@@ -37,7 +37,7 @@ def correlation_1d(feat_left: torch.Tensor, feat_right: torch.Tensor, max_displa
         products = torch.bmm(rows_left[:, x0:x1], rows_right[:, :, r0:x1]) / c  # [N, x1-x0, x1-r0]
         x_right = torch.arange(x0, x1, device=feat_left.device).view(-1, 1) - shifts.view(1, -1)  # [T, D+1]
         inside = x_right >= 0
-        index = (x_right.clamp(min=0) - r0).clamp(min=0).expand(b * h, -1, -1)
+        index = (x_right - r0).clamp(min=0).expand(b * h, -1, -1)  # entries with x_right < 0 are masked below
         tiles.append(products.gather(2, index) * inside)
     volume = torch.cat(tiles, dim=1) if len(tiles) > 1 else tiles[0]  # [N, W, D+1]
     return volume.view(b, h, w, d_count).permute(0, 3, 1, 2)
