@@ -55,3 +55,17 @@ def test_shipped_model_is_no_worse_than_the_one_it_replaced(motorcycle_result):
     _, gt, disp, _ = motorcycle_result
     model = disparity_metrics(disp, gt)
     assert model.epe <= 3.556 and model.bad3 <= 31.6, model
+
+
+def test_uint8_uint16_and_float_inputs_give_one_disparity(motorcycle_result):
+    """uint8 pairs are resized before they become float (the fast path); every input type
+    must still give the disparity of the float pipeline, to a small fraction of a pixel."""
+    from skimage.data import stereo_motorcycle
+
+    predictor, _, from_uint8, _ = motorcycle_result
+    left, right, _ = stereo_motorcycle()
+    from_float, _ = predictor.predict(left.astype(np.float32) / 255.0, right.astype(np.float32) / 255.0)
+    from_uint16, _ = predictor.predict(left.astype(np.uint16) * 257, right.astype(np.uint16) * 257)
+    assert np.abs(from_uint16 - from_float).max() < 1e-3
+    difference = np.abs(from_uint8 - from_float)
+    assert difference.mean() < 0.1 and np.percentile(difference, 99) < 0.5, (difference.mean(), difference.max())

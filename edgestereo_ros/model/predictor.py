@@ -10,29 +10,47 @@ import torch.nn.functional as F
 
 from .weights import WeightsError, load_weights
 
-__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor"]
+__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor", "resize_image"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
 
 
-def image_to_tensor(image: np.ndarray) -> torch.Tensor:
-    """H x W x 3 RGB or H x W mono (uint8, uint16 or float in [0, 1]) -> [1, 3, H, W] float32."""
+def _image_tensor(image: np.ndarray) -> torch.Tensor:
+    """H x W x 3 RGB or H x W mono -> [1, 3, H, W], still in the image's dtype (no copy for RGB)."""
     array = np.asarray(image)
     if array.ndim == 3 and array.shape[2] == 1:
         array = array[..., 0]
     if array.ndim not in (2, 3) or (array.ndim == 3 and array.shape[2] != 3):
         raise ValueError(f"expected an H x W x 3 RGB or H x W mono image, got shape {array.shape}")
-    if array.dtype == np.uint8:
-        tensor = torch.from_numpy(np.ascontiguousarray(array)).float().div_(255.0)
-    elif array.dtype == np.uint16:
-        tensor = torch.from_numpy(array.astype(np.float32)).div_(65535.0)
+    if array.dtype == np.uint16:
+        array = array.astype(np.float32) / np.float32(65535.0)
     elif np.issubdtype(array.dtype, np.floating):
-        tensor = torch.from_numpy(np.ascontiguousarray(array, dtype=np.float32))
-    else:
+        array = np.ascontiguousarray(array, dtype=np.float32)
+    elif array.dtype != np.uint8:
         raise ValueError(f"unsupported image dtype {array.dtype}: expected uint8, uint16 or float")
+    tensor = torch.from_numpy(np.ascontiguousarray(array))
     if tensor.dim() == 2:
-        return tensor.expand(3, -1, -1).unsqueeze(0)
+        return tensor.expand(1, 3, -1, -1)
     return tensor.permute(2, 0, 1).unsqueeze(0)
+
+
+def _unit_float(tensor: torch.Tensor) -> torch.Tensor:
+    """uint8 -> float32 in [0, 1]; float tensors pass through."""
+    return tensor.float().div_(255.0) if tensor.dtype == torch.uint8 else tensor
+
+
+def image_to_tensor(image: np.ndarray) -> torch.Tensor:
+    """H x W x 3 RGB or H x W mono (uint8, uint16 or float in [0, 1]) -> [1, 3, H, W] float32."""
+    return _unit_float(_image_tensor(image))
+
+
+def resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Antialiased bilinear resize of a [1, 3, H, W] uint8 or float image.
+
+    uint8 images are resized before they become float: PyTorch's vectorised uint8 path is
+    several times faster and differs from the float path by at most one grey level.
+    """
+    return F.interpolate(image, size=size, mode="bilinear", align_corners=False, antialias=True)
 
 
 class StereoPredictor:
@@ -72,14 +90,15 @@ class StereoPredictor:
 
     @torch.inference_mode()
     def predict_tensors(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
-        """[1, 3, H, W] float pair -> disparity and edge [H, W] tensors at the input size."""
+        """[1, 3, H, W] pair (float in [0, 1], or uint8) -> disparity and edge [H, W] tensors at the input size."""
+        if left.shape != right.shape:
+            raise ValueError(f"left and right images differ in size: {tuple(left.shape[-2:])} vs {tuple(right.shape[-2:])}")
         h, w = left.shape[-2:]
         size = self.inference_size(h, w)
         if size != (h, w):
-            left = F.interpolate(left, size=size, mode="bilinear", align_corners=False, antialias=True)
-            right = F.interpolate(right, size=size, mode="bilinear", align_corners=False, antialias=True)
-        left = left.contiguous(memory_format=torch.channels_last)
-        right = right.contiguous(memory_format=torch.channels_last)
+            left, right = resize_image(left, size), resize_image(right, size)
+        left = _unit_float(left).contiguous(memory_format=torch.channels_last)
+        right = _unit_float(right).contiguous(memory_format=torch.channels_last)
         out = self.model(left, right)
         disp, edge = out.disparity, out.edge
         if size != (h, w):
@@ -89,8 +108,5 @@ class StereoPredictor:
 
     def predict(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """Rectified pair (H x W x 3 RGB or H x W mono) -> float32 H x W disparity and edge maps."""
-        left_t, right_t = image_to_tensor(left), image_to_tensor(right)
-        if left_t.shape != right_t.shape:
-            raise ValueError(f"left and right images differ in size: {tuple(left_t.shape[-2:])} vs {tuple(right_t.shape[-2:])}")
-        disp, edge = self.predict_tensors(left_t, right_t)
+        disp, edge = self.predict_tensors(_image_tensor(left), _image_tensor(right))
         return disp.numpy().astype(np.float32, copy=False), (edge.numpy().astype(np.float32, copy=False) if edge is not None else None)
