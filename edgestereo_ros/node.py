@@ -21,7 +21,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy._rclpy_pybind11 import InvalidHandle
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -290,12 +290,15 @@ class EdgeStereoNode(Node):
         super().destroy_node()
 
 
-class ResilientExecutor(MultiThreadedExecutor):
-    """A MultiThreadedExecutor that outlives a subscription destroyed while it builds its wait set.
+class ResilientExecutor(SingleThreadedExecutor):
+    """The node's executor: one thread, which outlives a subscription destroyed under it.
 
-    ``input_qos: auto`` replaces a subscription from a timer callback when the publishers
-    change; the executor thread may be adding that subscription to a wait set at that moment
-    and then raises InvalidHandle. The next turn builds the wait set afresh.
+    One thread, because callbacks only convert and hand pairs to the inference thread: the
+    executor threads of a MultiThreadedExecutor cost more than twice the CPU and compete with
+    inference for the GIL (end to end at 30 Hz, 640x480: 12.1 vs 13.0 Hz, inference p95 108
+    vs 80 ms). ``input_qos: auto`` replaces a subscription from a timer callback when the
+    publishers change; the executor may then still hold that subscription from the wait set
+    it built, and taking from it raises InvalidHandle. The next turn builds the wait set afresh.
     """
 
     def spin_once(self, timeout_sec: Optional[float] = None) -> None:
@@ -317,7 +320,7 @@ def main(args: Optional[list[str]] = None) -> int:
     except KeyboardInterrupt:
         rclpy.try_shutdown()
         return 0
-    executor = ResilientExecutor(num_threads=2)
+    executor = ResilientExecutor()
     executor.add_node(node)
     try:
         executor.spin()

@@ -121,7 +121,7 @@ class Rig:
         for topic, msg_type in (("disparity", DisparityImage), ("disparity_image", Image), ("edge", Image)):
             self.peer.create_subscription(msg_type, topic, self._recorder(topic), out_qos)
         self.peer.create_subscription(DiagnosticArray, "/diagnostics", self._recorder("diagnostics"), 10)
-        self.executor = ResilientExecutor(num_threads=3, context=context)
+        self.executor = ResilientExecutor(context=context)
         self.executor.add_node(node)
         self.executor.add_node(self.peer)
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
