@@ -32,6 +32,7 @@ MOTORCYCLE_WIDTH = 741  # numDisparities 64 covers the pair at this width
 MOTORCYCLE_F_PX, MOTORCYCLE_CALIB_WIDTH, MOTORCYCLE_BASELINE_M = 3979.911, 2964, 0.193001  # Middlebury calib.txt
 SGBM_BLOCK_SIZE = 5
 E2E_DOMAINS = (120, 230)  # ROS_DOMAIN_ID drawn from here, away from the tests' 1..100
+PROFILED_RUNS = 3  # predict calls under torch.profiler for the time inside convolutions
 TARGETS = {"sgbm_ratio": 2.0, "matmul_share": 0.60, "rate_hz": 10.0, "latency_p95_ms": 150.0, "overhead_share": 0.10}
 
 
@@ -174,6 +175,18 @@ def _time_predictor(predictor, left: np.ndarray, right: np.ndarray, warmup: int,
     return total_ms[warmup:], network_ms[warmup:], total_ms[0]
 
 
+def _convolution_ms(predictor, left: np.ndarray, right: np.ndarray, runs: int) -> float:
+    """Mean ms per pair spent inside the network's convolutions (``aten::_convolution``, layout
+    reorders included), from ``runs`` profiled ``predict`` calls; eager and traced graphs alike."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(runs):
+            predictor.predict(left, right)
+    total_us = sum(event.cpu_time_total for event in prof.key_averages() if event.key == "aten::_convolution")
+    return total_us / 1e3 / runs
+
+
 def _time_sgbm(left: np.ndarray, right: np.ndarray, num_disparities: int, warmup: int, repeats: int) -> list[float]:
     from .evaluation.sgbm import SGBM
 
@@ -197,7 +210,7 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
 
     from .backends import BACKENDS, make_predictor
     from .evaluation.sgbm import num_disparities_for
-    from .model import count_gflops
+    from .model.flops import gflops_by_op
 
     unknown = [b for b in args.backends if b not in BACKENDS]
     if unknown:
@@ -227,18 +240,21 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
                     predictor = make_predictor(backend, model, num_threads=args.threads)
                     inf_h, inf_w = predictor.inference_size(height, width)
                     if (preset, (inf_w, inf_h)) not in gflops_cache:
-                        gflops_cache[preset, (inf_w, inf_h)] = count_gflops(model, inf_h, inf_w)
+                        gflops_cache[preset, (inf_w, inf_h)] = gflops_by_op(model, inf_h, inf_w)
                     total, network, first = _time_predictor(predictor, left, right, warmup, repeats)
+                    conv_ms = _convolution_ms(predictor, left, right, PROFILED_RUNS)
                 except (RuntimeError, OSError, ValueError) as exc:
                     row["error"] = f"{type(exc).__name__}: {exc}"
                     report["rows"].append(row)
                     log(f"{width}x{height} {preset}/{backend}: failed: {row['error']}")
                     continue
-                gflop = gflops_cache[preset, (inf_w, inf_h)]
+                by_op = gflops_cache[preset, (inf_w, inf_h)]
+                gflop, conv_gflop = sum(by_op.values()), by_op.get("convolution", 0.0)
                 row.update({
                     "inference_size": [inf_w, inf_h], "warmup": warmup, "first_ms": first,
                     "latency_ms": _stats(total), "network_ms": _stats(network), "pairs_per_s": 1e3 / float(np.median(total)),
                     "gflop": gflop, "gflops_per_s": gflop / (float(np.median(network)) / 1e3),
+                    "conv_gflop": conv_gflop, "conv_ms": conv_ms, "conv_gflops_per_s": conv_gflop / (conv_ms / 1e3),
                     "sgbm_ratio": float(np.median(total)) / sgbm_ms["median"],
                 })
                 report["rows"].append(row)
@@ -249,6 +265,7 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
     for row in report["rows"]:
         if "gflops_per_s" in row:
             row["matmul_share"] = row["gflops_per_s"] / reference
+            row["conv_matmul_share"] = row["conv_gflops_per_s"] / reference
     return report
 
 
@@ -273,21 +290,22 @@ def predictor_markdown(report: dict) -> str:
         f"blockSize {SGBM_BLOCK_SIZE}, no hole filling, same threads.",
         f"Matmul reference ({matmul['size']}x{matmul['size']} float32 torch.mm): {matmul['gflops_start']:.1f} GFLOP/s at the start, "
         f"{matmul['gflops_end']:.1f} at the end; shares use the higher.", "",
-        "| size | method | backend | weights | inference size | median ms | p95 ms | pairs/s | network ms | 1st ms | GFLOP | GFLOP/s | % matmul | x SGBM |",
-        "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| size | method | backend | weights | inference size | median ms | p95 ms | pairs/s | network ms | 1st ms | GFLOP | GFLOP/s | % matmul | conv ms | conv GFLOP/s | conv % matmul | x SGBM |",
+        "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in report["rows"]:
         size = "{}x{}".format(*row["size"])
         if "error" in row:
-            lines.append(f"| {size} | {row['method']} | {row['backend']} | {row['weights']} | failed: {row['error']} |" + " |" * 9)
+            lines.append(f"| {size} | {row['method']} | {row['backend']} | {row['weights']} | failed: {row['error']} |" + " |" * 12)
             continue
         method = f"{row['method']} ({row['num_disparities']} disp)" if "num_disparities" in row else row["method"]
         lat = row["latency_ms"]
         cells = [size, method, row["backend"], row["weights"] or "-", "{}x{}".format(*row["inference_size"]), f"{lat['median']:.1f}", f"{lat['p95']:.1f}", f"{row['pairs_per_s']:.2f}"]
         if "network_ms" in row:
             cells += [f"{row['network_ms']['median']:.1f}", f"{row['first_ms']:.0f}", f"{row['gflop']:.2f}", f"{row['gflops_per_s']:.1f}", f"{row['matmul_share']:.0%}"]
+            cells += [f"{row['conv_ms']:.1f}", f"{row['conv_gflops_per_s']:.1f}", f"{row['conv_matmul_share']:.0%}"]
         else:
-            cells += ["-"] * 5
+            cells += ["-"] * 8
         lines.append("| " + " | ".join(cells + [f"{row['sgbm_ratio']:.2f}"]) + " |")
     if any(row.get("random_init") for row in report["rows"]):
         lines += ["", f"Rows marked '{RANDOM_INIT}' ran untrained weights: the timing is valid, the maps are not."]
@@ -297,8 +315,9 @@ def predictor_markdown(report: dict) -> str:
         for row in targets:
             lines.append(
                 f"- {row['backend']}: {row['sgbm_ratio']:.2f}x StereoSGBM_3WAY's time (target <= {TARGETS['sgbm_ratio']:g}x: "
-                f"{_met(row['sgbm_ratio'] <= TARGETS['sgbm_ratio'])}); convolutions at {row['matmul_share']:.0%} of the matmul "
-                f"GFLOP/s (target >= {TARGETS['matmul_share']:.0%}: {_met(row['matmul_share'] >= TARGETS['matmul_share'])})"
+                f"{_met(row['sgbm_ratio'] <= TARGETS['sgbm_ratio'])}); convolutions at {row['conv_matmul_share']:.0%} of the matmul "
+                f"GFLOP/s (target >= {TARGETS['matmul_share']:.0%}: {_met(row['conv_matmul_share'] >= TARGETS['matmul_share'])}); "
+                f"the whole network at {row['matmul_share']:.0%}"
             )
     return "\n".join(lines) + "\n"
 

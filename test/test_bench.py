@@ -37,9 +37,11 @@ def test_predictor_bench_writes_markdown_and_json(tiny_weights, tmp_path, capsys
         assert {"latency_ms", "network_ms", "first_ms", "pairs_per_s", "gflop", "gflops_per_s", "matmul_share", "sgbm_ratio"} <= set(row)
         assert {"median", "p95", "mean", "min", "n"} <= set(row["latency_ms"]) and row["latency_ms"]["n"] == 1
         assert row["gflop"] > 0
+        assert 0 < row["conv_gflop"] <= row["gflop"] and row["conv_ms"] > 0  # the convolutions were found in the profile
+        assert row["conv_gflops_per_s"] == pytest.approx(row["conv_gflop"] / (row["conv_ms"] / 1e3))
     assert nets[0]["inference_size"] == [48, 32]  # lite runs at 0.5 x the input size
     markdown = (out / "bench.md").read_text()
-    assert "| size | method | backend |" in markdown and "StereoSGBM_3WAY (16 disp)" in markdown
+    assert "| size | method | backend |" in markdown and "| conv ms | conv GFLOP/s | conv % matmul |" in markdown and "StereoSGBM_3WAY (16 disp)" in markdown
     assert "Targets" not in markdown  # only reported at 640x480
     assert "wrote " in capsys.readouterr().out
 

@@ -5,19 +5,24 @@ import torch
 from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
-__all__ = ["count_gflops", "count_parameters"]
+__all__ = ["count_gflops", "count_parameters", "gflops_by_op"]
 
 
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-def count_gflops(model: nn.Module, height: int, width: int) -> float:
-    """GFLOP of one inference on an ``height`` x ``width`` pair (convolutions and matmuls)."""
+def gflops_by_op(model: nn.Module, height: int, width: int) -> dict[str, float]:
+    """GFLOP of one inference on an ``height`` x ``width`` pair, per counted op ("convolution", "bmm", ...)."""
     was_training = model.training
     model.eval()
     left = torch.zeros(1, 3, height, width)
     with FlopCounterMode(display=False) as counter, torch.no_grad():
         model(left, left)
     model.train(was_training)
-    return counter.get_total_flops() / 1e9
+    return {str(op).split(".")[1]: flops / 1e9 for op, flops in counter.get_flop_counts()["Global"].items()}
+
+
+def count_gflops(model: nn.Module, height: int, width: int) -> float:
+    """GFLOP of one inference on an ``height`` x ``width`` pair (convolutions and matmuls)."""
+    return sum(gflops_by_op(model, height, width).values())
