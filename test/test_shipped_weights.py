@@ -2,7 +2,7 @@
 
 Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on).
 Two bars: a baseline computed from the pair itself, the best constant disparity (the median
-of the ground truth), and the model the shipped one replaced (EPE 3.556 px, bad-3 31.6 %),
+of the ground truth), and the model the shipped one replaced (EPE 2.928 px, bad-3 23.55 %),
 so that a retrained default can only ship if it is no worse. The project's target (EPE <= 2.0
 px, bad-3 <= 12 %) is not reached yet; docs/MODEL.md records the full numbers beside StereoSGBM.
 """
@@ -54,7 +54,7 @@ def test_shipped_model_beats_the_best_constant_on_motorcycle(motorcycle_result):
 def test_shipped_model_is_no_worse_than_the_one_it_replaced(motorcycle_result):
     _, gt, disp, _ = motorcycle_result
     model = disparity_metrics(disp, gt)
-    assert model.epe <= 3.556 and model.bad3 <= 31.6, model
+    assert model.epe <= 2.928 and model.bad3 <= 23.55, model
 
 
 def test_uint8_uint16_and_float_inputs_give_one_disparity(motorcycle_result):
