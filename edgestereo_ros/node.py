@@ -43,7 +43,7 @@ IMAGE_TOPICS = ("left/image_rect", "right/image_rect")
 INFO_TOPICS = ("left/camera_info", "right/camera_info")
 OUTPUT_DEPTH = 5
 # Python's GIL switch interval in the node process (default 5 ms). Every eager torch op
-# releases the GIL and must win it back from the executor threads; at 5 ms each hand-off can
+# releases the GIL and must win it back from the executor thread; at 5 ms each hand-off can
 # cost a whole interval. Measured on 2 cores beside one busy Python thread: traced inference
 # 76 -> 174 ms at 5 ms, 77 -> 90 ms at 0.5 ms (eager 83 -> 2102 ms and 82 -> 288 ms).
 GIL_SWITCH_INTERVAL_S = 0.0005
@@ -98,9 +98,9 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
 
 
 def default_threads() -> int:
-    """``num_threads: 0``: one fewer than the usable cores. When torch's OpenMP threads fill every
-    core, the DDS and executor threads preempt them and each parallel region waits for its
-    slowest thread: on 2 cores under a 30 Hz feed, 2 threads ran inference 3x slower than 1."""
+    """``num_threads: 0``: one fewer than the usable cores, leaving one to DDS, the executor and the
+    camera driver; when OpenMP threads fill every core, each parallel region waits for whichever
+    thread was preempted (on 2 cores under a 30 Hz feed: 13.0-13.5 Hz with 1 thread, 13.7 with 2)."""
     return max(1, len(os.sched_getaffinity(0)) - 1)
 
 
@@ -295,8 +295,8 @@ class ResilientExecutor(SingleThreadedExecutor):
 
     One thread, because callbacks only convert and hand pairs to the inference thread: the
     executor threads of a MultiThreadedExecutor cost more than twice the CPU and compete with
-    inference for the GIL (end to end at 30 Hz, 640x480: 12.1 vs 13.0 Hz, inference p95 108
-    vs 80 ms). ``input_qos: auto`` replaces a subscription from a timer callback when the
+    inference for the GIL (end to end at 30 Hz, 640x480, 4 runs each: 10.6-12.7 vs 13.0-13.5 Hz;
+    inference p95 108 vs 80 ms in one same-run comparison). ``input_qos: auto`` replaces a subscription from a timer callback when the
     publishers change; the executor may then still hold that subscription from the wait set
     it built, and taking from it raises InvalidHandle. The next turn builds the wait set afresh.
     """

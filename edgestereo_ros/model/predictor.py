@@ -10,7 +10,7 @@ import torch.nn.functional as F
 
 from .weights import WeightsError, load_weights
 
-__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor", "resize_image"]
+__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
 
@@ -25,7 +25,7 @@ def _image_tensor(image: np.ndarray) -> torch.Tensor:
     if array.dtype == np.uint16:
         array = array.astype(np.float32) / np.float32(65535.0)
     elif np.issubdtype(array.dtype, np.floating):
-        array = np.ascontiguousarray(array, dtype=np.float32)
+        array = array.astype(np.float32, copy=False)
     elif array.dtype != np.uint8:
         raise ValueError(f"unsupported image dtype {array.dtype}: expected uint8, uint16 or float")
     tensor = torch.from_numpy(np.ascontiguousarray(array))
@@ -44,7 +44,7 @@ def image_to_tensor(image: np.ndarray) -> torch.Tensor:
     return _unit_float(_image_tensor(image))
 
 
-def resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+def _resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     """Antialiased bilinear resize of a [1, 3, H, W] uint8 or float image.
 
     uint8 images are resized before they become float: PyTorch's vectorised uint8 path is
@@ -96,7 +96,7 @@ class StereoPredictor:
         h, w = left.shape[-2:]
         size = self.inference_size(h, w)
         if size != (h, w):
-            left, right = resize_image(left, size), resize_image(right, size)
+            left, right = _resize_image(left, size), _resize_image(right, size)
         left = _unit_float(left).contiguous(memory_format=torch.channels_last)
         right = _unit_float(right).contiguous(memory_format=torch.channels_last)
         out = self.model(left, right)
