@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from edgestereo_ros.model.context_pyramid import ContextPyramid, parse_context_pyramid
-from edgestereo_ros.model.correlation import correlation_1d, soft_argmin
+from edgestereo_ros.model.correlation import correlation_1d, local_correlation, soft_argmin
 from edgestereo_ros.model.layers import resize_disparity
 from edgestereo_ros.model.residual_pyramid import warp_right_to_left
 
@@ -51,6 +51,31 @@ def test_correlation_gradcheck():
     fl = torch.randn(1, 2, 2, 6, dtype=torch.float64, requires_grad=True)
     fr = torch.randn(1, 2, 2, 6, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(lambda a, b: correlation_1d(a, b, 3), (fl, fr))
+
+
+def test_local_correlation_at_zero_estimate_is_the_cost_volume_band():
+    torch.manual_seed(2)
+    fl, fr = torch.randn(2, 5, 3, 17, dtype=torch.float64), torch.randn(2, 5, 3, 17, dtype=torch.float64)
+    local = local_correlation(fl, fr, torch.zeros(2, 1, 3, 17, dtype=torch.float64), radius=3)
+    assert local.shape == (2, 7, 3, 17)
+    full = naive_correlation(fl, fr, 3)
+    torch.testing.assert_close(local[:, 3:, :, 3:], full[:, :, :, 3:])  # shifts 0..3 where x - d lies inside
+    torch.testing.assert_close(local[:, 3:, :, :3], full[:, :, :, :3])  # zero outside, as the volume
+
+
+def test_local_correlation_peaks_at_the_residual_of_a_wrong_estimate():
+    torch.manual_seed(3)
+    right = torch.nn.functional.normalize(torch.randn(1, 64, 4, 60), dim=1) * 8.0
+    left = torch.roll(right, shifts=9, dims=-1)  # left[x] = right[x - 9]: true disparity 9
+    local = local_correlation(left, right, torch.full((1, 1, 4, 60), 11.0), radius=4)  # estimate 2 px too far
+    assert torch.all(local[0, :, :, 20:].argmax(dim=0) == 4 - 2)  # shift k - r = -2 samples x - 9
+
+
+def test_local_correlation_interpolates_between_whole_pixel_estimates():
+    torch.manual_seed(4)
+    fl, fr = torch.randn(1, 6, 3, 30, dtype=torch.float64), torch.randn(1, 6, 3, 30, dtype=torch.float64)
+    at = lambda d: local_correlation(fl, fr, torch.full((1, 1, 3, 30), d, dtype=torch.float64), radius=2)[..., 15:]
+    torch.testing.assert_close(at(5.25), 0.75 * at(5.0) + 0.25 * at(6.0))  # bilinear in the right features
 
 
 def test_soft_argmin_of_peaked_logits_ignores_displacements_outside_the_image():

@@ -126,10 +126,34 @@ def test_warm_start_copies_matching_tensors_and_keeps_the_rest(tmp_path):
     wider = tiny_model(decoder=(8, 8, 8, 8, 16, 4, 4))
     before = {k: v.clone() for k, v in wider.state_dict().items()}
     fresh = train_module.warm_start(wider, source)
-    assert fresh and all(name.startswith("residual_pyramid.blocks.4.") for name in fresh)
+    assert fresh and all(name.startswith("residual_pyramid.blocks.4.body") for name in fresh)
     narrow = load_weights(source)[0].state_dict()
     for name, tensor in wider.state_dict().items():
-        torch.testing.assert_close(tensor, before[name] if name in fresh else narrow[name])
+        if name in fresh:
+            torch.testing.assert_close(tensor, before[name])
+        elif tensor.shape != narrow[name].shape:  # the output conv of the wider block gained inputs
+            torch.testing.assert_close(tensor[:, : narrow[name].shape[1]], narrow[name])
+            assert torch.all(tensor[:, narrow[name].shape[1]:] == 0)
+        else:
+            torch.testing.assert_close(tensor, narrow[name])
+
+
+def test_warm_start_into_a_new_local_cost_keeps_the_source_prediction(tmp_path):
+    torch.manual_seed(0)
+    plain = tiny_model(local_cost_radius=0)
+    for block in plain.residual_pyramid.blocks:  # trained-looking residuals, not the zero init
+        torch.nn.init.normal_(block.out.weight, std=0.05)
+    source = save_weights(plain, tmp_path / "plain.safetensors")
+    matching = tiny_model(local_cost_radius=3)
+    assert train_module.warm_start(matching, source) == []
+    batch = batch_of(1)
+    with torch.no_grad():
+        expected = plain.eval()(batch["left"], batch["right"]).disparity
+        got = matching.eval()(batch["left"], batch["right"]).disparity
+    torch.testing.assert_close(got, expected)
+    first = matching.residual_pyramid.blocks[4].body[0][0].weight
+    assert first.shape[1] == plain.residual_pyramid.blocks[4].body[0][0].weight.shape[1] + 7
+    assert torch.all(first[:, -7:] == 0)
 
 
 def test_phase_3_keeps_an_edge_loss_when_asked():

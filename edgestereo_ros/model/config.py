@@ -32,6 +32,7 @@ class EdgeStereoConfig:
     decoder: tuple[int, int, int, int, int, int, int] = (64, 48, 32, 24, 32, 12, 4)
     max_displacement: int = 40
     cost_prior: bool = True
+    local_cost_radius: int = 0  # > 0: local correlation at 1/8 and 1/4 around u(d_{s+1}), 2r+1 shifts
     leaky_relu_slope: float = 0.0  # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
     inference_scale: float = 0.75
 
@@ -42,6 +43,8 @@ class EdgeStereoConfig:
                 f"(1/4..1/64) and 7 decoder widths (1/64..1/1); got {len(self.backbone)}, "
                 f"{len(self.encoder)}, {len(self.decoder)}"
             )
+        if not 0 <= self.local_cost_radius <= self.max_displacement:
+            raise ValueError(f"local_cost_radius must lie in [0, max_displacement = {self.max_displacement}], got {self.local_cost_radius}")
         if not 0.0 <= self.leaky_relu_slope < 1.0:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
         if not 0.1 <= self.inference_scale <= 1.0:
@@ -81,7 +84,9 @@ PRESETS: dict[str, EdgeStereoConfig] = {
     # Inference at half size: on Motorcycle 0.07 px more EPE than at 0.75, at 2.2x the speed.
     # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most;
     # the full-size estimation block is the narrowest (at 6 channels it refined nothing).
-    "lite": EdgeStereoConfig(leaky_relu_slope=0.1, inference_scale=0.5),
+    # The 1/8 and 1/4 blocks also see the features' matching cost at 9 shifts around the
+    # upsampled estimate (local_cost_radius, a deviation described in model/edgestereo.py).
+    "lite": EdgeStereoConfig(leaky_relu_slope=0.1, inference_scale=0.5, local_cost_radius=4),
 }
 
 

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["correlation_1d", "soft_argmin"]
+from .layers import sample_rows
+
+__all__ = ["correlation_1d", "local_correlation", "soft_argmin"]
 
 TILE = 64  # left pixels per batched matmul; each computes TILE x (TILE + D) products per row
 
@@ -54,3 +56,21 @@ def soft_argmin(logits: torch.Tensor) -> torch.Tensor:
     prob = torch.softmax(logits, dim=1)
     disp = torch.arange(logits.shape[1], dtype=logits.dtype, device=logits.device).view(1, -1, 1, 1)
     return (prob * disp).sum(dim=1, keepdim=True)
+
+
+def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: torch.Tensor, radius: int) -> torch.Tensor:
+    """Matching cost around an estimate (deviation, see model/edgestereo.py):
+
+        c[b, k, y, x] = mean_c f_l[b, c, y, x] * f_r[b, c, y, x - disp[b, y, x] - (k - radius)],
+
+    k = 0..2 * radius, the right features sampled bilinearly, zero outside the image (as in
+    ``correlation_1d``). Shapes: [B, C, H, W] x2 and disparity [B, 1, H, W] -> [B, 2r + 1, H, W].
+    """
+    b, c, h, w = feat_left.shape
+    k = 2 * radius + 1
+    offsets = torch.arange(-radius, radius + 1, dtype=disp.dtype, device=disp.device).view(1, k, 1, 1)
+    xs = torch.arange(w, dtype=disp.dtype, device=disp.device).view(1, 1, 1, w)
+    x_src = (xs - disp - offsets).permute(0, 2, 1, 3).reshape(b, h, k * w)  # [B, H, K*W], k-major per row
+    sampled = sample_rows(feat_right, x_src, padding_mode="zeros").view(b, c, h, k, w)
+    cost = (sampled * feat_left.unsqueeze(3)).mean(dim=1)  # [B, H, K, W]
+    return cost.permute(0, 2, 1, 3)

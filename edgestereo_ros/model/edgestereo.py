@@ -13,6 +13,12 @@ as in DispNet. Trained from scratch without normalisation layers, most ReLU unit
 widths died (held-out activity: 4-13 % of units in the encoder and the residual pyramid), and the
 finest estimation blocks learned to output nothing.
 
+Deviation (``local_cost_radius``, 4 in the ``lite`` preset): the estimation blocks at 1/8 and
+1/4 also see the matching cost of the normalised conv3_3 features (average-pooled to 1/8) at
+2r + 1 shifts around the upsampled estimate u(d_{s+1}). Sec. 3.3 refines with photometric
+warping errors only; trained here, the refinement of the 1/8 estimate by the finer scales was
+small (Motorcycle EPE 3.17 -> 2.88 px) while the features' own cue is what a residual needs.
+
 Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
 holds cosine similarities. Without pretrained features, raw products of ReLU features track
 feature magnitude rather than similarity, and matching is not learned in a CPU budget.
@@ -29,7 +35,7 @@ from torch import nn
 from .backbone import VGGBackbone
 from .config import EdgeStereoConfig
 from .context_pyramid import ContextPyramid
-from .correlation import correlation_1d, soft_argmin
+from .correlation import correlation_1d, local_correlation, soft_argmin
 from .edge_branch import EdgeCues, HEDBeta
 from .layers import conv_relu, resize_disparity
 from .padding import InputPadder
@@ -40,6 +46,7 @@ __all__ = ["EdgeStereo", "StereoOutput", "IMAGE_MEAN", "IMAGE_STD"]
 IMAGE_MEAN = (0.485, 0.456, 0.406)  # ImageNet statistics, as torchvision VGG-16 expects
 IMAGE_STD = (0.229, 0.224, 0.225)
 SCALES = 7  # 1/64 .. 1/1
+MATCHING_SCALES = (3, 4)  # residual-pyramid indices of 1/8 and 1/4, where the local cost is read
 
 
 @dataclass
@@ -85,7 +92,8 @@ class EdgeStereo(nn.Module):
         self.encoder = Encoder(self.context_pyramid.out_channels, config.encoder)
         skip_channels = list(config.encoder[::-1]) + [c2, c1]  # 1/64 .. 1/4, then 1/2, 1/1
         cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
-        self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder)
+        matching_ch = [2 * config.local_cost_radius + 1 if config.local_cost_radius and i in MATCHING_SCALES else 0 for i in range(SCALES)]
+        self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder, matching_ch)
         if config.leaky_relu_slope > 0:
             _use_leaky_relu(self, config.leaky_relu_slope)
         self._init_weights()
@@ -112,6 +120,19 @@ class EdgeStereo(nn.Module):
         if self.edge_branch is None:
             raise ValueError("this network is CP-RPN (edge=False): it has no edge branch")
         return self.edge_branch(self.backbone((left - self.mean) / self.std))
+
+    def _local_cost(self, unit: torch.Tensor, b: int):
+        """``matching(size, disp)`` for the residual pyramid: the local correlation of the unit
+        features (both views stacked on the batch) at 1/4 and, average-pooled, at 1/8."""
+        pooled = F.normalize(F.avg_pool2d(unit, 2), dim=1) * unit.shape[1] ** 0.5
+        by_size = {tuple(f.shape[-2:]): f for f in (unit, pooled)}
+        radius = self.config.local_cost_radius
+
+        def matching(size: tuple[int, int], disp: torch.Tensor) -> list[torch.Tensor]:
+            features = by_size.get(size)
+            return [] if features is None else [local_correlation(features[:b], features[b:], disp, radius)]
+
+        return matching
 
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> StereoOutput:
         """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W."""
@@ -147,11 +168,13 @@ class EdgeStereo(nn.Module):
                 parts.append(resize_disparity(prior_s4, size))
             return parts
 
+        matching = self._local_cost(unit, b) if self.config.local_cost_radius else None
+
         left_pyr, right_pyr = [left], [right]
         for _ in range(SCALES - 1):
             left_pyr.append(F.avg_pool2d(left_pyr[-1], 2))
             right_pyr.append(F.avg_pool2d(right_pyr[-1], 2))
-        disparities = self.residual_pyramid(skips, cues, left_pyr[::-1], right_pyr[::-1])
+        disparities = self.residual_pyramid(skips, cues, left_pyr[::-1], right_pyr[::-1], matching)
 
         disparity = padder.unpad(disparities[-1]).clamp(min=0.0)
         edge = padder.unpad(edges.probability) if edges is not None else None

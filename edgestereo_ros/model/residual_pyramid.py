@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .layers import conv3x3, conv_relu, resize_disparity
+from .layers import conv3x3, conv_relu, resize_disparity, sample_rows
 
 __all__ = ["Encoder", "EstimationBlock", "ResidualPyramid", "warp_right_to_left", "GEOMETRY_CHANNELS"]
 
@@ -25,12 +25,8 @@ GEOMETRY_CHANNELS = 13  # I_L (3) + I_R (3) + d (1) + warped I_R (3) + error (3)
 
 def warp_right_to_left(right: torch.Tensor, disp: torch.Tensor) -> torch.Tensor:
     """Synthesise the left view: out[y, x] = right[y, x - disp[y, x]] (bilinear, border-clamped)."""
-    b, _, h, w = right.shape
-    xs = torch.arange(w, dtype=right.dtype, device=right.device).view(1, 1, w).expand(b, h, w)
-    ys = torch.arange(h, dtype=right.dtype, device=right.device).view(1, h, 1).expand(b, h, w)
-    x_src = xs - disp[:, 0]
-    grid = torch.stack((2.0 * x_src / max(w - 1, 1) - 1.0, 2.0 * ys / max(h - 1, 1) - 1.0), dim=-1)
-    return F.grid_sample(right, grid, mode="bilinear", padding_mode="border", align_corners=True)
+    xs = torch.arange(right.shape[-1], dtype=right.dtype, device=right.device)
+    return sample_rows(right, xs - disp[:, 0])
 
 
 class Encoder(nn.Module):
@@ -69,20 +65,30 @@ class ResidualPyramid(nn.Module):
     """Decoder over S = 7 scales, 1/64 first; returns d_6 ... d_0, each in its own pixel units.
 
     ``skip_channels`` lists the skip-feature widths from 1/64 to 1/1; ``extra_channels`` the
-    channels of the per-scale cues (edge feature, edge map, cost prior) added at every scale.
+    channels of the per-scale cues (edge feature, edge map, cost prior) added at every scale;
+    ``matching_channels`` (1/64 to 1/1, 0 = none) those of the local matching cost, which
+    sees u(d_{s+1}) and so exists at every scale but the coarsest.
     """
 
-    def __init__(self, skip_channels: list[int], extra_channels: int, widths: tuple[int, ...]) -> None:
+    def __init__(
+        self, skip_channels: list[int], extra_channels: int, widths: tuple[int, ...], matching_channels: list[int] | None = None
+    ) -> None:
         super().__init__()
+        matching_channels = matching_channels or [0] * len(skip_channels)
+        if matching_channels[0]:
+            raise ValueError("the coarsest scale has no upsampled estimate to match around")
         blocks = []
-        for i, (skip, width) in enumerate(zip(skip_channels, widths)):
+        for i, (skip, width, matching) in enumerate(zip(skip_channels, widths, matching_channels)):
             geometry = 0 if i == 0 else GEOMETRY_CHANNELS
-            blocks.append(EstimationBlock(skip + extra_channels + geometry, width))
+            blocks.append(EstimationBlock(skip + extra_channels + geometry + matching, width))
         self.blocks = nn.ModuleList(blocks)
 
-    def forward(self, skips: list[torch.Tensor], cues, left_pyramid: list[torch.Tensor], right_pyramid: list[torch.Tensor]) -> list[torch.Tensor]:
+    def forward(
+        self, skips: list[torch.Tensor], cues, left_pyramid: list[torch.Tensor], right_pyramid: list[torch.Tensor], matching=None
+    ) -> list[torch.Tensor]:
         """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to 1/1; ``cues(size)``
-        returns the per-scale cue tensors (possibly none), concatenated here with the rest."""
+        returns the per-scale cue tensors (possibly none), concatenated here with the rest, and
+        ``matching(size, u(d_{s+1}))`` the local matching cost at that scale (possibly none)."""
         disparities: list[torch.Tensor] = []
         for i, (block, skip) in enumerate(zip(self.blocks, skips)):
             size = tuple(skip.shape[-2:])
@@ -94,5 +100,7 @@ class ResidualPyramid(nn.Module):
             left, right = left_pyramid[i], right_pyramid[i]
             warped = warp_right_to_left(right, disp_up)
             inputs += [left, right, disp_up, warped, (left - warped).abs()]
+            if matching is not None:
+                inputs += matching(size, disp_up)
             disparities.append(disp_up + block(torch.cat(inputs, dim=1)))  # Eq. (1)
         return disparities

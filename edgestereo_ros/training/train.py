@@ -155,13 +155,27 @@ def evaluate_synthetic(net: EdgeStereo, crop: tuple[int, int], count: int = 8) -
 
 def warm_start(model: EdgeStereo, path: Path) -> list[str]:
     """Copy every tensor of ``path`` whose name and shape match into ``model``; returns the names
-    of the model's tensors left at their initialisation."""
+    of the model's tensors left at their initialisation.
+
+    A convolution that gained input channels (a new cue appended to its input) keeps the source
+    weights for its first channels and zero for the new ones, so the warm-started network
+    computes what the source did until training gives the new cue weight."""
     if path.suffix == ".pt":
         source = load_checkpoint(path)["model"]
     else:
         source = load_weights(path)[0].state_dict()
     target = model.state_dict()
-    kept = {name: tensor for name, tensor in source.items() if name in target and target[name].shape == tensor.shape}
+    kept = {}
+    for name, tensor in source.items():
+        if name not in target:
+            continue
+        want = target[name]
+        if want.shape == tensor.shape:
+            kept[name] = tensor
+        elif want.dim() == 4 and want.shape[0] == tensor.shape[0] and want.shape[2:] == tensor.shape[2:] and want.shape[1] > tensor.shape[1]:
+            widened = torch.zeros_like(want)
+            widened[:, : tensor.shape[1]] = tensor
+            kept[name] = widened
     if not kept:
         raise ValueError(f"--warm-start {path}: no tensor matches the {model.config.preset} network in name and shape")
     model.load_state_dict(kept, strict=False)
