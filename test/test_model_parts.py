@@ -78,6 +78,14 @@ def test_local_correlation_interpolates_between_whole_pixel_estimates():
     torch.testing.assert_close(at(5.25), 0.75 * at(5.0) + 0.25 * at(6.0))  # bilinear in the right features
 
 
+def test_local_correlation_gradcheck_in_features_and_estimate():
+    torch.manual_seed(5)
+    fl = torch.randn(1, 3, 2, 9, dtype=torch.float64, requires_grad=True)
+    fr = torch.randn(1, 3, 2, 9, dtype=torch.float64, requires_grad=True)
+    disp = (torch.randint(0, 4, (1, 1, 2, 9)) + 0.3 + 0.4 * torch.rand(1, 1, 2, 9)).double().requires_grad_()  # off whole pixels
+    assert torch.autograd.gradcheck(lambda a, b, d: local_correlation(a, b, d, 2), (fl, fr, disp))
+
+
 def test_soft_argmin_of_peaked_logits_ignores_displacements_outside_the_image():
     logits = torch.full((1, 41, 1, 50), -50.0)
     logits[0, 12] = 50.0

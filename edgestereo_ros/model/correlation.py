@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import torch
 
-from .layers import sample_rows
-
 __all__ = ["correlation_1d", "local_correlation", "soft_argmin"]
 
 TILE = 64  # left pixels per batched matmul; each computes TILE x (TILE + D) products per row
@@ -63,14 +61,23 @@ def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: t
 
         c[b, k, y, x] = mean_c f_l[b, c, y, x] * f_r[b, c, y, x - disp[b, y, x] - (k - radius)],
 
-    k = 0..2 * radius, the right features sampled bilinearly, zero outside the image (as in
-    ``correlation_1d``). Shapes: [B, C, H, W] x2 and disparity [B, 1, H, W] -> [B, 2r + 1, H, W].
+    k = 0..2 * radius, the right features interpolated linearly along the row and zero outside
+    the image (as in ``correlation_1d``). The 2r + 2 whole-pixel costs around floor(disp) are
+    gathered once and each output blends two neighbours by the fractional part, which equals
+    sampling the features (the cost is linear in them) at a fraction of grid_sample's time.
+    Shapes: [B, C, H, W] x2 and disparity [B, 1, H, W] -> [B, 2r + 1, H, W].
     """
     b, c, h, w = feat_left.shape
-    k = 2 * radius + 1
-    offsets = torch.arange(-radius, radius + 1, dtype=disp.dtype, device=disp.device).view(1, k, 1, 1)
-    xs = torch.arange(w, dtype=disp.dtype, device=disp.device).view(1, 1, 1, w)
-    x_src = (xs - disp - offsets).permute(0, 2, 1, 3).reshape(b, h, k * w)  # [B, H, K*W], k-major per row
-    sampled = sample_rows(feat_right, x_src, padding_mode="zeros").view(b, c, h, k, w)
-    cost = (sampled * feat_left.unsqueeze(3)).mean(dim=1)  # [B, H, K, W]
-    return cost.permute(0, 2, 1, 3)
+    whole = torch.floor(disp)
+    frac = disp - whole
+    shifts = torch.arange(-radius, radius + 2, dtype=disp.dtype, device=disp.device)
+    xs = torch.arange(w, dtype=disp.dtype, device=disp.device).view(1, 1, w, 1)
+    x_src = xs - whole.view(b, h, w, 1) - shifts  # [B, H, W, 2r+2], whole pixels
+    inside = (x_src >= 0) & (x_src <= w - 1)
+    rows = torch.arange(b * h, device=disp.device).view(b, h, 1, 1) * w
+    index = (rows + x_src.clamp(0, w - 1).long()).view(-1)
+    right = feat_right.permute(0, 2, 3, 1).reshape(b * h * w, c)  # pixel-major: each gather copies C values
+    gathered = right.index_select(0, index).view(b * h * w, 2 * radius + 2, c)
+    left = feat_left.permute(0, 2, 3, 1).reshape(b * h * w, c, 1)
+    costs = (torch.bmm(gathered, left).view(b, h, w, -1) / c * inside).permute(0, 3, 1, 2)  # [B, 2r+2, H, W]
+    return (1.0 - frac) * costs[:, :-1] + frac * costs[:, 1:]

@@ -122,14 +122,14 @@ class EdgeStereo(nn.Module):
         return self.edge_branch(self.backbone((left - self.mean) / self.std))
 
     def _local_cost(self, unit: torch.Tensor, b: int):
-        """``matching(size, disp)`` for the residual pyramid: the local correlation of the unit
+        """``matching(i, disp)`` for the residual pyramid: the local correlation of the unit
         features (both views stacked on the batch) at 1/4 and, average-pooled, at 1/8."""
         pooled = F.normalize(F.avg_pool2d(unit, 2), dim=1) * unit.shape[1] ** 0.5
-        by_size = {tuple(f.shape[-2:]): f for f in (unit, pooled)}
+        by_scale = dict(zip(MATCHING_SCALES, (pooled, unit)))
         radius = self.config.local_cost_radius
 
-        def matching(size: tuple[int, int], disp: torch.Tensor) -> list[torch.Tensor]:
-            features = by_size.get(size)
+        def matching(i: int, disp: torch.Tensor) -> list[torch.Tensor]:
+            features = by_scale.get(i)
             return [] if features is None else [local_correlation(features[:b], features[b:], disp, radius)]
 
         return matching

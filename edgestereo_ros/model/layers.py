@@ -5,7 +5,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["conv3x3", "conv_relu", "resize", "resize_disparity", "sample_rows"]
+__all__ = ["conv3x3", "conv_relu", "resize", "resize_disparity"]
 
 
 def conv3x3(in_ch: int, out_ch: int, stride: int = 1, dilation: int = 1) -> nn.Conv2d:
@@ -32,16 +32,3 @@ def resize_disparity(disp: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     if tuple(disp.shape[-2:]) == tuple(size):
         return disp
     return resize(disp, size) * (size[1] / disp.shape[-1])
-
-
-def sample_rows(image: torch.Tensor, x_src: torch.Tensor, padding_mode: str = "border") -> torch.Tensor:
-    """Bilinear samples along the rows: out[b, :, y, j] = image[b, :, y, x_src[b, y, j]].
-
-    ``image`` is [B, C, H, W]; ``x_src`` is [B, H, N] in pixels, any N (several samples per
-    pixel when N is a multiple of W). Outside the image: ``border`` clamps, ``zeros`` gives 0.
-    """
-    b, _, h, w = image.shape
-    n = x_src.shape[-1]
-    ys = torch.arange(h, dtype=image.dtype, device=image.device).view(1, h, 1).expand(b, h, n)
-    grid = torch.stack((2.0 * x_src / max(w - 1, 1) - 1.0, 2.0 * ys / max(h - 1, 1) - 1.0), dim=-1)
-    return F.grid_sample(image, grid, mode="bilinear", padding_mode=padding_mode, align_corners=True)

@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .layers import conv3x3, conv_relu, resize_disparity, sample_rows
+from .layers import conv3x3, conv_relu, resize_disparity
 
 __all__ = ["Encoder", "EstimationBlock", "ResidualPyramid", "warp_right_to_left", "GEOMETRY_CHANNELS"]
 
@@ -25,8 +25,12 @@ GEOMETRY_CHANNELS = 13  # I_L (3) + I_R (3) + d (1) + warped I_R (3) + error (3)
 
 def warp_right_to_left(right: torch.Tensor, disp: torch.Tensor) -> torch.Tensor:
     """Synthesise the left view: out[y, x] = right[y, x - disp[y, x]] (bilinear, border-clamped)."""
-    xs = torch.arange(right.shape[-1], dtype=right.dtype, device=right.device)
-    return sample_rows(right, xs - disp[:, 0])
+    b, _, h, w = right.shape
+    xs = torch.arange(w, dtype=right.dtype, device=right.device).view(1, 1, w).expand(b, h, w)
+    ys = torch.arange(h, dtype=right.dtype, device=right.device).view(1, h, 1).expand(b, h, w)
+    x_src = xs - disp[:, 0]
+    grid = torch.stack((2.0 * x_src / max(w - 1, 1) - 1.0, 2.0 * ys / max(h - 1, 1) - 1.0), dim=-1)
+    return F.grid_sample(right, grid, mode="bilinear", padding_mode="border", align_corners=True)
 
 
 class Encoder(nn.Module):
@@ -88,7 +92,7 @@ class ResidualPyramid(nn.Module):
     ) -> list[torch.Tensor]:
         """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to 1/1; ``cues(size)``
         returns the per-scale cue tensors (possibly none), concatenated here with the rest, and
-        ``matching(size, u(d_{s+1}))`` the local matching cost at that scale (possibly none)."""
+        ``matching(i, u(d_{s+1}))`` the local matching cost at scale index i (possibly none)."""
         disparities: list[torch.Tensor] = []
         for i, (block, skip) in enumerate(zip(self.blocks, skips)):
             size = tuple(skip.shape[-2:])
@@ -101,6 +105,6 @@ class ResidualPyramid(nn.Module):
             warped = warp_right_to_left(right, disp_up)
             inputs += [left, right, disp_up, warped, (left - warped).abs()]
             if matching is not None:
-                inputs += matching(size, disp_up)
+                inputs += matching(i, disp_up)
             disparities.append(disp_up + block(torch.cat(inputs, dim=1)))  # Eq. (1)
         return disparities
