@@ -167,3 +167,14 @@ def test_a_weights_file_keeps_its_activation(tmp_path):
     model, _ = load_weights(save_weights(relu, tmp_path / "relu.safetensors"))
     assert model.config.leaky_relu_slope == 0.0
     assert not any(isinstance(m, torch.nn.LeakyReLU) for m in model.modules())
+
+
+def test_lite_reads_a_local_cost_at_one_eighth_and_one_quarter_and_paper_does_not():
+    def block_inputs(model):
+        return [block.body[0][0].in_channels for block in model.residual_pyramid.blocks]
+
+    with_cost, without = block_inputs(tiny_model()), block_inputs(tiny_model(local_cost_radius=0))
+    assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9, 0, 0]  # 2r + 1 shifts, r = 4
+    assert build_model("paper").config.local_cost_radius == 0
+    with pytest.raises(ValueError, match="local_cost_radius"):
+        build_model("lite", local_cost_radius=41)
