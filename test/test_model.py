@@ -1,13 +1,17 @@
 """The composed network, presets, weights files and the predictor."""
+import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 import torch
+from safetensors.torch import load_file, save_file
 
 from edgestereo_ros.model import PRESETS, StereoPredictor, WeightsError, build_model, count_gflops, count_parameters, load_weights, save_weights
 from edgestereo_ros.model import predictor as predictor_module
+from edgestereo_ros.model.correlation import local_correlation
+from edgestereo_ros.model.weights import CONFIG_KEY
 
 from model_fixtures import tiny_model
 
@@ -169,12 +173,48 @@ def test_a_weights_file_keeps_its_activation(tmp_path):
     assert not any(isinstance(m, torch.nn.LeakyReLU) for m in model.modules())
 
 
-def test_lite_reads_a_local_cost_at_one_eighth_and_one_quarter_and_paper_does_not():
+def test_lite_reads_a_local_cost_at_one_eighth_one_quarter_and_one_half_and_paper_does_not():
     def block_inputs(model):
         return [block.body[0][0].in_channels for block in model.residual_pyramid.blocks]
 
-    with_cost, without = block_inputs(tiny_model()), block_inputs(tiny_model(local_cost_radius=0))
-    assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9, 0, 0]  # 2r + 1 shifts, r = 4
+    without = block_inputs(tiny_model(local_cost_radius=0))
+    with_cost = block_inputs(tiny_model())
+    assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9, 9, 0]  # 2r + 1 shifts, r = 4
+    older = block_inputs(tiny_model(local_cost_scales=(8, 4)))  # files written before the 1/2 cost
+    assert [a - b for a, b in zip(older, without)] == [0, 0, 0, 9, 9, 0, 0]
     assert build_model("paper").config.local_cost_radius == 0
     with pytest.raises(ValueError, match="local_cost_radius"):
         build_model("lite", local_cost_radius=41)
+    for scales in ((16,), (4, 4), (1,)):
+        with pytest.raises(ValueError, match="local_cost_scales"):
+            build_model("lite", local_cost_scales=scales)
+
+
+def test_the_half_scale_cost_is_the_local_correlation_of_conv2_2_around_the_estimate():
+    torch.manual_seed(0)
+    model = tiny_model(local_cost_scales=(2,)).eval()
+    for block in model.residual_pyramid.blocks:  # non-zero residuals, so the estimate is not flat
+        torch.nn.init.normal_(block.out.weight, std=0.5)
+    seen = {}
+    model.residual_pyramid.blocks[5].body[0].register_forward_hook(lambda module, args, output: seen.update(x=args[0]))
+    left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
+    with torch.no_grad():
+        model(left, right)
+        conv2_2 = model.backbone(torch.cat(((left - model.mean) / model.std, (right - model.mean) / model.std))).conv2_2
+    unit = torch.nn.functional.normalize(conv2_2, dim=1) * conv2_2.shape[1] ** 0.5
+    disp_up = seen["x"][:, -16:-15]  # u(d_{s+1}), then warped I_R (3), error (3), the cost (9)
+    assert disp_up.std() > 0.1
+    torch.testing.assert_close(seen["x"][:, -9:], local_correlation(unit[:1], unit[1:], disp_up, 4))
+
+
+def test_a_weights_file_from_before_the_half_scale_cost_loads_with_the_costs_it_was_trained_with(tmp_path):
+    older = tiny_model(local_cost_scales=(8, 4))
+    path = save_weights(older, tmp_path / "older.safetensors")
+    config = older.config.to_dict()
+    del config["local_cost_scales"]  # the field did not exist when such files were written
+    save_file(load_file(str(path)), str(path), metadata={CONFIG_KEY: json.dumps(config)})
+    model, _ = load_weights(path)
+    assert model.config.local_cost_scales == (8, 4)
+    left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
+    with torch.no_grad():
+        torch.testing.assert_close(model.eval()(left, right).disparity, older.eval()(left, right).disparity)

@@ -7,7 +7,9 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-__all__ = ["EdgeStereoConfig", "PRESETS", "preset_config"]
+__all__ = ["EdgeStereoConfig", "PRESETS", "preset_config", "LOCAL_COST_SCALES"]
+
+LOCAL_COST_SCALES = (8, 4, 2)  # 1/8 and 1/4 from conv3_3 features, 1/2 from conv2_2
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,8 @@ class EdgeStereoConfig:
     decoder: tuple[int, int, int, int, int, int, int] = (64, 48, 32, 24, 32, 12, 4)
     max_displacement: int = 40
     cost_prior: bool = True
-    local_cost_radius: int = 0  # > 0: local correlation at 1/8 and 1/4 around u(d_{s+1}), 2r+1 shifts
+    local_cost_radius: int = 0  # > 0: local correlation around u(d_{s+1}) at 2r+1 shifts
+    local_cost_scales: tuple[int, ...] = (8, 4)  # where it is read: 1/8, 1/4 (conv3_3), 1/2 (conv2_2)
     leaky_relu_slope: float = 0.0  # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
     inference_scale: float = 0.75
 
@@ -45,6 +48,8 @@ class EdgeStereoConfig:
             )
         if not 0 <= self.local_cost_radius <= self.max_displacement:
             raise ValueError(f"local_cost_radius must lie in [0, max_displacement = {self.max_displacement}], got {self.local_cost_radius}")
+        if not set(self.local_cost_scales) <= set(LOCAL_COST_SCALES) or len(set(self.local_cost_scales)) != len(self.local_cost_scales):
+            raise ValueError(f"local_cost_scales must hold distinct values from {LOCAL_COST_SCALES} (1/8, 1/4, 1/2), got {self.local_cost_scales}")
         if not 0.0 <= self.leaky_relu_slope < 1.0:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
         if not 0.1 <= self.inference_scale <= 1.0:
@@ -84,9 +89,9 @@ PRESETS: dict[str, EdgeStereoConfig] = {
     # Inference at half size: on Motorcycle 0.22 px more EPE than at 0.75, at 2.2x the speed.
     # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most;
     # the full-size estimation block is the narrowest (at 6 channels it refined nothing).
-    # The 1/8 and 1/4 blocks also see the features' matching cost at 9 shifts around the
+    # The 1/8, 1/4 and 1/2 blocks also see the features' matching cost at 9 shifts around the
     # upsampled estimate (local_cost_radius, a deviation described in model/edgestereo.py).
-    "lite": EdgeStereoConfig(leaky_relu_slope=0.1, inference_scale=0.5, local_cost_radius=4),
+    "lite": EdgeStereoConfig(leaky_relu_slope=0.1, inference_scale=0.5, local_cost_radius=4, local_cost_scales=(8, 4, 2)),
 }
 
 

@@ -13,11 +13,12 @@ as in DispNet. Trained from scratch without normalisation layers, most ReLU unit
 widths died (held-out activity: 4-13 % of units in the encoder and the residual pyramid), and the
 finest estimation blocks learned to output nothing.
 
-Deviation (``local_cost_radius``, 4 in the ``lite`` preset): the estimation blocks at 1/8 and
-1/4 also see the matching cost of the normalised conv3_3 features (average-pooled to 1/8) at
-2r + 1 shifts around the upsampled estimate u(d_{s+1}). Sec. 3.3 refines with photometric
-warping errors only; trained here, the refinement of the 1/8 estimate by the finer scales was
-small (Motorcycle EPE 3.17 -> 2.88 px) while the features' own cue is what a residual needs.
+Deviation (``local_cost_radius``, 4 in the ``lite`` preset, read at ``local_cost_scales``): the
+estimation blocks at 1/8 and 1/4 also see the matching cost of the normalised conv3_3 features
+(average-pooled to 1/8) at 2r + 1 shifts around the upsampled estimate u(d_{s+1}), and the
+1/2 block that of the normalised conv2_2 features. Sec. 3.3 refines with photometric warping
+errors only; trained here, the refinement of the 1/8 estimate by the finer scales was small
+(Motorcycle EPE 3.17 -> 2.88 px) while the features' own cue is what a residual needs.
 
 Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
 holds cosine similarities. Without pretrained features, raw products of ReLU features track
@@ -46,7 +47,6 @@ __all__ = ["EdgeStereo", "StereoOutput", "IMAGE_MEAN", "IMAGE_STD"]
 IMAGE_MEAN = (0.485, 0.456, 0.406)  # ImageNet statistics, as torchvision VGG-16 expects
 IMAGE_STD = (0.229, 0.224, 0.225)
 SCALES = 7  # 1/64 .. 1/1
-MATCHING_SCALES = (3, 4)  # residual-pyramid indices of 1/8 and 1/4, where the local cost is read
 
 
 @dataclass
@@ -63,6 +63,16 @@ class StereoOutput:
     disparities: Optional[list[torch.Tensor]] = None
     edge_logits: Optional[list[torch.Tensor]] = None
     cost_prior: Optional[torch.Tensor] = None
+
+
+def _pyramid_index(denominator: int) -> int:
+    """Residual-pyramid index (0 = 1/64 ... 6 = 1/1) of the scale 1/``denominator``."""
+    return SCALES - denominator.bit_length()
+
+
+def _unit(features: torch.Tensor) -> torch.Tensor:
+    """Per-pixel L2-normalised features scaled by sqrt(C): the channel mean of products is the cosine."""
+    return F.normalize(features, dim=1) * features.shape[1] ** 0.5
 
 
 def _use_leaky_relu(model: nn.Module, slope: float) -> None:
@@ -92,7 +102,8 @@ class EdgeStereo(nn.Module):
         self.encoder = Encoder(self.context_pyramid.out_channels, config.encoder)
         skip_channels = list(config.encoder[::-1]) + [c2, c1]  # 1/64 .. 1/4, then 1/2, 1/1
         cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
-        matching_ch = [2 * config.local_cost_radius + 1 if config.local_cost_radius and i in MATCHING_SCALES else 0 for i in range(SCALES)]
+        read_at = {_pyramid_index(s) for s in config.local_cost_scales} if config.local_cost_radius else set()
+        matching_ch = [2 * config.local_cost_radius + 1 if i in read_at else 0 for i in range(SCALES)]
         self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder, matching_ch)
         if config.leaky_relu_slope > 0:
             _use_leaky_relu(self, config.leaky_relu_slope)
@@ -121,11 +132,16 @@ class EdgeStereo(nn.Module):
             raise ValueError("this network is CP-RPN (edge=False): it has no edge branch")
         return self.edge_branch(self.backbone((left - self.mean) / self.std))
 
-    def _local_cost(self, unit: torch.Tensor, b: int):
-        """``matching(i, disp)`` for the residual pyramid: the local correlation of the unit
-        features (both views stacked on the batch) at 1/4 and, average-pooled, at 1/8."""
-        pooled = F.normalize(F.avg_pool2d(unit, 2), dim=1) * unit.shape[1] ** 0.5
-        by_scale = dict(zip(MATCHING_SCALES, (pooled, unit)))
+    def _local_cost(self, unit: torch.Tensor, conv2_2: torch.Tensor, b: int):
+        """``matching(i, disp)`` for the residual pyramid: the local correlation of unit features
+        (both views stacked on the batch) at the configured scales: conv3_3 average-pooled at
+        1/8, conv3_3 at 1/4, conv2_2 at 1/2."""
+        sources = {
+            8: lambda: _unit(F.avg_pool2d(unit, 2)),
+            4: lambda: unit,
+            2: lambda: _unit(conv2_2),
+        }
+        by_scale = {_pyramid_index(s): sources[s]() for s in self.config.local_cost_scales}
         radius = self.config.local_cost_radius
 
         def matching(i: int, disp: torch.Tensor) -> list[torch.Tensor]:
@@ -144,7 +160,7 @@ class EdgeStereo(nn.Module):
 
         feats = self.backbone(torch.cat((left, right), dim=0))  # siamese: both views in one batch
         feats_left = type(feats)(*(f[:b] for f in feats))
-        unit = F.normalize(feats.conv3_3, dim=1) * feats.conv3_3.shape[1] ** 0.5  # channel mean of products = cosine
+        unit = _unit(feats.conv3_3)
         cost = correlation_1d(unit[:b], unit[b:], self.config.max_displacement)  # F_c [B, 41, H/4, W/4]
         size_s4 = tuple(feats_left.conv3_3.shape[-2:])
 
@@ -168,7 +184,7 @@ class EdgeStereo(nn.Module):
                 parts.append(resize_disparity(prior_s4, size))
             return parts
 
-        matching = self._local_cost(unit, b) if self.config.local_cost_radius else None
+        matching = self._local_cost(unit, feats.conv2_2, b) if self.config.local_cost_radius else None
 
         left_pyr, right_pyr = [left], [right]
         for _ in range(SCALES - 1):
