@@ -86,7 +86,7 @@ PRESETS: dict[str, EdgeStereoConfig] = {
         inference_scale=1.0,
     ),
     # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size).
-    # Inference at half size: on Motorcycle 0.22 px more EPE than at 0.75, at 2.2x the speed.
+    # Inference at half size: on Motorcycle 0.39 px more EPE than at 0.75, at 2.2x the speed.
     # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most;
     # the full-size estimation block is the narrowest (at 6 channels it refined nothing).
     # The 1/8, 1/4 and 1/2 blocks also see the features' matching cost at 9 shifts around the
