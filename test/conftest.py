@@ -36,10 +36,10 @@ from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 from stereo_msgs.msg import DisparityImage  # noqa: E402
 
 from edgestereo_ros.model import build_model, save_weights  # noqa: E402
+from model_fixtures import TINY  # noqa: E402
 
 torch.set_num_threads(1)
 
-TINY = dict(backbone=(4, 4, 4, 4, 4), reduced_width=4, mixed_width=8, context_width=2, encoder=(8, 8, 8, 8, 8), decoder=(8, 8, 8, 8, 8, 4, 4), edge_side_width=2)
 TIMEOUT_S = 60.0
 F_PX, BASELINE_M, CX_LEFT, CX_RIGHT = 500.0, 0.12, 320.0, 330.0
 

@@ -9,8 +9,9 @@ from edgestereo_ros.backends import BACKENDS, make_predictor
 from edgestereo_ros.cli import main
 from edgestereo_ros.model import build_model, save_weights
 
+from model_fixtures import TINY
+
 torch.set_num_threads(1)
-TINY = dict(backbone=(4, 4, 4, 4, 4), reduced_width=4, mixed_width=8, context_width=2, encoder=(8, 8, 8, 8, 8), decoder=(8, 8, 8, 8, 8, 4, 4), edge_side_width=2)
 QUICK = ["--threads", "1", "--warmup", "1", "--repeats", "1", "--matmul-size", "64"]
 
 

@@ -44,9 +44,11 @@ def test_class_balanced_cross_entropy_rewards_correct_edges():
 
 
 def test_deep_supervision_sums_scales_at_full_size():
-    gt = torch.full((1, 1, 2, 4), 2.0)
-    coarse = torch.ones(1, 1, 1, 2)  # u() -> 2 px at full size: no error
-    fine = torch.full((1, 1, 2, 4), 3.0)  # 1 px off
+    gt = torch.full((1, 1, 50, 100), 2.0)  # the network pads its input to 64 x 128
+    coarse = torch.ones(1, 1, 32, 64)  # 1/2 of the padded grid: u() -> 2 px at full size, no error
+    fine = torch.full((1, 1, 64, 128), 3.0)  # full size, 1 px off
     assert deep_supervision([coarse, fine], gt).item() == pytest.approx(1.0)
-    smooth = deep_supervision([coarse, fine], gt, edge=torch.zeros(1, 1, 2, 4), smoothness_weight=0.1)
+    smooth = deep_supervision([coarse, fine], gt, edge=torch.zeros(1, 1, 50, 100), smoothness_weight=0.1)
     assert smooth.item() == pytest.approx(1.0)  # constant maps are smooth
+    half_finest = torch.full((1, 1, 32, 64), 1.5)  # a pyramid that stops at 1/2: 3 px at full size
+    assert deep_supervision([coarse, half_finest], gt).item() == pytest.approx(1.0)

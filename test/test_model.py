@@ -13,7 +13,7 @@ from edgestereo_ros.model import predictor as predictor_module
 from edgestereo_ros.model.correlation import local_correlation
 from edgestereo_ros.model.weights import CONFIG_KEY
 
-from model_fixtures import tiny_model
+from model_fixtures import FULL_SIZE, tiny_model
 
 torch.set_num_threads(1)
 
@@ -30,12 +30,39 @@ def test_odd_sizes_give_input_sized_outputs(height, width):
     assert out.disparities is None
 
 
-def test_training_mode_returns_seven_scales_coarsest_first():
-    model = tiny_model().train()
+@pytest.mark.parametrize("finest", [1, 2])
+def test_training_mode_returns_the_refined_scales_coarsest_first(finest):
+    model = tiny_model(**FULL_SIZE if finest == 1 else {}).train()
+    assert model.config.finest_scale == finest
     out = model(torch.rand(2, 3, 100, 150), torch.rand(2, 3, 100, 150))
     sizes = [tuple(d.shape[-2:]) for d in out.disparities]
-    assert sizes == [(128 // 2 ** s, 192 // 2 ** s) for s in range(6, -1, -1)]  # padded to 128 x 192
+    assert sizes == [(128 // 2 ** s, 192 // 2 ** s) for s in range(6, finest - 2, -1)]  # padded to 128 x 192
+    assert out.disparity.shape[-2:] == (100, 150)
     assert len(out.edge_logits) == 6 and out.cost_prior.shape[-2:] == (32, 48)
+
+
+def test_a_pyramid_that_stops_at_one_half_outputs_its_estimate_upsampled():
+    torch.manual_seed(0)
+    model = tiny_model().train()
+    for block in model.residual_pyramid.blocks:
+        torch.nn.init.normal_(block.out.weight, std=0.5)
+    left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
+    with torch.no_grad():
+        out = model(left, right)
+    half = out.disparities[-1]
+    assert half.shape[-2:] == (32, 64) and half.std() > 0.1
+    expected = torch.nn.functional.interpolate(half, size=(64, 128), mode="bilinear", align_corners=False) * 2.0
+    torch.testing.assert_close(out.disparity, expected.clamp(min=0.0))
+    assert len(model.residual_pyramid.blocks) == 6 and len(tiny_model(**FULL_SIZE).residual_pyramid.blocks) == 7
+
+
+def test_finest_scale_and_decoder_widths_must_agree():
+    with pytest.raises(ValueError, match="finest_scale must be 1"):
+        build_model("lite", finest_scale=4)
+    with pytest.raises(ValueError, match="6 decoder widths"):
+        build_model("lite", decoder=(8, 8, 8, 8, 8, 4, 4))
+    with pytest.raises(ValueError, match="7 decoder widths"):
+        build_model("paper", decoder=(8, 8, 8, 8, 8, 4))
 
 
 def test_cp_rpn_has_no_edge_branch():
@@ -63,9 +90,12 @@ def test_lite_costs_at_most_6_gflop_at_its_default_inference_size():
     assert count_gflops(build_model("paper"), 480, 640) > 20 * gflop  # same topology, VGG-16 widths
 
 
-def test_presets_share_topology():
+def test_presets_share_topology_up_to_the_full_size_block():
     lite, paper = build_model("lite"), build_model("paper")
-    assert [n for n, _ in lite.named_modules() if n != "prior_logits"] == [n for n, _ in paper.named_modules()]
+    full_size_block = "residual_pyramid.blocks.6"
+    assert [n for n, _ in lite.named_modules() if n != "prior_logits"] == [
+        n for n, _ in paper.named_modules() if not n.startswith(full_size_block)
+    ]
     assert set(PRESETS) == {"lite", "paper"}
 
 
@@ -179,8 +209,9 @@ def test_lite_reads_a_local_cost_at_one_eighth_one_quarter_and_one_half_and_pape
 
     without = block_inputs(tiny_model(local_cost_radius=0))
     with_cost = block_inputs(tiny_model())
-    assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9, 9, 0]  # 2r + 1 shifts, r = 4
-    older = block_inputs(tiny_model(local_cost_scales=(8, 4)))  # files written before the 1/2 cost
+    assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9, 9]  # 2r + 1 shifts, r = 4
+    without = block_inputs(tiny_model(local_cost_radius=0, **FULL_SIZE))
+    older = block_inputs(tiny_model(local_cost_scales=(8, 4), **FULL_SIZE))  # files written before the 1/2 cost
     assert [a - b for a, b in zip(older, without)] == [0, 0, 0, 9, 9, 0, 0]
     assert build_model("paper").config.local_cost_radius == 0
     with pytest.raises(ValueError, match="local_cost_radius"):
@@ -207,14 +238,14 @@ def test_the_half_scale_cost_is_the_local_correlation_of_conv2_2_around_the_esti
     torch.testing.assert_close(seen["x"][:, -9:], local_correlation(unit[:1], unit[1:], disp_up, 4))
 
 
-def test_a_weights_file_from_before_the_half_scale_cost_loads_with_the_costs_it_was_trained_with(tmp_path):
-    older = tiny_model(local_cost_scales=(8, 4))
+def test_a_weights_file_from_before_the_half_scale_cost_and_finest_scale_loads_as_it_was_trained(tmp_path):
+    older = tiny_model(local_cost_scales=(8, 4), **FULL_SIZE)
     path = save_weights(older, tmp_path / "older.safetensors")
     config = older.config.to_dict()
-    del config["local_cost_scales"]  # the field did not exist when such files were written
+    del config["local_cost_scales"], config["finest_scale"]  # the fields did not exist when such files were written
     save_file(load_file(str(path)), str(path), metadata={CONFIG_KEY: json.dumps(config)})
     model, _ = load_weights(path)
-    assert model.config.local_cost_scales == (8, 4)
+    assert model.config.local_cost_scales == (8, 4) and model.config.finest_scale == 1
     left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
     with torch.no_grad():
         torch.testing.assert_close(model.eval()(left, right).disparity, older.eval()(left, right).disparity)

@@ -7,7 +7,7 @@ from edgestereo_ros.model.correlation import correlation_1d, local_correlation, 
 from edgestereo_ros.model.layers import resize_disparity
 from edgestereo_ros.model.residual_pyramid import warp_right_to_left
 
-from model_fixtures import tiny_model
+from model_fixtures import FULL_SIZE, tiny_model
 
 torch.set_num_threads(1)
 
@@ -137,7 +137,7 @@ def test_bad_context_pyramid_spec_is_refused(spec):
 
 def test_residual_pyramid_sums_upsampled_disparity_and_residual():
     torch.manual_seed(3)
-    model = tiny_model().train()
+    model = tiny_model(**FULL_SIZE).train()
     for block in model.residual_pyramid.blocks:  # non-zero outputs so every residual matters
         torch.nn.init.normal_(block.out.weight, std=0.1)
     residuals = []

@@ -123,7 +123,7 @@ def test_torchrun_two_cpu_processes_with_gloo(tmp_path):
 def test_warm_start_copies_matching_tensors_and_keeps_the_rest(tmp_path):
     torch.manual_seed(0)
     source = save_weights(tiny_model(), tmp_path / "narrow.safetensors")
-    wider = tiny_model(decoder=(8, 8, 8, 8, 16, 4, 4))
+    wider = tiny_model(decoder=(8, 8, 8, 8, 16, 4))
     before = {k: v.clone() for k, v in wider.state_dict().items()}
     fresh = train_module.warm_start(wider, source)
     assert fresh and all(name.startswith("residual_pyramid.blocks.4.body") for name in fresh)

@@ -19,7 +19,8 @@ class EdgeStereoConfig:
     ``backbone`` holds the VGG-16 stage widths conv1..conv5 (conv4 and conv5 exist only in
     the HED_beta edge branch). ``encoder`` holds the widths at 1/4, 1/8, 1/16, 1/32 and 1/64;
     ``decoder`` the estimation-block widths of the residual pyramid from the coarsest scale
-    (1/64) to full size (S = 7 scales).
+    (1/64) to its finest, 1/``finest_scale``: 7 widths to full size (S = 7 scales, as in the
+    paper) or 6 to 1/2, whose estimate is then upsampled bilinearly.
     """
 
     preset: str = "lite"
@@ -31,19 +32,23 @@ class EdgeStereoConfig:
     context_pyramid: str = "P-2_4_8_16"
     context_width: int = 8
     encoder: tuple[int, int, int, int, int] = (32, 48, 64, 96, 128)
-    decoder: tuple[int, int, int, int, int, int, int] = (64, 48, 32, 24, 32, 12, 4)
+    decoder: tuple[int, ...] = (64, 48, 32, 24, 32, 12, 4)
     max_displacement: int = 40
     cost_prior: bool = True
     local_cost_radius: int = 0  # > 0: local correlation around u(d_{s+1}) at 2r+1 shifts
     local_cost_scales: tuple[int, ...] = (8, 4)  # where it is read: 1/8, 1/4 (conv3_3), 1/2 (conv2_2)
+    finest_scale: int = 1  # 1 = the pyramid refines up to full size (paper); 2 = it stops at 1/2
     leaky_relu_slope: float = 0.0  # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
-        if len(self.backbone) != 5 or len(self.encoder) != 5 or len(self.decoder) != 7:
+        if self.finest_scale not in (1, 2):
+            raise ValueError(f"finest_scale must be 1 (refine up to full size) or 2 (stop at 1/2), got {self.finest_scale}")
+        scales = 8 - self.finest_scale.bit_length()
+        if len(self.backbone) != 5 or len(self.encoder) != 5 or len(self.decoder) != scales:
             raise ValueError(
                 "EdgeStereoConfig expects 5 backbone widths (conv1..conv5), 5 encoder widths "
-                f"(1/4..1/64) and 7 decoder widths (1/64..1/1); got {len(self.backbone)}, "
+                f"(1/4..1/64) and {scales} decoder widths (1/64..1/{self.finest_scale}); got {len(self.backbone)}, "
                 f"{len(self.encoder)}, {len(self.decoder)}"
             )
         if not 0 <= self.local_cost_radius <= self.max_displacement:
@@ -87,11 +92,19 @@ PRESETS: dict[str, EdgeStereoConfig] = {
     ),
     # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size).
     # Inference at half size: on Motorcycle 0.39 px more EPE than at 0.75, at 2.2x the speed.
-    # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most;
-    # the full-size estimation block is the narrowest (at 6 channels it refined nothing).
+    # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most.
+    # It stops at 1/2: a full-size block (4 channels, trained) gained 0.016 px on Motorcycle
+    # at 20 % of the network's time (finest_scale, a deviation described in model/edgestereo.py).
     # The 1/8, 1/4 and 1/2 blocks also see the features' matching cost at 9 shifts around the
     # upsampled estimate (local_cost_radius, a deviation described in model/edgestereo.py).
-    "lite": EdgeStereoConfig(leaky_relu_slope=0.1, inference_scale=0.5, local_cost_radius=4, local_cost_scales=(8, 4, 2)),
+    "lite": EdgeStereoConfig(
+        decoder=(64, 48, 32, 24, 32, 12),
+        finest_scale=2,
+        leaky_relu_slope=0.1,
+        inference_scale=0.5,
+        local_cost_radius=4,
+        local_cost_scales=(8, 4, 2),
+    ),
 }
 
 

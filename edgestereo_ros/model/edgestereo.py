@@ -20,6 +20,11 @@ estimation blocks at 1/8 and 1/4 also see the matching cost of the normalised co
 errors only; trained here, the refinement of the 1/8 estimate by the finer scales was small
 (Motorcycle EPE 3.17 -> 2.88 px) while the features' own cue is what a residual needs.
 
+Deviation (``finest_scale``, 2 in the ``lite`` preset): the residual pyramid stops at 1/2 and
+its estimate is upsampled bilinearly (values doubled) to full size. Trained at the CPU widths,
+the full-size block (4 channels) improved Motorcycle EPE by 0.016 px at the default scale and
+0.003 px at full scale while taking a fifth of the network's time.
+
 Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
 holds cosine similarities. Without pretrained features, raw products of ReLU features track
 feature magnitude rather than similarity, and matching is not learned in a CPU budget.
@@ -53,8 +58,8 @@ SCALES = 7  # 1/64 .. 1/1
 class StereoOutput:
     """``disparity`` [B,1,H,W] >= 0 in input pixels; ``edge`` [B,1,H,W] in [0,1] or None.
 
-    Training mode adds ``disparities`` (the 7 per-scale maps d_6..d_0, coarsest first, each in
-    its own pixel units, at the padded size), ``edge_logits`` (five side maps then the fused
+    Training mode adds ``disparities`` (the per-scale maps from 1/64 to 1/``finest_scale``,
+    coarsest first, each in its own pixel units, on the padded input's grid), ``edge_logits`` (five side maps then the fused
     map, full size) and ``cost_prior`` (soft-argmin disparity at 1/4, in 1/4-scale pixels).
     """
 
@@ -100,10 +105,11 @@ class EdgeStereo(nn.Module):
         self.mix = conv_relu(config.reduced_width + d + edge_ch + prior_ch, config.mixed_width, kernel=1)  # F_m
         self.context_pyramid = ContextPyramid(config.context_pyramid, config.mixed_width, config.context_width)
         self.encoder = Encoder(self.context_pyramid.out_channels, config.encoder)
-        skip_channels = list(config.encoder[::-1]) + [c2, c1]  # 1/64 .. 1/4, then 1/2, 1/1
+        self.scales = len(config.decoder)  # refined scales: 1/64 .. 1/finest_scale
+        skip_channels = (list(config.encoder[::-1]) + [c2, c1])[: self.scales]  # 1/64 .. 1/4, then 1/2, 1/1
         cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
         read_at = {_pyramid_index(s) for s in config.local_cost_scales} if config.local_cost_radius else set()
-        matching_ch = [2 * config.local_cost_radius + 1 if i in read_at else 0 for i in range(SCALES)]
+        matching_ch = [2 * config.local_cost_radius + 1 if i in read_at else 0 for i in range(self.scales)]
         self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder, matching_ch)
         if config.leaky_relu_slope > 0:
             _use_leaky_relu(self, config.leaky_relu_slope)
@@ -174,7 +180,7 @@ class EdgeStereo(nn.Module):
             mixed_inputs.append(prior_s4)
         scene_prior = self.context_pyramid(self.mix(torch.cat(mixed_inputs, dim=1)))
 
-        skips = self.encoder(scene_prior)[::-1] + [feats_left.conv2_2, feats_left.conv1_2]
+        skips = (self.encoder(scene_prior)[::-1] + [feats_left.conv2_2, feats_left.conv1_2])[: self.scales]
 
         def cues(size: tuple[int, int]) -> list[torch.Tensor]:
             parts = []
@@ -190,9 +196,9 @@ class EdgeStereo(nn.Module):
         for _ in range(SCALES - 1):
             left_pyr.append(F.avg_pool2d(left_pyr[-1], 2))
             right_pyr.append(F.avg_pool2d(right_pyr[-1], 2))
-        disparities = self.residual_pyramid(skips, cues, left_pyr[::-1], right_pyr[::-1], matching)
+        disparities = self.residual_pyramid(skips, cues, left_pyr[::-1][: self.scales], right_pyr[::-1][: self.scales], matching)
 
-        disparity = padder.unpad(disparities[-1]).clamp(min=0.0)
+        disparity = padder.unpad(resize_disparity(disparities[-1], tuple(left.shape[-2:]))).clamp(min=0.0)
         edge = padder.unpad(edges.probability) if edges is not None else None
         if not self.training:
             return StereoOutput(disparity, edge)

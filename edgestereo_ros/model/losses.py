@@ -12,6 +12,7 @@ import torch
 import torch.nn.functional as F
 
 from .layers import resize, resize_disparity
+from .padding import InputPadder
 
 __all__ = ["masked_l1", "edge_aware_smoothness", "class_balanced_bce", "deep_supervision", "edge_supervision"]
 
@@ -82,7 +83,7 @@ def deep_supervision(
     ground truth, so sparse ground truth is never interpolated. ``gt`` is [B, 1, H, W].
     """
     h, w = gt.shape[-2:]
-    padded = tuple(disparities[-1].shape[-2:])
+    padded = InputPadder(h, w).padded_size
     mask = valid_mask(gt)
     total = gt.new_zeros(())
     for disp in disparities:

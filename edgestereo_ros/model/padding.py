@@ -20,5 +20,9 @@ class InputPadder:
             return list(tensors)
         return [F.pad(t, (0, self.pad_w, 0, self.pad_h), mode="replicate") for t in tensors]
 
+    @property
+    def padded_size(self) -> tuple[int, int]:
+        return self.height + self.pad_h, self.width + self.pad_w
+
     def unpad(self, tensor: torch.Tensor) -> torch.Tensor:
         return tensor[..., : self.height, : self.width]

@@ -22,6 +22,7 @@ from ..model import EdgeStereo, build_model, load_weights, save_weights
 from ..model.backbone import TORCHVISION_VGG16_LAYERS
 from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
 from ..model.layers import resize_disparity
+from ..model.padding import InputPadder
 from ..data.synthetic import HELD_OUT_SEED
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from .data import synthetic_pairs, training_pairs
@@ -114,7 +115,7 @@ def phase_loss(
     edge = out.edge.detach() if (phase == 2 and out.edge is not None) else None
     loss = deep_supervision(out.disparities, gt, edge=edge, smoothness_weight=smoothness_weight if phase == 2 else 0.0)
     if out.cost_prior is not None:
-        prior = resize_disparity(out.cost_prior, tuple(out.disparities[-1].shape[-2:]))[..., : gt.shape[-2], : gt.shape[-1]]
+        prior = resize_disparity(out.cost_prior, InputPadder(*gt.shape[-2:]).padded_size)[..., : gt.shape[-2], : gt.shape[-1]]
         loss = loss + COST_PRIOR_WEIGHT * masked_l1(prior, gt)
     if phase == 3 and edge_weight > 0 and out.edge_logits is not None and "edge" in batch:
         loss = loss + edge_weight * edge_supervision(out.edge_logits, batch["edge"])
