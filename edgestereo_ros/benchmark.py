@@ -269,7 +269,7 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
     return report
 
 
-def _machine_line(machine: dict) -> str:
+def machine_line(machine: dict) -> str:
     return (
         f"{machine['cpu_model']}, {machine['usable_cores']} usable of {machine['logical_cores']} logical cores, "
         f"{machine['torch_threads']} threads; torch {machine['torch']}, OpenCV {machine['opencv']}; "
@@ -285,7 +285,7 @@ def predictor_markdown(report: dict) -> str:
     matmul = report["matmul"]
     lines = [
         "# edgestereo bench: predictor", "",
-        f"Machine: {_machine_line(report['machine'])}.",
+        f"Machine: {machine_line(report['machine'])}.",
         "Input: Middlebury 2014 Motorcycle (scikit-image) resized to each size. StereoSGBM: MODE_SGBM_3WAY, "
         f"blockSize {SGBM_BLOCK_SIZE}, no hole filling, same threads.",
         f"Matmul reference ({matmul['size']}x{matmul['size']} float32 torch.mm): {matmul['gflops_start']:.1f} GFLOP/s at the start, "
@@ -624,7 +624,7 @@ def e2e_markdown(report: dict) -> str:
     ]
     lines = [
         "# edgestereo bench --e2e: the node over loopback DDS", "",
-        f"Machine: {_machine_line(report['machine'])}.",
+        f"Machine: {machine_line(report['machine'])}.",
         f"Input: Motorcycle resized to {config['size'][0]}x{config['size'][1]} {config['encoding']}, left/right image_rect and camera_info "
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
         f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}; "

@@ -1,5 +1,8 @@
 """``edgestereo bench``: the harness runs on tiny inputs and writes its reports (no timing assertions)."""
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,7 +12,7 @@ from edgestereo_ros.backends import BACKENDS, make_predictor
 from edgestereo_ros.cli import main
 from edgestereo_ros.model import build_model, save_weights
 
-from model_fixtures import TINY
+from model_fixtures import FULL_SIZE, TINY
 
 torch.set_num_threads(1)
 QUICK = ["--threads", "1", "--warmup", "1", "--repeats", "1", "--matmul-size", "64"]
@@ -97,3 +100,19 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path):
     assert {"receive_ms_mean", "publish_ms_mean", "inference_ms", "overhead_share"} <= set(report["node_timing"])
     markdown = (out / "e2e.md").read_text()
     assert "| output rate Hz |" in markdown and "| node overhead / inference |" in markdown
+
+
+def test_ab_weights_script_alternates_the_files_and_reports_ratios(tiny_weights, tmp_path):
+    torch.manual_seed(1)
+    other = save_weights(build_model("lite", **{**TINY, **FULL_SIZE}), tmp_path / "full_size.safetensors")
+    script = Path(__file__).resolve().parent.parent / "bench" / "ab_weights.py"
+    cmd = [sys.executable, str(script), str(tiny_weights), str(other), "--size", "96x64", "--rounds", "2", "--warmup", "1", "--threads", "1"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    rows = [line.split("|")[1:-1] for line in result.stdout.splitlines() if line.startswith("| eager") or line.startswith("| trace")]
+    assert [(r[0].strip(), r[1].strip()) for r in rows] == [
+        ("eager", "tiny.safetensors"), ("eager", "full_size.safetensors"), ("trace", "tiny.safetensors"), ("trace", "full_size.safetensors")
+    ]
+    assert [float(r[3]) for r in rows][::2] == [1.0, 1.0] and all(float(r[2]) > 0 and float(r[4]) > 0 for r in rows)
+    missing = subprocess.run([sys.executable, str(script), str(tmp_path / "none.safetensors")], capture_output=True, text=True, timeout=300)
+    assert missing.returncode == 2 and "none.safetensors" in missing.stderr

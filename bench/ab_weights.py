@@ -1,0 +1,78 @@
+"""Two or more weights files timed pair by pair in one process: ``python bench/ab_weights.py A B ...``.
+
+On shared cores a benchmark run's absolute times drift with the load; alternating the
+networks call by call gives each the same moments, so their ratio is what to quote. Prints a
+markdown table: median ``predict`` ms per backend and file, the ratio to the first file, and
+StereoSGBM_3WAY timed in the same rounds. See bench/README.md.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from edgestereo_ros.backends import make_predictor
+from edgestereo_ros.benchmark import MOTORCYCLE_WIDTH, SGBM_BLOCK_SIZE, machine_info, machine_line, motorcycle_pair
+from edgestereo_ros.evaluation.sgbm import SGBM, num_disparities_for
+from edgestereo_ros.model import load_weights
+
+
+def _ms(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return (time.perf_counter() - start) * 1e3
+
+
+def compare(files: list[Path], size: tuple[int, int], backends: list[str], rounds: int, warmup: int, threads: int) -> str:
+    torch.set_num_threads(threads)
+    left, right = motorcycle_pair(*size)
+    sgbm = SGBM(num_disparities_for(63 * size[0] / MOTORCYCLE_WIDTH), SGBM_BLOCK_SIZE, fill=False)  # as edgestereo bench
+    lines = [
+        f"Machine: {machine_line(machine_info(threads))}.",
+        f"Input: Motorcycle resized to {size[0]}x{size[1]}; {rounds} alternated rounds after {warmup} warm-up runs per network.",
+        "",
+        "| backend | weights | median ms | x first file | StereoSGBM_3WAY ms, same rounds |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for backend in backends:
+        predictors = [make_predictor(backend, load_weights(path)[0]) for path in files]
+        for predictor in predictors:
+            for _ in range(warmup):
+                predictor.predict(left, right)
+        times: list[list[float]] = [[] for _ in files]
+        sgbm_ms = []
+        for _ in range(rounds):
+            for i, predictor in enumerate(predictors):
+                times[i].append(_ms(lambda: predictor.predict(left, right)))
+            sgbm_ms.append(_ms(lambda: sgbm(left, right)))
+        medians = [statistics.median(t) for t in times]
+        for path, median in zip(files, medians):
+            lines.append(f"| {backend} | {path.name} | {median:.1f} | {median / medians[0]:.3f} | {statistics.median(sgbm_ms):.1f} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("weights", nargs="+", type=Path, help="weights files (.safetensors); ratios are to the first")
+    parser.add_argument("--size", default="640x480", help="input WIDTHxHEIGHT (default 640x480)")
+    parser.add_argument("--backends", default="eager,trace", help="comma-separated backends (default eager,trace)")
+    parser.add_argument("--rounds", type=int, default=25, help="alternated rounds (default 25)")
+    parser.add_argument("--warmup", type=int, default=3, help="untimed runs per network (default 3)")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    args = parser.parse_args(argv)
+    width, _, height = args.size.partition("x")
+    if not (width.isdigit() and height.isdigit()) or args.rounds < 1:
+        parser.error(f"expected --size WIDTHxHEIGHT and --rounds >= 1, got {args.size!r} and {args.rounds}")
+    missing = [str(path) for path in args.weights if not path.is_file()]
+    if missing:
+        parser.error(f"weights file(s) not found: {', '.join(missing)}")
+    print(compare(args.weights, (int(width), int(height)), args.backends.split(","), args.rounds, args.warmup, args.threads))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
