@@ -66,11 +66,12 @@ class EstimationBlock(nn.Module):
 
 
 class ResidualPyramid(nn.Module):
-    """Decoder over S = 7 scales, 1/64 first; returns d_6 ... d_0, each in its own pixel units.
+    """Decoder over one block per skip, 1/64 first (S = 7 up to full size, or 6 up to 1/2);
+    returns the estimates coarsest first, each in its own pixel units.
 
-    ``skip_channels`` lists the skip-feature widths from 1/64 to 1/1; ``extra_channels`` the
+    ``skip_channels`` lists the skip-feature widths from 1/64 to the finest scale; ``extra_channels`` the
     channels of the per-scale cues (edge feature, edge map, cost prior) added at every scale;
-    ``matching_channels`` (1/64 to 1/1, 0 = none) those of the local matching cost, which
+    ``matching_channels`` (same order, 0 = none) those of the local matching cost, which
     sees u(d_{s+1}) and so exists at every scale but the coarsest.
     """
 
@@ -90,7 +91,7 @@ class ResidualPyramid(nn.Module):
     def forward(
         self, skips: list[torch.Tensor], cues, left_pyramid: list[torch.Tensor], right_pyramid: list[torch.Tensor], matching=None
     ) -> list[torch.Tensor]:
-        """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to 1/1; ``cues(size)``
+        """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to the finest scale; ``cues(size)``
         returns the per-scale cue tensors (possibly none), concatenated here with the rest, and
         ``matching(i, u(d_{s+1}))`` the local matching cost at scale index i (possibly none)."""
         disparities: list[torch.Tensor] = []
