@@ -186,7 +186,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     print(f"Motorcycle (Middlebury 2014, {left.shape[1]}x{left.shape[0]}) through {NAMESPACE}/edgestereo over loopback DDS, "
           f"model {values['model']} at {values['inference size']}, {values['threads']} threads")
     print(f"latency, publish to receipt: first {latencies[0]:.0f} ms, then median {np.median(steady):.0f} ms over {len(steady)} pairs; "
-          f"node inference mean {values['inference ms mean']} ms")
+          f"node inference mean {values['inference ms mean']} ms (/diagnostics window, the first pair's tracing included)")
     print(f"disparity {float(disp.min()):.1f}..{float(disp.max()):.1f} px as DisparityImage (pixel disparity + {MOTORCYCLE['doffs']} px, "
           f"cx_right - cx_left, so that Z = f*T/d)")
     accuracy = disparity_metrics(pixel_disp, ground_truth)
