@@ -16,8 +16,8 @@ from pathlib import Path
 import torch
 
 from edgestereo_ros.backends import make_predictor
-from edgestereo_ros.benchmark import MOTORCYCLE_WIDTH, SGBM_BLOCK_SIZE, machine_info, machine_line, motorcycle_pair
-from edgestereo_ros.evaluation.sgbm import SGBM, num_disparities_for
+from edgestereo_ros.benchmark import SGBM_BLOCK_SIZE, machine_info, machine_line, motorcycle_pair, parse_size, sgbm_disparities_for
+from edgestereo_ros.evaluation.sgbm import SGBM
 from edgestereo_ros.model import load_weights
 
 
@@ -30,7 +30,7 @@ def _ms(fn) -> float:
 def compare(files: list[Path], size: tuple[int, int], backends: list[str], rounds: int, warmup: int, threads: int) -> str:
     torch.set_num_threads(threads)
     left, right = motorcycle_pair(*size)
-    sgbm = SGBM(num_disparities_for(63 * size[0] / MOTORCYCLE_WIDTH), SGBM_BLOCK_SIZE, fill=False)  # as edgestereo bench
+    sgbm = SGBM(sgbm_disparities_for(size[0]), SGBM_BLOCK_SIZE, fill=False)  # as edgestereo bench
     lines = [
         f"Machine: {machine_line(machine_info(threads))}.",
         f"Input: Motorcycle resized to {size[0]}x{size[1]}; {rounds} alternated rounds after {warmup} warm-up runs per network.",
@@ -58,19 +58,18 @@ def compare(files: list[Path], size: tuple[int, int], backends: list[str], round
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("weights", nargs="+", type=Path, help="weights files (.safetensors); ratios are to the first")
-    parser.add_argument("--size", default="640x480", help="input WIDTHxHEIGHT (default 640x480)")
+    parser.add_argument("--size", type=parse_size, default=(640, 480), metavar="WxH", help="input size (default 640x480)")
     parser.add_argument("--backends", default="eager,trace", help="comma-separated backends (default eager,trace)")
     parser.add_argument("--rounds", type=int, default=25, help="alternated rounds (default 25)")
     parser.add_argument("--warmup", type=int, default=3, help="untimed runs per network (default 3)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     args = parser.parse_args(argv)
-    width, _, height = args.size.partition("x")
-    if not (width.isdigit() and height.isdigit()) or args.rounds < 1:
-        parser.error(f"expected --size WIDTHxHEIGHT and --rounds >= 1, got {args.size!r} and {args.rounds}")
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1, got {args.rounds}")
     missing = [str(path) for path in args.weights if not path.is_file()]
     if missing:
         parser.error(f"weights file(s) not found: {', '.join(missing)}")
-    print(compare(args.weights, (int(width), int(height)), args.backends.split(","), args.rounds, args.warmup, args.threads))
+    print(compare(args.weights, args.size, args.backends.split(","), args.rounds, args.warmup, args.threads))
     return 0
 
 

@@ -36,7 +36,8 @@ PROFILED_RUNS = 3  # predict calls under torch.profiler for the time inside conv
 TARGETS = {"sgbm_ratio": 2.0, "matmul_share": 0.60, "rate_hz": 10.0, "latency_p95_ms": 150.0, "overhead_share": 0.10}
 
 
-def _size(text: str) -> tuple[int, int]:
+def parse_size(text: str) -> tuple[int, int]:
+    """``WIDTHxHEIGHT`` -> (width, height), as an argparse type."""
     try:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -47,7 +48,7 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _sizes(text: str) -> list[tuple[int, int]]:
-    return [_size(part) for part in text.split(",") if part]
+    return [parse_size(part) for part in text.split(",") if part]
 
 
 def _names(text: str) -> list[str]:
@@ -73,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=20.0, metavar="S", help="--e2e: measured seconds (default 20)")
     parser.add_argument("--e2e-warmup", type=float, default=5.0, metavar="S", help="--e2e: seconds fed before measuring (default 5)")
     parser.add_argument("--rate", type=float, default=30.0, metavar="HZ", help="--e2e: input pair rate (default 30)")
-    parser.add_argument("--e2e-size", type=_size, default=(640, 480), metavar="WxH", help="--e2e: rgb8 input size (default 640x480)")
+    parser.add_argument("--e2e-size", type=parse_size, default=(640, 480), metavar="WxH", help="--e2e: rgb8 input size (default 640x480)")
     parser.add_argument("--e2e-backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"--e2e: the node's backend parameter (default {NODE_BACKENDS[0]})")
     parser.add_argument("--e2e-scale", type=float, default=0.0, metavar="S", help="--e2e: the node's inference_scale (default 0.0 = the weights' own)")
     parser.add_argument("--input-qos", choices=("reliable", "sensor_data"), default="reliable", help="--e2e: QoS of the fed topics (default reliable)")
@@ -115,6 +116,13 @@ def matmul_gflops(n: int = 2048, repeats: int = 10) -> float:
         torch.mm(a, b, out=out)
         times.append(time.perf_counter() - start)
     return 2.0 * n**3 / float(np.median(times)) / 1e9
+
+
+def sgbm_disparities_for(width: int) -> int:
+    """SGBM numDisparities for the Motorcycle pair resized to ``width``: 64 at 741 px, scaled with the width."""
+    from .evaluation.sgbm import num_disparities_for
+
+    return num_disparities_for(63 * width / MOTORCYCLE_WIDTH)
 
 
 def motorcycle_pair(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
@@ -209,7 +217,6 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
     import torch
 
     from .backends import BACKENDS, make_predictor
-    from .evaluation.sgbm import num_disparities_for
     from .model.flops import gflops_by_op
 
     unknown = [b for b in args.backends if b not in BACKENDS]
@@ -224,7 +231,7 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
     gflops_cache: dict[tuple[str, tuple[int, int]], float] = {}
     for width, height in args.sizes:
         left, right = motorcycle_pair(width, height)
-        disparities = args.sgbm_disparities or num_disparities_for(63 * width / MOTORCYCLE_WIDTH)  # 64 at 741 px
+        disparities = args.sgbm_disparities or sgbm_disparities_for(width)
         sgbm_ms = _stats(_time_sgbm(left, right, disparities, min(args.warmup, 2), args.repeats))
         report["rows"].append({
             "method": "StereoSGBM_3WAY", "backend": "opencv", "size": [width, height], "inference_size": [width, height],

@@ -44,7 +44,7 @@ class EdgeStereoConfig:
     def __post_init__(self) -> None:
         if self.finest_scale not in (1, 2):
             raise ValueError(f"finest_scale must be 1 (refine up to full size) or 2 (stop at 1/2), got {self.finest_scale}")
-        scales = 8 - self.finest_scale.bit_length()
+        scales = self.refined_scales
         if len(self.backbone) != 5 or len(self.encoder) != 5 or len(self.decoder) != scales:
             raise ValueError(
                 "EdgeStereoConfig expects 5 backbone widths (conv1..conv5), 5 encoder widths "
@@ -59,6 +59,11 @@ class EdgeStereoConfig:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
+
+    @property
+    def refined_scales(self) -> int:
+        """Residual-pyramid scales from 1/64 to 1/finest_scale: 7 (full size) or 6 (1/2)."""
+        return 8 - self.finest_scale.bit_length()
 
     def replace(self, **changes) -> "EdgeStereoConfig":
         return dataclasses.replace(self, **changes)

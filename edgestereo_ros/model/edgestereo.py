@@ -105,7 +105,7 @@ class EdgeStereo(nn.Module):
         self.mix = conv_relu(config.reduced_width + d + edge_ch + prior_ch, config.mixed_width, kernel=1)  # F_m
         self.context_pyramid = ContextPyramid(config.context_pyramid, config.mixed_width, config.context_width)
         self.encoder = Encoder(self.context_pyramid.out_channels, config.encoder)
-        self.scales = len(config.decoder)  # refined scales: 1/64 .. 1/finest_scale
+        self.scales = config.refined_scales  # 1/64 .. 1/finest_scale, one decoder width each
         skip_channels = (list(config.encoder[::-1]) + [c2, c1])[: self.scales]  # 1/64 .. 1/4, then 1/2, 1/1
         cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
         read_at = {_pyramid_index(s) for s in config.local_cost_scales} if config.local_cost_radius else set()
