@@ -14,6 +14,16 @@
     inference_scale: 0.0
     # Publish the edge probability map on 'edge'.
     publish_edge: true
+    # Mark pixels whose disparity spans more than this many px in their 5x5 neighbourhood
+    # (depth discontinuities, "flying pixels") invalid: below min_disparity in 'disparity',
+    # NaN in 'points2'. 0.0 = every pixel valid; 2.0 keeps ~90 % of the pixels (docs/NODE.md).
+    max_disparity_spread: 0.0
+    # Publish the organized point cloud 'points2' (as stereo_image_proc's point_cloud_node).
+    publish_points: false
+    # 'points2' carries the left image's colour in an rgb field.
+    use_color: true
+    # 'points2' without alignment padding: 16 instead of 32 bytes a point.
+    avoid_point_cloud_padding: false
     # Images with more pixels (width x height) are rejected, 1..1e9. Default: 3840 x 2160.
     max_image_pixels: 8294400
     # Pair left and right by nearest stamp (within the tolerance) instead of equal stamps.

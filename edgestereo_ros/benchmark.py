@@ -78,6 +78,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--e2e-backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"--e2e: the node's backend parameter (default {NODE_BACKENDS[0]})")
     parser.add_argument("--e2e-scale", type=float, default=0.0, metavar="S", help="--e2e: the node's inference_scale (default 0.0 = the weights' own)")
     parser.add_argument("--input-qos", choices=("reliable", "sensor_data"), default="reliable", help="--e2e: QoS of the fed topics (default reliable)")
+    parser.add_argument("--e2e-points", action="store_true",
+                        help="--e2e: the node also publishes points2 (publish_points, max_disparity_spread 2) and the bench subscribes to it")
 
 
 def machine_info(threads: int) -> dict:
@@ -386,13 +388,13 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
 class _Peer:
     """Feeds the node one rgb8 pair (and camera_info) at a fixed rate; records outputs and diagnostics."""
 
-    def __init__(self, context, size: tuple[int, int], qos_mode: str, rate_hz: float) -> None:
+    def __init__(self, context, size: tuple[int, int], qos_mode: str, rate_hz: float, points: bool = False) -> None:
         import array
 
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import CameraInfo, Image
+        from sensor_msgs.msg import CameraInfo, Image, PointCloud2
         from stereo_msgs.msg import DisparityImage
 
         from .qos import input_qos
@@ -415,6 +417,10 @@ class _Peer:
         self.reports: list[dict] = []  # the node's diagnostics values, in arrival order
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.disparity = self.node.create_subscription(DisparityImage, "disparity", self._on_disparity, reliable)
+        self.points: list[int] = []  # stamp ns of every points2 message
+        self.points_subscription = self.node.create_subscription(
+            PointCloud2, "points2", lambda msg: self.points.append(_stamp_ns(msg.header.stamp)), reliable,
+        ) if points else None
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self._period_ns = round(1e9 / rate_hz)
         self._stop = threading.Event()
@@ -429,7 +435,8 @@ class _Peer:
                 self.reports.append({kv.key: kv.value for kv in status.values})
 
     def connected(self) -> bool:
-        return all(pub.get_subscription_count() > 0 for pub, _ in self.messages) and self.disparity.get_publisher_count() > 0
+        outputs = [self.disparity] + ([self.points_subscription] if self.points_subscription is not None else [])
+        return all(pub.get_subscription_count() > 0 for pub, _ in self.messages) and all(sub.get_publisher_count() > 0 for sub in outputs)
 
     def _feed(self) -> None:
         from builtin_interfaces.msg import Time
@@ -562,12 +569,14 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         command = [sys.executable, "-m", "edgestereo_ros.benchmark", "node", str(records_path),
                    "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}",
                    "-p", f"backend:={args.e2e_backend}", "-p", f"inference_scale:={float(args.e2e_scale)}"]
+        if args.e2e_points:
+            command += ["-p", "publish_points:=true", "-p", "max_disparity_spread:=2.0"]
         with open(log_path, "wb") as log_file:
             child = subprocess.Popen(command, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdout=log_file, stderr=subprocess.STDOUT)
         executor = None
         try:
             rclpy.init(context=context, domain_id=domain)
-            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate)
+            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate, args.e2e_points)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(peer.node)
             threading.Thread(target=executor.spin, name="edgestereo-bench-spin", daemon=True).start()
@@ -598,11 +607,12 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         "config": {
             "size": list(args.e2e_size), "encoding": "rgb8", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
             "weights": label, "random_init": label == RANDOM_INIT, "threads": args.threads, "input_qos": args.input_qos,
-            "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None,
+            "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None, "points2": args.e2e_points,
             "ros_domain_id": domain, "fastdds_profile": profile.name, "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
         },
         "pairs_sent": len(sent), "outputs": len(outputs), "not_published": len(sent) - len(outputs),
         "input_rate_hz": len(sent) / seconds, "output_rate_hz": len(outputs) / seconds,
+        "points_rate_hz": sum(1 for stamp in peer.points if in_window(stamp)) / seconds if args.e2e_points else None,
         "latency_ms": _stats([(received - stamp) / 1e6 for stamp, received in outputs]) if outputs else None,
         "dropped_pairs": int(_diagnostic(last, "dropped pairs")) - int(_diagnostic(first, "dropped pairs")),
         "node_timing": _node_timing(records, in_window),
@@ -620,6 +630,7 @@ def e2e_markdown(report: dict) -> str:
     rows = [
         ("input rate Hz", _cell(report["input_rate_hz"], ".1f"), ""),
         ("output rate Hz", _cell(rate, ".1f"), f">= {TARGETS['rate_hz']:g}: {_met(rate >= TARGETS['rate_hz'])}"),
+        *([("points2 rate Hz", _cell(report["points_rate_hz"], ".1f"), "")] if config.get("points2") else []),
         ("latency p50 ms (receipt - stamp)", _cell(latency.get("median"), ".1f"), ""),
         ("latency p95 ms", _cell(p95, ".1f"), f"<= {TARGETS['latency_p95_ms']:g}: {_met(p95 is not None and p95 <= TARGETS['latency_p95_ms'])}"),
         ("dropped pairs (node /diagnostics)", str(report["dropped_pairs"]), ""),
@@ -635,7 +646,8 @@ def e2e_markdown(report: dict) -> str:
         f"Input: Motorcycle resized to {config['size'][0]}x{config['size'][1]} {config['encoding']}, left/right image_rect and camera_info "
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
         f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}; "
-        f"{config['threads']} threads; Fast DDS profile {config['fastdds_profile']}.", "",
+        f"{config['threads']} threads; Fast DDS profile {config['fastdds_profile']}"
+        f"{'; points2 published (max_disparity_spread 2) and received' if config.get('points2') else ''}.", "",
         "| measure | value | target (issue 5) |", "|---|---:|---|",
         *(f"| {name} | {value} | {target} |" for name, value, target in rows),
     ]

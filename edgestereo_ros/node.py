@@ -1,7 +1,8 @@
-"""EdgeStereoNode: a synchronized rectified pair in; disparity, edge map and diagnostics out.
+"""EdgeStereoNode: a synchronized rectified pair in; disparity, edge map, point cloud and diagnostics out.
 
-Topics and parameters follow stereo_image_proc's DisparityNode; the network runs on a worker
-thread that only ever holds the newest pair (docs/NODE.md).
+Topics and parameters follow stereo_image_proc's DisparityNode, and for ``points2`` its
+PointCloudNode; the network runs on a worker thread that only ever holds the newest pair
+(docs/NODE.md).
 """
 from __future__ import annotations
 
@@ -26,14 +27,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.time import Time
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from .backends import NODE_BACKENDS, load_predictor
 from .conversions import MAX_IMAGE_PIXELS, ImageError, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
 from .diagnostics import DiagnosticsReporter, NodeStats, Throttle
+from .invalidation import WINDOW, discontinuities, mark_invalid
 from .model import WeightsError
+from .pointcloud import point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
 from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
 
@@ -68,6 +71,13 @@ PARAMETERS: dict[str, Spec] = {
     ),
     "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
+    "max_disparity_spread": Spec(
+        0.0, f"mark pixels whose disparity spans more than this many px in their {WINDOW}x{WINDOW} neighbourhood (depth discontinuities) "
+        "invalid: below min_disparity in 'disparity', NaN in 'points2'; 0.0 = every pixel valid", 0.0, 1000.0,
+    ),
+    "publish_points": Spec(False, "publish the organized point cloud 'points2' (x, y, z in the left optical frame; needs both camera_info topics)"),
+    "use_color": Spec(True, "'points2' carries the left image's colour in an rgb field"),
+    "avoid_point_cloud_padding": Spec(False, "'points2' without alignment padding: 16 instead of 32 bytes a point (12 instead of 16 without colour)"),
     "max_image_pixels": Spec(MAX_IMAGE_PIXELS, "larger images are rejected (width x height)", 1, 1_000_000_000),
     "approximate_sync": Spec(False, "pair left and right by nearest stamp instead of equal stamps"),
     "approximate_sync_tolerance_seconds": Spec(0.01, "largest stamp difference of an approximate pair", 0.0, 10.0),
@@ -131,6 +141,8 @@ class EdgeStereoNode(Node):
             p["backend"], p["weights"] or None, num_threads=p["num_threads"] or default_threads(), inference_scale=p["inference_scale"] or None,
         )
         self.publish_edge = p["publish_edge"]
+        self.max_disparity_spread = p["max_disparity_spread"]
+        self.points_options = {name: p[name] for name in ("publish_points", "use_color", "avoid_point_cloud_padding")}
         self.max_image_pixels = p["max_image_pixels"]
         self._sync_lock = threading.Lock()
         self.sync = StereoSynchronizer(p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"])
@@ -145,6 +157,7 @@ class EdgeStereoNode(Node):
         self.pub_disparity = self.create_publisher(DisparityImage, "disparity", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
         self.pub_disparity_image = self.create_publisher(Image, "disparity_image", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
         self.pub_edge = self.create_publisher(Image, "edge", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
+        self.pub_points = self.create_publisher(PointCloud2, "points2", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
         self.input_qos_mode = p["input_qos"]
@@ -191,6 +204,8 @@ class EdgeStereoNode(Node):
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         values = {parameter.name: parameter.value for parameter in parameters}
         self.publish_edge = values.get("publish_edge", self.publish_edge)
+        self.max_disparity_spread = values.get("max_disparity_spread", self.max_disparity_spread)
+        self.points_options = {name: values.get(name, value) for name, value in self.points_options.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
         if "inference_scale" in values:
             self.predictor.inference_scale = values["inference_scale"] or self.predictor.model.config.inference_scale
@@ -253,14 +268,28 @@ class EdgeStereoNode(Node):
         inference_ms = (time.perf_counter() - start) * 1e3
         header = job.header
         span = search_range(self.predictor.model.config.max_displacement, self.predictor.inference_scale)
-        disparity, edge_image = output_messages(disp, edge if self.publish_edge else None, header, stereo_geometry(*self._infos), span)
+        invalid = discontinuities(disp, self.max_disparity_spread) if self.max_disparity_spread > 0 else None
+        published = disp if invalid is None else mark_invalid(disp, invalid)
+        disparity, edge_image = output_messages(published, edge if self.publish_edge else None, header, stereo_geometry(*self._infos), span)
         self.pub_disparity.publish(disparity)
         self.pub_disparity_image.publish(disparity.image)
         if edge_image is not None:
             self.pub_edge.publish(edge_image)
+        if self.points_options["publish_points"] and self.pub_points.get_subscription_count() > 0:
+            self._publish_points(job, disp, invalid)
         latency_ms = (self.get_clock().now() - Time.from_msg(header.stamp, clock_type=self.get_clock().clock_type)).nanoseconds / 1e6
         self._image_size = disp.shape
         self.stats.published(inference_ms, latency_ms, self.predictor.inference_size(*disp.shape))
+
+    def _publish_points(self, job: Job, disp, invalid) -> None:
+        """``points2`` from the network's disparity; skipped, with a warning, until both camera infos hold P."""
+        camera = stereo_camera(*self._infos)
+        if camera is None:
+            names = " and ".join(self._names[topic] for topic in INFO_TOPICS)
+            self.get_logger().warning(f"points2 not published: it needs {names} with projection matrices P and a baseline", throttle_duration_sec=5.0)
+            return
+        color = job.left if self.points_options["use_color"] else None
+        self.pub_points.publish(point_cloud_message(reproject(disp, camera, invalid), color, job.header, self.points_options["avoid_point_cloud_padding"]))
 
     def _camera_warnings(self) -> list[str]:
         warnings = []

@@ -14,7 +14,8 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, PointCloud2
+from skimage.data import stereo_motorcycle
 from stereo_msgs.msg import DisparityImage
 
 from edgestereo_ros.model import WeightsError
@@ -326,3 +327,63 @@ def test_qos_overrides_apply_to_outputs_and_fixed_inputs(context, tiny_weights):
         assert node.input_qos_of("right/image_rect") == "reliable/volatile"
     finally:
         node.destroy_node()
+
+
+def _points_reader(rig) -> list:
+    clouds: list = []
+    rig.peer.create_subscription(PointCloud2, "points2", clouds.append, QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+    assert rig.wait_for(lambda: rig.node.pub_points.get_subscription_count() == 1)
+    return clouds
+
+
+def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(make_rig):
+    """The shipped weights on the real Motorcycle pair (half size): depth edges exist to mark."""
+    left, right, _ = stereo_motorcycle()
+    left, right = (cv2.resize(image, (370, 250), interpolation=cv2.INTER_AREA) for image in (left, right))
+    rig = make_rig(weights=DEFAULT_WEIGHTS, publish_points=True, max_disparity_spread=2.0)
+    clouds = _points_reader(rig)
+    rig.send_info(width=370, height=250)
+    assert rig.wait_for(lambda: None not in rig.node._infos)
+    rig.send_pair(3 * S, left, right)
+    assert _count(rig, "disparity", 1) and rig.wait_for(lambda: len(clouds) == 1)
+    cloud, disparity = clouds[0], rig.messages("disparity")[0]
+    assert cloud.header == disparity.header and (cloud.height, cloud.width, cloud.point_step, cloud.is_dense) == (250, 370, 32, False)
+    assert [(f.name, f.offset) for f in cloud.fields] == [("x", 0), ("y", 4), ("z", 8), ("rgb", 16)]
+
+    d = np.frombuffer(disparity.image.data, np.float32).reshape(250, 370)
+    valid = d >= disparity.min_disparity
+    assert 0.5 < valid.mean() < 0.99, valid.mean()  # the spread filter removed the depth edges, and only those
+    values = np.frombuffer(cloud.data, np.float32).reshape(250, 370, 8)
+    assert np.isnan(values[~valid][:, :3]).all() and np.isfinite(values[valid][:, :3]).all()
+    z = disparity.f * disparity.t / d[valid]
+    v, u = np.nonzero(valid)
+    np.testing.assert_allclose(values[valid][:, 2], z, rtol=1e-5)
+    np.testing.assert_allclose(values[valid][:, 0], (u - CX_LEFT) * z / F_PX, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(values[valid][:, 1], (v - 240.0) * z / F_PX, rtol=1e-4, atol=1e-6)
+    bgr = values.view(np.uint8).reshape(250, 370, 32)[..., 16:19]
+    np.testing.assert_array_equal(bgr[..., ::-1], left)
+
+
+def test_points2_only_when_enabled_and_camera_info_arrived(make_rig):
+    rig = make_rig()
+    clouds = _points_reader(rig)
+    rig.send_info(width=128, height=96)
+    assert rig.wait_for(lambda: None not in rig.node._infos)
+    rig.send_pair(4 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 1)
+    rig.node.set_parameters([Parameter("publish_points", value=True), Parameter("use_color", value=False), Parameter("avoid_point_cloud_padding", value=True)])
+    rig.send_pair(5 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 2) and rig.wait_for(lambda: len(clouds) == 1)
+    assert ns_of(clouds[0].header.stamp) == 5 * S  # none for the pair before the switch
+    assert [f.name for f in clouds[0].fields] == ["x", "y", "z"] and clouds[0].point_step == 12
+    d = np.frombuffer(rig.messages("disparity")[1].image.data, np.float32)
+    assert (d >= rig.messages("disparity")[1].min_disparity).all()  # max_disparity_spread 0: every pixel valid
+
+    rig.node._infos[1] = None  # as before the right camera_info arrives
+    rig.send_pair(6 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 3)
+    rig.send_info(width=128, height=96)
+    assert rig.wait_for(lambda: rig.node._infos[1] is not None)
+    rig.send_pair(7 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 4) and rig.wait_for(lambda: len(clouds) == 2)
+    assert ns_of(clouds[1].header.stamp) == 7 * S

@@ -1,0 +1,105 @@
+"""``points2``: the disparity reprojected to 3-D, laid out as stereo_image_proc's PointCloudNode does.
+
+Geometry of a rectified pair (image_geometry's StereoCameraModel, OpenCV's Q matrix), with
+``d`` the network's disparity in pixels (x_left - x_right) and ``T`` the baseline:
+
+    Z = f_x * T / (d - (c_x^l - c_x^r)),   X = (u - c_x^l) * Z / f_x,   Y = (v - c_y^l) * Z / f_y
+
+in the left camera's optical frame (the left image's ``frame_id``). The cloud is organized
+(height x width), invalid points are NaN and ``is_dense`` is false. Fields: x, y, z as FLOAT32
+and, with colour, rgb as a FLOAT32 whose bytes are 0x00RRGGBB; each group padded to 16 bytes as
+PointCloud2Modifier's "xyz", "rgb" (32 bytes a point), or packed (16) with ``avoid_padding``.
+"""
+from __future__ import annotations
+
+import array
+import sys
+from typing import NamedTuple, Optional
+
+import numpy as np
+from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
+from std_msgs.msg import Header
+
+__all__ = ["StereoCamera", "stereo_camera", "reproject", "point_layout", "point_cloud_message"]
+
+
+class StereoCamera(NamedTuple):
+    """The rectified left camera's intrinsics, the baseline (m) and c_x^l - c_x^r (px)."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    baseline: float
+    cx_offset: float
+
+
+def stereo_camera(left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]) -> Optional[StereoCamera]:
+    """From both projection matrices P; None until both have arrived with a non-zero P and a baseline."""
+    if left_info is None or right_info is None or left_info.p[0] == 0.0 or right_info.p[0] == 0.0 or right_info.p[3] == 0.0:
+        return None
+    left, right = left_info.p, right_info.p
+    return StereoCamera(float(left[0]), float(left[5]), float(left[2]), float(left[6]), float(-right[3] / right[0]), float(left[2] - right[2]))
+
+
+def reproject(disparity: np.ndarray, camera: StereoCamera, invalid: Optional[np.ndarray] = None) -> np.ndarray:
+    """H x W disparity (px) -> H x W x 3 float32 points (m); NaN where ``invalid`` or where the
+    corrected disparity is not positive (a point at or behind infinity)."""
+    disparity = np.asarray(disparity, dtype=np.float32)
+    height, width = disparity.shape
+    corrected = disparity - np.float32(camera.cx_offset)
+    bad = ~(corrected > 0)
+    if invalid is not None:
+        bad |= invalid
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.float32(camera.fx * camera.baseline) / corrected
+    z[bad] = np.nan
+    points = np.empty((height, width, 3), np.float32)
+    points[..., 2] = z
+    np.multiply(z, ((np.arange(width, dtype=np.float32) - np.float32(camera.cx)) / np.float32(camera.fx))[None, :], out=points[..., 0])
+    np.multiply(z, ((np.arange(height, dtype=np.float32) - np.float32(camera.cy)) / np.float32(camera.fy))[:, None], out=points[..., 1])
+    return points
+
+
+def point_layout(use_color: bool, avoid_padding: bool) -> tuple[list[PointField], int]:
+    """The PointCloud2 fields and point_step of stereo_image_proc's cloud for these options."""
+    fields = [PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, name in enumerate("xyz")]
+    if use_color:
+        fields.append(PointField(name="rgb", offset=12 if avoid_padding else 16, datatype=PointField.FLOAT32, count=1))
+    if avoid_padding:
+        return fields, 16 if use_color else 12
+    return fields, 32 if use_color else 16
+
+
+def _packed_rgb(color: np.ndarray) -> np.ndarray:
+    """H x W x 3 RGB or H x W mono (uint8, or uint16 scaled to 8 bits) -> H x W uint32 0x00RRGGBB."""
+    color = np.asarray(color)
+    if color.dtype == np.uint16:
+        color = (color >> 8).astype(np.uint8)
+    if color.dtype != np.uint8:
+        raise ValueError(f"point colours must be uint8 or uint16, got {color.dtype}")
+    if color.ndim == 2:
+        grey = color.astype(np.uint32)
+        return grey << 16 | grey << 8 | grey
+    rgb = color.astype(np.uint32)
+    return rgb[..., 0] << 16 | rgb[..., 1] << 8 | rgb[..., 2]
+
+
+def point_cloud_message(points: np.ndarray, color: Optional[np.ndarray], header: Header, avoid_padding: bool = False) -> PointCloud2:
+    """An organized PointCloud2 of H x W x 3 ``points``, coloured from the left image ``color`` (or none)."""
+    height, width = points.shape[:2]
+    fields, step = point_layout(color is not None, avoid_padding)
+    buffer = np.zeros((height, width, step // 4), np.float32)
+    buffer[..., :3] = points
+    if color is not None:
+        if color.shape[:2] != (height, width):
+            raise ValueError(f"colour image is {color.shape[1]}x{color.shape[0]} but the points are {width}x{height}")
+        buffer.view(np.uint32)[..., fields[3].offset // 4] = _packed_rgb(color)
+    data = array.array("B")
+    data.frombytes(buffer.data.cast("B"))
+    msg = PointCloud2(
+        header=header, height=height, width=width, fields=fields, is_bigendian=sys.byteorder == "big",
+        point_step=step, row_step=step * width, is_dense=False,
+    )
+    msg.data = data
+    return msg
