@@ -78,8 +78,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--e2e-backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"--e2e: the node's backend parameter (default {NODE_BACKENDS[0]})")
     parser.add_argument("--e2e-scale", type=float, default=0.0, metavar="S", help="--e2e: the node's inference_scale (default 0.0 = the weights' own)")
     parser.add_argument("--input-qos", choices=("reliable", "sensor_data"), default="reliable", help="--e2e: QoS of the fed topics (default reliable)")
-    parser.add_argument("--e2e-points", action="store_true",
-                        help="--e2e: the node also publishes points2 (publish_points, max_disparity_spread 2) and the bench subscribes to it")
+    parser.add_argument("--e2e-points", choices=("padded", "packed"),
+                        help="--e2e: the node also publishes points2 (publish_points, max_disparity_spread 2), 32-byte padded or 16-byte "
+                             "packed points (avoid_point_cloud_padding), and the bench subscribes to it")
 
 
 def machine_info(threads: int) -> dict:
@@ -570,13 +571,14 @@ def e2e_bench(args: argparse.Namespace) -> dict:
                    "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}",
                    "-p", f"backend:={args.e2e_backend}", "-p", f"inference_scale:={float(args.e2e_scale)}"]
         if args.e2e_points:
-            command += ["-p", "publish_points:=true", "-p", "max_disparity_spread:=2.0"]
+            command += ["-p", "publish_points:=true", "-p", "max_disparity_spread:=2.0",
+                        "-p", f"avoid_point_cloud_padding:={str(args.e2e_points == 'packed').lower()}"]
         with open(log_path, "wb") as log_file:
             child = subprocess.Popen(command, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdout=log_file, stderr=subprocess.STDOUT)
         executor = None
         try:
             rclpy.init(context=context, domain_id=domain)
-            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate, args.e2e_points)
+            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate, args.e2e_points is not None)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(peer.node)
             threading.Thread(target=executor.spin, name="edgestereo-bench-spin", daemon=True).start()
@@ -640,6 +642,7 @@ def e2e_markdown(report: dict) -> str:
         ("message building + publishing ms per pair", _cell(timing.get("publish_ms_mean"), ".2f"), ""),
         ("node overhead / inference", _cell(share, ".1%"), f"<= {TARGETS['overhead_share']:.0%}: {_met(share is not None and share <= TARGETS['overhead_share'])}"),
     ]
+    points = f"; points2 ({config['points2']} points) published (max_disparity_spread 2) and received" if config.get("points2") else ""
     lines = [
         "# edgestereo bench --e2e: the node over loopback DDS", "",
         f"Machine: {machine_line(report['machine'])}.",
@@ -647,7 +650,7 @@ def e2e_markdown(report: dict) -> str:
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
         f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}; "
         f"{config['threads']} threads; Fast DDS profile {config['fastdds_profile']}"
-        f"{'; points2 published (max_disparity_spread 2) and received' if config.get('points2') else ''}.", "",
+        f"{points}.", "",
         "| measure | value | target (issue 5) |", "|---|---:|---|",
         *(f"| {name} | {value} | {target} |" for name, value, target in rows),
     ]

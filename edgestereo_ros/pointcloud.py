@@ -71,30 +71,29 @@ def point_layout(use_color: bool, avoid_padding: bool) -> tuple[list[PointField]
     return fields, 32 if use_color else 16
 
 
-def _packed_rgb(color: np.ndarray) -> np.ndarray:
-    """H x W x 3 RGB or H x W mono (uint8, or uint16 scaled to 8 bits) -> H x W uint32 0x00RRGGBB."""
+def _rgb_bytes(color: np.ndarray) -> np.ndarray:
+    """H x W x 3 RGB or H x W mono (uint8, or uint16 scaled to 8 bits) -> H x W x 3 uint8 in memory order
+    B, G, R: the low three bytes of a little-endian 0x00RRGGBB (reversed on a big-endian host)."""
     color = np.asarray(color)
     if color.dtype == np.uint16:
         color = (color >> 8).astype(np.uint8)
     if color.dtype != np.uint8:
         raise ValueError(f"point colours must be uint8 or uint16, got {color.dtype}")
-    if color.ndim == 2:
-        grey = color.astype(np.uint32)
-        return grey << 16 | grey << 8 | grey
-    rgb = color.astype(np.uint32)
-    return rgb[..., 0] << 16 | rgb[..., 1] << 8 | rgb[..., 2]
+    bgr = np.broadcast_to(color[..., None], color.shape + (3,)) if color.ndim == 2 else color[..., ::-1]
+    return bgr if sys.byteorder == "little" else bgr[..., ::-1]
 
 
 def point_cloud_message(points: np.ndarray, color: Optional[np.ndarray], header: Header, avoid_padding: bool = False) -> PointCloud2:
     """An organized PointCloud2 of H x W x 3 ``points``, coloured from the left image ``color`` (or none)."""
     height, width = points.shape[:2]
     fields, step = point_layout(color is not None, avoid_padding)
-    buffer = np.zeros((height, width, step // 4), np.float32)
-    buffer[..., :3] = points
+    buffer = np.zeros((height, width, step), np.uint8)
+    buffer.view(np.float32)[..., :3] = points
     if color is not None:
         if color.shape[:2] != (height, width):
             raise ValueError(f"colour image is {color.shape[1]}x{color.shape[0]} but the points are {width}x{height}")
-        buffer.view(np.uint32)[..., fields[3].offset // 4] = _packed_rgb(color)
+        low = fields[3].offset + (0 if sys.byteorder == "little" else 1)  # the bytes of RR, GG and BB in 0x00RRGGBB
+        buffer[..., low: low + 3] = _rgb_bytes(color)
     data = array.array("B")
     data.frombytes(buffer.data.cast("B"))
     msg = PointCloud2(

@@ -88,14 +88,14 @@ def test_backends_match_eager(backend):
     np.testing.assert_allclose(other[1], eager[1], atol=1e-5)
 
 
-@pytest.mark.parametrize("points", [False, True])
+@pytest.mark.parametrize("points", [None, "packed"])
 def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points):
     out = tmp_path / "e2e"
     assert main(["bench", "--e2e", "--out", str(out), "--weights", str(tiny_weights), "--threads", "1",
-                 "--duration", "1.5", "--e2e-warmup", "0.5", "--e2e-size", "96x64", *(["--e2e-points"] if points else [])]) == 0
+                 "--duration", "1.5", "--e2e-warmup", "0.5", "--e2e-size", "96x64", *(["--e2e-points", points] if points else [])]) == 0
     report = json.loads((out / "e2e.json").read_text())
-    assert report["config"]["points2"] is points and (report["points_rate_hz"] > 0 if points else report["points_rate_hz"] is None)
-    assert ("| points2 rate Hz |" in (out / "e2e.md").read_text()) is points
+    assert report["config"]["points2"] == points and (report["points_rate_hz"] > 0 if points else report["points_rate_hz"] is None)
+    assert ("| points2 rate Hz |" in (out / "e2e.md").read_text()) is (points is not None)
     assert report["config"]["size"] == [96, 64] and report["config"]["weights"] == "tiny.safetensors"
     assert report["pairs_sent"] > 0 and report["outputs"] > 0
     assert {"input_rate_hz", "output_rate_hz", "latency_ms", "dropped_pairs", "not_published", "node_timing", "diagnostics"} <= set(report)
