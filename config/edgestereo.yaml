@@ -18,6 +18,8 @@
     # (depth discontinuities, "flying pixels") invalid: below min_disparity in 'disparity',
     # NaN in 'points2'. 0.0 = every pixel valid; 2.0 keeps ~90 % of the pixels (docs/NODE.md).
     max_disparity_spread: 0.0
+    # Publish the depth image 'depth' (32FC1, metres, NaN where invalid; REP 118).
+    publish_depth: false
     # Publish the organized point cloud 'points2' (as stereo_image_proc's point_cloud_node).
     publish_points: false
     # 'points2' carries the left image's colour in an rgb field.

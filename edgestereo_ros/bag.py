@@ -20,14 +20,17 @@ from sensor_msgs.msg import CameraInfo, Image
 from tqdm import tqdm
 
 from .backends import NODE_BACKENDS, load_predictor
-from .conversions import MAX_IMAGE_PIXELS, ImageError, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
+from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
+from .invalidation import WINDOW, discontinuities, mark_invalid
 from .model import StereoPredictor, WeightsError
+from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .sync import LEFT, RIGHT, StereoSynchronizer
 
 __all__ = ["add_arguments", "run", "process_bag", "BagError"]
 
 IMAGE_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
-OUTPUT_TYPES = {"disparity": "stereo_msgs/msg/DisparityImage", "disparity_image": IMAGE_TYPE, "edge": IMAGE_TYPE}
+OUTPUT_TYPES = {"disparity": "stereo_msgs/msg/DisparityImage", "disparity_image": IMAGE_TYPE, "edge": IMAGE_TYPE, "depth": IMAGE_TYPE,
+                "points2": "sensor_msgs/msg/PointCloud2"}
 STORAGES = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}
 
 
@@ -52,7 +55,7 @@ def _scale(text: str) -> float:
 def _non_negative(text: str) -> float:
     value = float(text)
     if value < 0.0:
-        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text}")
+        raise argparse.ArgumentTypeError(f"expected a value >= 0, got {text}")
     return value
 
 
@@ -73,6 +76,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--queue-size", type=_at_least_one, default=100, help="frames per side waiting for a partner (default 100)")
     parser.add_argument("--max-image-pixels", type=_at_least_one, default=MAX_IMAGE_PIXELS, help=f"larger images are skipped (default {MAX_IMAGE_PIXELS})")
     parser.add_argument("--no-edge", action="store_true", help="do not write the edge topic")
+    parser.add_argument("--depth", action="store_true", help="also write depth (32FC1 metres, NaN where invalid; needs --left-info and --right-info)")
+    parser.add_argument("--points", choices=("padded", "packed"),
+                        help="also write points2 (needs --left-info and --right-info), 32-byte padded or 16-byte packed points, as the node's "
+                             "publish_points and avoid_point_cloud_padding")
+    parser.add_argument("--no-color", action="store_true", help="points2 without the rgb field (the node's use_color false)")
+    parser.add_argument("--max-disparity-spread", type=_non_negative, default=0.0, metavar="PX",
+                        help=f"mark pixels whose disparity spans more than PX in their {WINDOW}x{WINDOW} neighbourhood invalid, as the node's "
+                             "parameter (default 0: every pixel valid)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -82,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
             raise BagError(f"input {args.input} does not exist")
         if args.output.exists():
             raise BagError(f"output {args.output} already exists; choose a new directory")
+        for option, wanted in (("--depth", args.depth), ("--points", args.points)):
+            if wanted and not (args.left_info and args.right_info):
+                raise BagError(f"{option} needs --left-info and --right-info: depth is reprojected with both projection matrices")
         predictor = load_predictor(args.backend, args.weights or None, num_threads=args.threads, inference_scale=args.inference_scale)
         summary = process_bag(predictor, args)
     except (WeightsError, BagError, ReaderError, WriterError) as exc:
@@ -113,7 +127,7 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
     sync = StereoSynchronizer(args.queue_size, args.approximate_sync is not None, args.approximate_sync or 0.0)
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
     infos: list[Optional[CameraInfo]] = [None, None]
-    written = rejected = 0
+    written = rejected = without_3d = 0
     start = time.monotonic()
     with Reader(args.input) as reader:
         images = {c.id: side for side, topic, option in ((LEFT, args.left, "--left"), (RIGHT, args.right, "--right"))
@@ -123,8 +137,10 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
         wanted = [c for c in reader.connections if c.id in images or c.id in cameras]
         storage = args.storage or _input_storage(args.input)
         with Writer(args.output, version=9, storage_plugin=STORAGES[storage]) as writer:
+            skipped = {"edge"} if args.no_edge else set()
+            skipped |= {name for name, wanted in (("depth", args.depth), ("points2", args.points)) if not wanted}
             outputs = {name: writer.add_connection(posixpath.join(namespace, name), msgtype, typestore=typestore)
-                       for name, msgtype in OUTPUT_TYPES.items() if not (args.no_edge and name == "edge")}
+                       for name, msgtype in OUTPUT_TYPES.items() if name not in skipped}
             messages = tqdm(reader.messages(connections=wanted), total=sum(c.msgcount for c in wanted), unit="msg", disable=args.quiet, file=sys.stderr)
             for connection, log_ns, raw in messages:
                 if connection.id in cameras:
@@ -144,15 +160,26 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
                     messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)
                     continue
                 disp, edge = predictor.predict(left, right)
-                disparity, edge_image = output_messages(disp, None if args.no_edge else edge, left_msg.header, stereo_geometry(*infos), span)
+                invalid = discontinuities(disp, args.max_disparity_spread) if args.max_disparity_spread > 0 else None
+                published = disp if invalid is None else mark_invalid(disp, invalid)
+                disparity, edge_image = output_messages(published, None if args.no_edge else edge, left_msg.header, stereo_geometry(*infos), span)
                 stamp = max(left_ns, right_ns)  # when the pair was complete in the recording
                 writer.write(outputs["disparity"], stamp, serialize_message(disparity))
                 writer.write(outputs["disparity_image"], stamp, serialize_message(disparity.image))
                 if edge_image is not None:
                     writer.write(outputs["edge"], stamp, serialize_message(edge_image))
+                camera = stereo_camera(*infos) if args.depth or args.points else None
+                if (args.depth or args.points) and camera is None:
+                    without_3d += 1
+                if camera is not None and args.depth:
+                    writer.write(outputs["depth"], stamp, serialize_message(float_image(depth(disp, camera, invalid), left_msg.header)))
+                if camera is not None and args.points:
+                    cloud = point_cloud_message(reproject(disp, camera, invalid), None if args.no_color else left, left_msg.header, args.points == "packed")
+                    writer.write(outputs["points2"], stamp, serialize_message(cloud))
                 written += 1
     if written == 0 and rejected == 0:
         raise BagError(f"no stereo pair matched between {args.left} and {args.right} ({sync.unmatched} unmatched frames); try --approximate-sync")
     topics = ", ".join(posixpath.join(namespace, name) for name in outputs)
     return (f"{written} pairs written to {args.output} ({storage}: {topics}) in {time.monotonic() - start:.1f} s; "
-            f"{sync.unmatched} unmatched frames, {rejected} rejected pairs")
+            f"{sync.unmatched} unmatched frames, {rejected} rejected pairs"
+            + (f"; {without_3d} pairs without depth or points2 (no camera_info with P yet)" if args.depth or args.points else ""))

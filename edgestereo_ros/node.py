@@ -1,4 +1,4 @@
-"""EdgeStereoNode: a synchronized rectified pair in; disparity, edge map, point cloud and diagnostics out.
+"""EdgeStereoNode: a synchronized rectified pair in; disparity, edge map, depth, point cloud and diagnostics out.
 
 Topics and parameters follow stereo_image_proc's DisparityNode, and for ``points2`` its
 PointCloudNode; the network runs on a worker thread that only ever holds the newest pair
@@ -32,11 +32,11 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from .backends import NODE_BACKENDS, load_predictor
-from .conversions import MAX_IMAGE_PIXELS, ImageError, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
+from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
 from .diagnostics import DiagnosticsReporter, NodeStats, Throttle
 from .invalidation import WINDOW, discontinuities, mark_invalid
 from .model import WeightsError
-from .pointcloud import point_cloud_message, reproject, stereo_camera
+from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
 from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
 
@@ -75,6 +75,7 @@ PARAMETERS: dict[str, Spec] = {
         0.0, f"mark pixels whose disparity spans more than this many px in their {WINDOW}x{WINDOW} neighbourhood (depth discontinuities) "
         "invalid: below min_disparity in 'disparity', NaN in 'points2'; 0.0 = every pixel valid", 0.0, 1000.0,
     ),
+    "publish_depth": Spec(False, "publish the depth image 'depth' (32FC1, metres along the optical axis, NaN where invalid; needs both camera_info topics)"),
     "publish_points": Spec(False, "publish the organized point cloud 'points2' (x, y, z in the left optical frame; needs both camera_info topics)"),
     "use_color": Spec(True, "'points2' carries the left image's colour in an rgb field"),
     "avoid_point_cloud_padding": Spec(False, "'points2' without alignment padding: 16 instead of 32 bytes a point (12 instead of 16 without colour)"),
@@ -142,7 +143,7 @@ class EdgeStereoNode(Node):
         )
         self.publish_edge = p["publish_edge"]
         self.max_disparity_spread = p["max_disparity_spread"]
-        self.points_options = {name: p[name] for name in ("publish_points", "use_color", "avoid_point_cloud_padding")}
+        self.points_options = {name: p[name] for name in ("publish_depth", "publish_points", "use_color", "avoid_point_cloud_padding")}
         self.max_image_pixels = p["max_image_pixels"]
         self._sync_lock = threading.Lock()
         self.sync = StereoSynchronizer(p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"])
@@ -157,6 +158,7 @@ class EdgeStereoNode(Node):
         self.pub_disparity = self.create_publisher(DisparityImage, "disparity", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
         self.pub_disparity_image = self.create_publisher(Image, "disparity_image", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
         self.pub_edge = self.create_publisher(Image, "edge", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
+        self.pub_depth = self.create_publisher(Image, "depth", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
         self.pub_points = self.create_publisher(PointCloud2, "points2", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
@@ -275,21 +277,28 @@ class EdgeStereoNode(Node):
         self.pub_disparity_image.publish(disparity.image)
         if edge_image is not None:
             self.pub_edge.publish(edge_image)
-        if self.points_options["publish_points"] and self.pub_points.get_subscription_count() > 0:
-            self._publish_points(job, disp, invalid)
+        depth_wanted = self.points_options["publish_depth"] and self.pub_depth.get_subscription_count() > 0
+        points_wanted = self.points_options["publish_points"] and self.pub_points.get_subscription_count() > 0
+        if depth_wanted or points_wanted:
+            self._publish_3d(job, disp, invalid, depth_wanted, points_wanted)
         latency_ms = (self.get_clock().now() - Time.from_msg(header.stamp, clock_type=self.get_clock().clock_type)).nanoseconds / 1e6
         self._image_size = disp.shape
         self.stats.published(inference_ms, latency_ms, self.predictor.inference_size(*disp.shape))
 
-    def _publish_points(self, job: Job, disp, invalid) -> None:
-        """``points2`` from the network's disparity; skipped, with a warning, until both camera infos hold P."""
+    def _publish_3d(self, job: Job, disp, invalid, depth_wanted: bool, points_wanted: bool) -> None:
+        """``depth`` and ``points2`` from the network's disparity; skipped, with a warning, until both camera infos hold P."""
         camera = stereo_camera(*self._infos)
         if camera is None:
             names = " and ".join(self._names[topic] for topic in INFO_TOPICS)
-            self.get_logger().warning(f"points2 not published: it needs {names} with projection matrices P and a baseline", throttle_duration_sec=5.0)
+            self.get_logger().warning(f"depth and points2 not published: they need {names} with projection matrices P and a baseline",
+                                      throttle_duration_sec=5.0)
             return
-        color = job.left if self.points_options["use_color"] else None
-        self.pub_points.publish(point_cloud_message(reproject(disp, camera, invalid), color, job.header, self.points_options["avoid_point_cloud_padding"]))
+        if depth_wanted:
+            self.pub_depth.publish(float_image(depth(disp, camera, invalid), job.header))
+        if points_wanted:
+            color = job.left if self.points_options["use_color"] else None
+            cloud = point_cloud_message(reproject(disp, camera, invalid), color, job.header, self.points_options["avoid_point_cloud_padding"])
+            self.pub_points.publish(cloud)
 
     def _camera_warnings(self) -> list[str]:
         warnings = []

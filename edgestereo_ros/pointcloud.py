@@ -1,4 +1,5 @@
-"""``points2``: the disparity reprojected to 3-D, laid out as stereo_image_proc's PointCloudNode does.
+"""``points2`` and ``depth``: the disparity reprojected to 3-D, the cloud laid out as stereo_image_proc's
+PointCloudNode does, the depth image as REP 118 (32FC1, metres, NaN where unknown).
 
 Geometry of a rectified pair (image_geometry's StereoCameraModel, OpenCV's Q matrix), with
 ``d`` the network's disparity in pixels (x_left - x_right) and ``T`` the baseline:
@@ -20,7 +21,7 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
 from std_msgs.msg import Header
 
-__all__ = ["StereoCamera", "stereo_camera", "reproject", "point_layout", "point_cloud_message"]
+__all__ = ["StereoCamera", "stereo_camera", "depth", "reproject", "point_layout", "point_cloud_message"]
 
 
 class StereoCamera(NamedTuple):
@@ -42,18 +43,23 @@ def stereo_camera(left_info: Optional[CameraInfo], right_info: Optional[CameraIn
     return StereoCamera(float(left[0]), float(left[5]), float(left[2]), float(left[6]), float(-right[3] / right[0]), float(left[2] - right[2]))
 
 
-def reproject(disparity: np.ndarray, camera: StereoCamera, invalid: Optional[np.ndarray] = None) -> np.ndarray:
-    """H x W disparity (px) -> H x W x 3 float32 points (m); NaN where ``invalid`` or where the
+def depth(disparity: np.ndarray, camera: StereoCamera, invalid: Optional[np.ndarray] = None) -> np.ndarray:
+    """H x W disparity (px) -> H x W float32 Z (m, REP 118); NaN where ``invalid`` or where the
     corrected disparity is not positive (a point at or behind infinity)."""
-    disparity = np.asarray(disparity, dtype=np.float32)
-    height, width = disparity.shape
-    corrected = disparity - np.float32(camera.cx_offset)
+    corrected = np.asarray(disparity, dtype=np.float32) - np.float32(camera.cx_offset)
     bad = ~(corrected > 0)
     if invalid is not None:
         bad |= invalid
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.float32(camera.fx * camera.baseline) / corrected
     z[bad] = np.nan
+    return z
+
+
+def reproject(disparity: np.ndarray, camera: StereoCamera, invalid: Optional[np.ndarray] = None) -> np.ndarray:
+    """H x W disparity (px) -> H x W x 3 float32 points (m); NaN where ``depth`` is."""
+    z = depth(disparity, camera, invalid)
+    height, width = z.shape
     points = np.empty((height, width, 3), np.float32)
     points[..., 2] = z
     np.multiply(z, ((np.arange(width, dtype=np.float32) - np.float32(camera.cx)) / np.float32(camera.fx))[None, :], out=points[..., 0])

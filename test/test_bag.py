@@ -11,6 +11,7 @@ from rosgraph_msgs.msg import Clock
 
 from edgestereo_ros import bag
 from edgestereo_ros.model import StereoPredictor
+from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 
 S, MS = 1_000_000_000, 1_000_000
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -99,6 +100,53 @@ def test_options_namespace_storage_and_no_edge(tmp_path, tiny_weights):
     assert status == 0
     assert {topic for topic, _ in read_output(output)} == {"/replay/disparity", "/replay/disparity_image"}
     assert any(p.suffix == ".mcap" for p in output.iterdir())
+
+
+def _spread5(disp: np.ndarray) -> np.ndarray:
+    """max - min over each 5 x 5 window, edges replicated (written here, not taken from the package)."""
+    windows = np.lib.stride_tricks.sliding_window_view(np.pad(disp, 2, mode="edge"), (5, 5))
+    return windows.max(axis=(2, 3)) - windows.min(axis=(2, 3))
+
+
+def test_points_and_discontinuities_as_the_node_publishes_them(tmp_path):
+    """The shipped weights: random init gives a constant map, with nothing to reproject or mark."""
+    source = tmp_path / "in"
+    write_input_bag(source, "sqlite3")
+    predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS, num_threads=1)
+    expected = [predictor.predict(*_pair(i))[0] for i in range(len(STAMPS))]
+    threshold = float(np.median(_spread5(expected[0])))  # about half the pixels of the first pair marked
+    status, output = run_tool(tmp_path, source, DEFAULT_WEIGHTS, "--points", "packed", "--depth", "--max-disparity-spread", str(threshold))
+    assert status == 0
+    found = read_output(output)
+    clouds = found[("/stereo/points2", "sensor_msgs/msg/PointCloud2")]
+    assert [ns_of(m.header.stamp) for _, m in clouds] == STAMPS
+    depths = found[("/stereo/depth", "sensor_msgs/msg/Image")]
+    for (_, cloud), (_, disparity), (_, depth), disp in zip(clouds, found[DISPARITY], depths, expected):
+        assert (cloud.height, cloud.width, cloud.point_step, cloud.header.frame_id) == (*SIZE, 16, "left_optical")
+        assert [(f.name, f.offset) for f in cloud.fields] == [("x", 0), ("y", 4), ("z", 8), ("rgb", 12)]
+        spread = _spread5(disp)
+        clear = np.abs(spread - threshold) > 0.01  # the bag's traced graph and this eager run differ by < 1e-3 px
+        marked = spread > threshold
+        published = _floats(disparity.image)
+        valid = published >= disparity.min_disparity
+        assert (marked & clear).any() and (~marked & clear).any()
+        np.testing.assert_array_equal(valid[clear], ~marked[clear])
+        np.testing.assert_allclose(published[valid], disp[valid] - (CX_LEFT - CX_RIGHT), atol=1e-3)
+        xyz = np.frombuffer(cloud.data.tobytes(), "<f4").reshape(*SIZE, 4)[..., :3]
+        assert np.isnan(xyz[~valid]).all() and np.isfinite(xyz[valid]).all()
+        np.testing.assert_allclose(xyz[valid][:, 2], disparity.f * disparity.t / published[valid], rtol=1e-5)
+        np.testing.assert_array_equal(_floats(depth), xyz[..., 2])
+
+
+def test_depth_and_points_need_both_camera_infos(tmp_path, tiny_weights, capsys):
+    source = tmp_path / "in"
+    write_input_bag(source, "sqlite3")
+    parser = argparse.ArgumentParser()
+    bag.add_arguments(parser)
+    args = parser.parse_args([str(source), str(tmp_path / "a"), "--left", LEFT, "--right", RIGHT, "--right-info", RIGHT_INFO,
+                              "--depth", "--weights", str(tiny_weights), "--quiet"])
+    assert bag.run(args) == 1
+    assert "--depth needs --left-info and --right-info" in capsys.readouterr().err
 
 
 def test_errors_name_the_topic_or_the_output(tmp_path, tiny_weights, capsys):

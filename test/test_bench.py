@@ -119,3 +119,22 @@ def test_ab_weights_script_alternates_the_files_and_reports_ratios(tiny_weights,
     assert [float(r[3]) for r in rows][::2] == [1.0, 1.0] and all(float(r[2]) > 0 and float(r[4]) > 0 for r in rows)
     missing = subprocess.run([sys.executable, str(script), str(tmp_path / "none.safetensors")], capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "none.safetensors" in missing.stderr
+
+
+def test_sparse_accuracy_script_scores_density_against_the_evaluator():
+    script = Path(__file__).resolve().parent.parent / "bench" / "sparse_accuracy.py"
+    cmd = [sys.executable, str(script), "--dataset", "synthetic", "--synthetic-count", "2", "--spread", "1", "--spread", "3", "--threads", "1"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    rows = {cells[1]: cells[2:] for cells in (line.strip("|").split(" | ") for line in result.stdout.splitlines() if line.startswith("| synthetic"))}
+    dense, tight, loose = (rows[f"EdgeStereo, {name}"] for name in ("dense", "max_disparity_spread 1", "max_disparity_spread 3"))
+    assert float(dense[0]) == 100.0 and float(tight[0]) < float(loose[0]) < 100.0
+    assert float(tight[3].strip(" |")) < float(dense[3].strip(" |"))  # the marked pixels held the larger errors
+    assert 0 < float(rows["StereoSGBM_3WAY, its valid pixels"][0]) < 100.0
+
+    from edgestereo_ros.evaluation import evaluate_pairs, open_pairs
+    from edgestereo_ros.model import StereoPredictor
+
+    torch.set_num_threads(1)
+    table = evaluate_pairs(StereoPredictor.from_pretrained().predict, open_pairs("synthetic", synthetic_count=2), sgbm=False)
+    assert float(dense[1]) == pytest.approx(table.rows[0].metrics.epe, abs=1e-3)

@@ -329,24 +329,26 @@ def test_qos_overrides_apply_to_outputs_and_fixed_inputs(context, tiny_weights):
         node.destroy_node()
 
 
-def _points_reader(rig) -> list:
-    clouds: list = []
-    rig.peer.create_subscription(PointCloud2, "points2", clouds.append, QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
-    assert rig.wait_for(lambda: rig.node.pub_points.get_subscription_count() == 1)
-    return clouds
+def _reader(rig, topic: str, msg_type, publisher) -> list:
+    received: list = []
+    rig.peer.create_subscription(msg_type, topic, received.append, QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+    assert rig.wait_for(lambda: publisher.get_subscription_count() == 1)
+    return received
 
 
 def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(make_rig):
     """The shipped weights on the real Motorcycle pair (half size): depth edges exist to mark."""
     left, right, _ = stereo_motorcycle()
     left, right = (cv2.resize(image, (370, 250), interpolation=cv2.INTER_AREA) for image in (left, right))
-    rig = make_rig(weights=DEFAULT_WEIGHTS, publish_points=True, max_disparity_spread=2.0)
-    clouds = _points_reader(rig)
+    rig = make_rig(weights=DEFAULT_WEIGHTS, publish_points=True, publish_depth=True, max_disparity_spread=2.0)
+    clouds = _reader(rig, "points2", PointCloud2, rig.node.pub_points)
+    depths = _reader(rig, "depth", Image, rig.node.pub_depth)
     rig.send_info(width=370, height=250)
     assert rig.wait_for(lambda: None not in rig.node._infos)
     rig.send_pair(3 * S, left, right)
-    assert _count(rig, "disparity", 1) and rig.wait_for(lambda: len(clouds) == 1)
-    cloud, disparity = clouds[0], rig.messages("disparity")[0]
+    assert _count(rig, "disparity", 1) and rig.wait_for(lambda: len(clouds) == 1 and len(depths) == 1)
+    cloud, disparity, depth = clouds[0], rig.messages("disparity")[0], depths[0]
+    assert depth.header == disparity.header and (depth.encoding, depth.height, depth.width) == ("32FC1", 250, 370)
     assert cloud.header == disparity.header and (cloud.height, cloud.width, cloud.point_step, cloud.is_dense) == (250, 370, 32, False)
     assert [(f.name, f.offset) for f in cloud.fields] == [("x", 0), ("y", 4), ("z", 8), ("rgb", 16)]
 
@@ -358,6 +360,7 @@ def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(
     z = disparity.f * disparity.t / d[valid]
     v, u = np.nonzero(valid)
     np.testing.assert_allclose(values[valid][:, 2], z, rtol=1e-5)
+    np.testing.assert_array_equal(np.frombuffer(depth.data, np.float32).reshape(250, 370), values[..., 2])
     np.testing.assert_allclose(values[valid][:, 0], (u - CX_LEFT) * z / F_PX, rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(values[valid][:, 1], (v - 240.0) * z / F_PX, rtol=1e-4, atol=1e-6)
     bgr = values.view(np.uint8).reshape(250, 370, 32)[..., 16:19]
@@ -366,7 +369,8 @@ def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(
 
 def test_points2_only_when_enabled_and_camera_info_arrived(make_rig):
     rig = make_rig()
-    clouds = _points_reader(rig)
+    clouds = _reader(rig, "points2", PointCloud2, rig.node.pub_points)
+    depths = _reader(rig, "depth", Image, rig.node.pub_depth)
     rig.send_info(width=128, height=96)
     assert rig.wait_for(lambda: None not in rig.node._infos)
     rig.send_pair(4 * S, *random_pair(96, 128))
@@ -375,6 +379,7 @@ def test_points2_only_when_enabled_and_camera_info_arrived(make_rig):
     rig.send_pair(5 * S, *random_pair(96, 128))
     assert _count(rig, "disparity", 2) and rig.wait_for(lambda: len(clouds) == 1)
     assert ns_of(clouds[0].header.stamp) == 5 * S  # none for the pair before the switch
+    assert not depths  # publish_depth is still off
     assert [f.name for f in clouds[0].fields] == ["x", "y", "z"] and clouds[0].point_step == 12
     d = np.frombuffer(rig.messages("disparity")[1].image.data, np.float32)
     assert (d >= rig.messages("disparity")[1].min_disparity).all()  # max_disparity_spread 0: every pixel valid

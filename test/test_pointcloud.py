@@ -6,7 +6,7 @@ from sensor_msgs.msg import CameraInfo, PointField
 from std_msgs.msg import Header
 
 from edgestereo_ros.invalidation import INVALID_DISPARITY, discontinuities, mark_invalid
-from edgestereo_ros.pointcloud import StereoCamera, point_cloud_message, point_layout, reproject, stereo_camera
+from edgestereo_ros.pointcloud import StereoCamera, depth, point_cloud_message, point_layout, reproject, stereo_camera
 
 CAMERA = StereoCamera(fx=500.0, fy=500.0, cx=320.5, cy=240.25, baseline=0.12, cx_offset=-10.0)
 
@@ -41,6 +41,7 @@ def test_reprojection_uses_fy_for_y_and_nan_where_invalid_or_at_infinity():
     assert points[2, 3, 1] == pytest.approx((2 - camera.cy) * z / 400.0)
     nan = np.isnan(points).all(axis=2)
     assert nan[0, 0] and nan[0, 1] and nan[3, 5] and nan.sum() == 3 and np.isfinite(points[~nan]).all()
+    np.testing.assert_array_equal(depth(disp, camera, invalid), points[..., 2])
 
 
 def _info(p: list[float]) -> CameraInfo:
