@@ -3,7 +3,7 @@
 <package format="3">
   <name>edgestereo_ros</name>
   <version>0.1.0</version>
-  <description>EdgeStereo stereo matching on the CPU: synchronized rectified pair in; disparity, edge map and diagnostics out.</description>
+  <description>EdgeStereo stereo matching on the CPU: synchronized rectified pair in; disparity, edge map, depth, point cloud and diagnostics out.</description>
   <maintainer email="maintainers@edgestereo-ros.invalid">edgestereo_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -3,7 +3,9 @@
 Starts ``edgestereo_node`` as its own process (loopback discovery, the shipped Fast DDS
 profile), publishes the pair of ``skimage.data.stereo_motorcycle()`` (Middlebury 2014,
 1/4 size) with its calibration, writes the colorized disparity and the edge map as PNGs
-and prints the latency. Exits non-zero, saying why, when the node cannot start.
+and prints the latency and the accuracy. Then it sets ``max_disparity_spread`` on the running
+node, sends the pair once more and writes the node's ``points2`` as a PLY file, with a view of
+the cloud from aside before and after. Exits non-zero, saying why, when the node cannot start.
 """
 from __future__ import annotations
 
@@ -23,26 +25,32 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from stereo_msgs.msg import DisparityImage
 
 from .evaluation.metrics import disparity_metrics
+from .pointcloud import cloud_arrays, write_ply
 from .qos import fastdds_profile_path
-from .visualize import colorize_disparity, edge_to_png
+from .visualize import colorize_disparity, edge_to_png, render_points
 
 __all__ = ["main", "MOTORCYCLE"]
 
 NAMESPACE = "/edgestereo_demo"
 # skimage.data.stereo_motorcycle(): calibration of the 1/4-size images (from its docstring).
 MOTORCYCLE = {"f": 994.978, "cx": 311.193, "cy": 254.877, "doffs": 31.086, "baseline_m": 0.193001}
+SPREAD_PX = 2.0  # max_disparity_spread of the last pair: chosen on held-out synthetic scenes (bench/sparse_accuracy.py)
+VIEW_YAW_DEG = 40.0  # the cloud seen from the left of the camera
 
 
 class NodeProcess:
     """``edgestereo_node`` in a child process; its output is kept to explain a failure."""
 
     def __init__(self, weights: str, env: dict) -> None:
-        command = [sys.executable, "-m", "edgestereo_ros.node", "--ros-args", "-r", f"__ns:={NAMESPACE}", "-p", "input_qos:=reliable"]
+        command = [sys.executable, "-m", "edgestereo_ros.node", "--ros-args", "-r", f"__ns:={NAMESPACE}", "-p", "input_qos:=reliable",
+                   "-p", "publish_points:=true"]
         if weights:  # rcl cannot parse an empty override; '' is the default anyway
             command += ["-p", f"weights:={weights}"]
         self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
@@ -98,11 +106,17 @@ def _keep_status(got: dict, array_msg: DiagnosticArray) -> None:
             got["diagnostics"] = {kv.key: kv.value for kv in status.values}
 
 
-def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> tuple[np.ndarray, np.ndarray, list[float], dict]:
-    """Publish the pair ``repeat`` times, each after the previous result came back.
+def _disparity_array(msg: DisparityImage) -> np.ndarray:
+    return np.frombuffer(msg.image.data, np.float32).reshape(msg.image.height, msg.image.width).copy()
 
-    Returns the last disparity and edge maps, the end-to-end latencies (ms, publish to
-    receipt) and the node's last diagnostics values.
+
+def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> dict:
+    """Publish the pair ``repeat`` times, each after the previous result came back, then once
+    more with ``max_disparity_spread`` set on the node.
+
+    Returns ``disparity``, ``edge``, ``latencies`` (ms, publish to receipt), ``diagnostics``
+    (the node's values after the dense rounds), ``cloud`` (points2 of the last dense round) and
+    ``marked``: the disparity and points2 of the last pair.
     """
     rclpy.init()
     node = rclpy.create_node("edgestereo_demo_player", namespace=NAMESPACE)
@@ -113,6 +127,7 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
     subs = [
         node.create_subscription(DisparityImage, "disparity", lambda m: got.__setitem__("disparity", (time.time_ns(), m)), qos),
         node.create_subscription(Image, "edge", lambda m: got.__setitem__("edge", m), qos),
+        node.create_subscription(PointCloud2, "points2", lambda m: got.__setitem__("points2", m), qos),
         node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: _keep_status(got, m), 10),
     ]
     executor = SingleThreadedExecutor()
@@ -126,27 +141,41 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
             executor.spin_once(timeout_sec=0.05)
 
     try:
-        spin_until(lambda: all(p.get_subscription_count() for p in pubs + info_pubs) and all(s.get_publisher_count() for s in subs[:2]),
+        spin_until(lambda: all(p.get_subscription_count() for p in pubs + info_pubs) and all(s.get_publisher_count() for s in subs[:3]),
                    f"connection to the node's topics in {NAMESPACE}")
-        for pub, info in zip(info_pubs, _camera_infos(*left.shape[:2])):
+        infos = _camera_infos(*left.shape[:2])
+        for pub, info in zip(info_pubs, infos):
             pub.publish(info)
-        latencies = []
-        for _ in range(repeat):
-            got.pop("disparity", None)
-            got.pop("edge", None)
+
+        def send_pair() -> float:
+            """One pair out, its disparity, edge and points2 back; returns ms from publish to the disparity."""
+            for key in ("disparity", "edge", "points2"):
+                got.pop(key, None)
             now = time.time_ns()
             stamp = node.get_clock().now().to_msg()
+            for pub, info in zip(info_pubs, infos):
+                info.header.stamp = stamp
+                pub.publish(info)
             pubs[0].publish(_rgb8(left, stamp, "motorcycle_left"))
             pubs[1].publish(_rgb8(right, stamp, "motorcycle_right"))
-            spin_until(lambda: "disparity" in got and "edge" in got, "disparity and edge maps")
-            received_ns, disparity = got["disparity"]
-            latencies.append((received_ns - now) / 1e6)
+            spin_until(lambda: all(key in got for key in ("disparity", "edge", "points2")), "disparity, edge and points2")
+            return (got["disparity"][0] - now) / 1e6
+
+        latencies = [send_pair() for _ in range(repeat)]
         spin_until(lambda: got.get("diagnostics", {}).get("pairs published") == str(repeat), "diagnostics report of every pair")
-        values = got["diagnostics"]
-        disp = np.frombuffer(disparity.image.data, np.float32).reshape(disparity.image.height, disparity.image.width)
         edge_msg = got["edge"]
-        edge = np.frombuffer(edge_msg.data, np.float32).reshape(edge_msg.height, edge_msg.width)
-        return disp.copy(), edge.copy(), latencies, values
+        result = {
+            "disparity": _disparity_array(got["disparity"][1]), "latencies": latencies, "diagnostics": got["diagnostics"],
+            "edge": np.frombuffer(edge_msg.data, np.float32).reshape(edge_msg.height, edge_msg.width).copy(), "cloud": got["points2"],
+        }
+        client = AsyncParameterClient(node, f"{NAMESPACE}/edgestereo")
+        if not client.wait_for_services(timeout_sec=timeout):
+            raise TimeoutError(f"no parameter services of {NAMESPACE}/edgestereo within {timeout:.0f} s")
+        future = client.set_parameters([Parameter("max_disparity_spread", value=SPREAD_PX)])
+        spin_until(future.done, "answer to setting max_disparity_spread")
+        send_pair()
+        result["marked"] = (_disparity_array(got["disparity"][1]), got["points2"], got["disparity"][1].min_disparity)
+        return result
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -171,17 +200,23 @@ def main(argv: Optional[list[str]] = None) -> int:
         if not node.wait_ready(args.timeout):
             print(f"demo: the edgestereo node did not start (--weights FILE selects other weights):\n{node.error()}", file=sys.stderr)
             return 1
-        disp, edge, latencies, values = replay(left, right, args.repeat, args.timeout)
+        result = replay(left, right, args.repeat, args.timeout)
     except TimeoutError as exc:
         print(f"demo: {exc}; node output:\n{node.error()}", file=sys.stderr)
         return 1
     finally:
         node.stop()
 
+    disp, edge, latencies, values = result["disparity"], result["edge"], result["latencies"], result["diagnostics"]
     args.out.mkdir(parents=True, exist_ok=True)
     pixel_disp = disp - MOTORCYCLE["doffs"]  # back to image-pixel disparity, the ground truth's convention
     cv2.imwrite(str(args.out / "disparity.png"), cv2.cvtColor(colorize_disparity(pixel_disp), cv2.COLOR_RGB2BGR))
     cv2.imwrite(str(args.out / "edge.png"), edge_to_png(edge))
+    marked_disp, marked_cloud, min_disparity = result["marked"]
+    points, colors = cloud_arrays(marked_cloud)
+    written = write_ply(args.out / "points.ply", points, colors)
+    views = [render_points(*cloud_arrays(cloud), MOTORCYCLE["f"], VIEW_YAW_DEG, disp.shape) for cloud in (result["cloud"], marked_cloud)]
+    cv2.imwrite(str(args.out / "points.png"), cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR))
     steady = latencies[1:] or latencies
     print(f"Motorcycle (Middlebury 2014, {left.shape[1]}x{left.shape[0]}) through {NAMESPACE}/edgestereo over loopback DDS, "
           f"model {values['model']} at {values['inference size']}, {values['threads']} threads")
@@ -192,7 +227,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     accuracy = disparity_metrics(pixel_disp, ground_truth)
     print(f"accuracy against the Middlebury ground truth ({accuracy.valid_pixels} valid pixels): EPE {accuracy.epe:.2f} px, "
           f"bad-1 {accuracy.bad1:.1f} %, bad-3 {accuracy.bad3:.1f} %; `edgestereo eval` compares with StereoSGBM")
-    print(f"wrote {args.out / 'disparity.png'} and {args.out / 'edge.png'}")
+    kept = marked_disp >= min_disparity
+    kept_accuracy = disparity_metrics(np.where(kept, pixel_disp, np.nan), np.where(kept, ground_truth, np.inf))
+    valid_gt = np.isfinite(ground_truth)
+    print(f"with max_disparity_spread {SPREAD_PX:g} set on the running node: {100.0 * (kept & valid_gt).sum() / valid_gt.sum():.1f} % of "
+          f"those pixels kept, EPE {kept_accuracy.epe:.2f} px, bad-3 {kept_accuracy.bad3:.1f} % on them; {written} points in points2")
+    print(f"wrote {args.out / 'disparity.png'}, {args.out / 'edge.png'}, {args.out / 'points.ply'} and {args.out / 'points.png'} "
+          f"(the cloud from {VIEW_YAW_DEG:g} degrees aside: every pixel, then depth discontinuities marked)")
     return 0
 
 

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import array
 import sys
+from pathlib import Path
 from typing import NamedTuple, Optional
 
 import numpy as np
 from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
 from std_msgs.msg import Header
 
-__all__ = ["StereoCamera", "stereo_camera", "depth", "reproject", "point_layout", "point_cloud_message"]
+__all__ = ["StereoCamera", "stereo_camera", "depth", "reproject", "point_layout", "point_cloud_message", "cloud_arrays", "write_ply"]
 
 
 class StereoCamera(NamedTuple):
@@ -108,3 +109,40 @@ def point_cloud_message(points: np.ndarray, color: Optional[np.ndarray], header:
     )
     msg.data = data
     return msg
+
+
+def cloud_arrays(msg) -> tuple[np.ndarray, Optional[np.ndarray]]:
+    """An x y z (rgb) FLOAT32 PointCloud2 -> H x W x 3 float32 points and H x W x 3 uint8 RGB (or None)."""
+    offsets = {f.name: f.offset for f in msg.fields if f.datatype == PointField.FLOAT32 and f.count == 1}
+    if not {"x", "y", "z"} <= set(offsets):
+        raise ValueError(f"expected FLOAT32 fields x, y, z; the cloud has {[f.name for f in msg.fields]}")
+    order = ">" if msg.is_bigendian else "<"
+    records = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, msg.point_step)
+    points = np.stack([records[..., offsets[n]: offsets[n] + 4].copy().view(order + "f4")[..., 0] for n in "xyz"], axis=-1)
+    if "rgb" not in offsets:
+        return points, None
+    packed = records[..., offsets["rgb"]: offsets["rgb"] + 4].copy().view(order + "u4")[..., 0]
+    return points, np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=-1).astype(np.uint8)
+
+
+def write_ply(path: str | Path, points: np.ndarray, colors: Optional[np.ndarray] = None) -> int:
+    """The finite points of H x W x 3 (or N x 3) ``points`` as a binary PLY (with uint8 RGB ``colors``);
+    returns how many were written."""
+    points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    keep = np.isfinite(points).all(axis=1)
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    if colors is not None:
+        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    vertices = np.empty(int(keep.sum()), dtype=fields)
+    for i, axis in enumerate("xyz"):
+        vertices[axis] = points[keep, i]
+    if colors is not None:
+        rgb = np.asarray(colors, dtype=np.uint8).reshape(-1, 3)[keep]
+        for i, channel in enumerate(("red", "green", "blue")):
+            vertices[channel] = rgb[:, i]
+    properties = "".join(f"property {'float' if kind == '<f4' else 'uchar'} {name}\n" for name, kind in fields)
+    header = f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\n{properties}end_header\n"
+    with open(path, "wb") as out:
+        out.write(header.encode("ascii"))
+        out.write(vertices.tobytes())
+    return len(vertices)

@@ -1,4 +1,4 @@
-"""Images for people: colorized disparity with a labelled colour bar, edge maps as PNG."""
+"""Images for people: colorized disparity with a labelled colour bar, edge maps as PNG, point clouds seen from aside."""
 from __future__ import annotations
 
 from typing import Optional
@@ -6,7 +6,7 @@ from typing import Optional
 import cv2
 import numpy as np
 
-__all__ = ["colorize_disparity", "disparity_range", "edge_to_png"]
+__all__ = ["colorize_disparity", "disparity_range", "edge_to_png", "render_points"]
 
 BACKGROUND = (32, 32, 32)  # colour-bar panel, BGR
 MIN_BAR_HEIGHT = 32  # rows below which there is no room for a labelled bar
@@ -91,3 +91,32 @@ def edge_to_png(edge: np.ndarray) -> np.ndarray:
     if edge.ndim != 2:
         raise ValueError(f"edge_to_png expects an H x W edge map, got shape {edge.shape}")
     return (np.clip(np.nan_to_num(edge), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def render_points(points: np.ndarray, colors: np.ndarray, focal: float, yaw_deg: float, size: tuple[int, int]) -> np.ndarray:
+    """H x W x 3 points (camera frame, NaN = none) seen by a camera of focal length ``focal``
+    turned by ``yaw_deg`` about the vertical axis through the cloud's median depth -> (height,
+    width) x 3 uint8 RGB; nearer points hide farther ones, empty pixels are BACKGROUND."""
+    height, width = size
+    xyz = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    rgb = np.asarray(colors, dtype=np.uint8).reshape(-1, 3)
+    keep = np.isfinite(xyz).all(axis=1)
+    xyz, rgb = xyz[keep], rgb[keep]
+    image = np.full((height, width, 3), BACKGROUND[::-1], np.uint8)
+    if xyz.size == 0:
+        return image
+    pivot = float(np.median(xyz[:, 2]))
+    yaw = np.deg2rad(yaw_deg)
+    x, z = xyz[:, 0], xyz[:, 2] - pivot
+    xr, zr = np.cos(yaw) * x + np.sin(yaw) * z, -np.sin(yaw) * x + np.cos(yaw) * z + pivot
+    front = zr > 1e-3
+    u = np.round(focal * xr[front] / zr[front] + width / 2).astype(np.int64)
+    v = np.round(focal * xyz[front, 1] / zr[front] + height / 2).astype(np.int64)
+    inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    u, v, depth, rgb = u[inside], v[inside], zr[front][inside], rgb[front][inside]
+    pixel = v * width + u
+    near_first = np.argsort(depth, kind="stable")
+    _, first = np.unique(pixel[near_first], return_index=True)  # per pixel, the nearest point
+    chosen = near_first[first]
+    image.reshape(-1, 3)[pixel[chosen]] = rgb[chosen]
+    return image

@@ -297,8 +297,13 @@ def test_demo_replays_the_motorcycle_pair_through_the_node(tmp_path, tiny_weight
     result = subprocess.run([*demo, "--weights", str(tiny_weights)], capture_output=True, text=True, timeout=300, env=python_env(OMP_NUM_THREADS="1"))
     assert result.returncode == 0, result.stdout + result.stderr
     assert "latency" in result.stdout
-    disparity, edge = (cv2.imread(str(tmp_path / "demo" / name), cv2.IMREAD_UNCHANGED) for name in ("disparity.png", "edge.png"))
-    assert disparity.shape[0] == 500 and disparity.ndim == 3 and edge.shape == (500, 741)
+    disparity, edge, view = (cv2.imread(str(tmp_path / "demo" / name), cv2.IMREAD_UNCHANGED) for name in ("disparity.png", "edge.png", "points.png"))
+    assert disparity.shape[0] == 500 and disparity.ndim == 3 and edge.shape == (500, 741) and view.shape == (500, 2 * 741, 3)
+    ply = (tmp_path / "demo" / "points.ply").read_bytes()
+    header, _, body = ply.partition(b"end_header\n")
+    vertices = int(header.split(b"element vertex ")[1].split(b"\n")[0])
+    assert 0 < vertices <= 500 * 741 and len(body) == vertices * 15  # x y z float32, r g b uint8
+    assert "points in points2" in result.stdout
 
     missing = tmp_path / "missing.safetensors"
     result = subprocess.run([*demo, "--weights", str(missing)], capture_output=True, text=True, timeout=300, env=python_env())

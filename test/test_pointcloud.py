@@ -6,7 +6,8 @@ from sensor_msgs.msg import CameraInfo, PointField
 from std_msgs.msg import Header
 
 from edgestereo_ros.invalidation import INVALID_DISPARITY, discontinuities, mark_invalid
-from edgestereo_ros.pointcloud import StereoCamera, depth, point_cloud_message, point_layout, reproject, stereo_camera
+from edgestereo_ros.pointcloud import StereoCamera, cloud_arrays, depth, point_cloud_message, point_layout, reproject, stereo_camera, write_ply
+from edgestereo_ros.visualize import render_points
 
 CAMERA = StereoCamera(fx=500.0, fy=500.0, cx=320.5, cy=240.25, baseline=0.12, cx_offset=-10.0)
 
@@ -108,3 +109,36 @@ def test_discontinuities_mark_the_window_around_a_step_only():
     assert (published[marked] == INVALID_DISPARITY).all() and (published[~marked] == disp[~marked]).all()
     with pytest.raises(ValueError, match="max_spread"):
         discontinuities(disp, 0.0)
+
+
+@pytest.mark.parametrize("use_color", [True, False])
+def test_cloud_arrays_read_back_what_the_message_holds(use_color):
+    rng = np.random.default_rng(2)
+    points = rng.normal(size=(3, 4, 3)).astype(np.float32)
+    color = rng.integers(0, 256, (3, 4, 3), dtype=np.uint8) if use_color else None
+    read_points, read_color = cloud_arrays(point_cloud_message(points, color, Header(), avoid_padding=not use_color))
+    np.testing.assert_array_equal(read_points, points)
+    assert read_color is None if color is None else (read_color == color).all()
+
+
+def test_ply_holds_the_finite_points_and_their_colours(tmp_path):
+    points = np.array([[[0.0, 1.0, 2.0], [np.nan, np.nan, np.nan]], [[3.0, 4.0, 5.0], [-1.0, 0.5, 9.0]]], np.float32)
+    colors = np.array([[[1, 2, 3], [4, 5, 6]], [[7, 8, 9], [10, 11, 12]]], np.uint8)
+    assert write_ply(tmp_path / "c.ply", points, colors) == 3
+    header, _, body = (tmp_path / "c.ply").read_bytes().partition(b"end_header\n")
+    assert b"format binary_little_endian 1.0\nelement vertex 3\n" in header
+    rows = np.frombuffer(body, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("r", "u1"), ("g", "u1"), ("b", "u1")])
+    assert rows["z"].tolist() == [2.0, 5.0, 9.0] and rows["r"].tolist() == [1, 7, 10] and rows["b"].tolist() == [3, 9, 12]
+
+
+def test_render_points_projects_and_keeps_the_nearest():
+    f, size = 100.0, (40, 60)
+    # two points on the optical axis's pixel at 2 m and 4 m, one 0.4 m to the right at 2 m
+    points = np.array([[[0.0, 0.0, 4.0], [0.0, 0.0, 2.0], [0.4, 0.0, 2.0]]], np.float32)
+    colors = np.array([[[255, 0, 0], [0, 255, 0], [0, 0, 255]]], np.uint8)
+    image = render_points(points, colors, f, 0.0, size)
+    assert image[20, 30].tolist() == [0, 255, 0]  # the nearer of the two on the axis
+    assert image[20, 50].tolist() == [0, 0, 255]  # x = f * 0.4 / 2 + 30
+    assert (image.reshape(-1, 3) != image[0, 0]).any(axis=1).sum() == 2
+    turned = render_points(points, colors, f, 90.0, size)  # seen from the side, about the median depth (2 m)
+    assert not np.array_equal(turned, image)
