@@ -29,7 +29,6 @@ __all__ = ["add_arguments", "run", "machine_info", "matmul_gflops", "predictor_b
 SIZES = "640x480,1242x375,1280x720"
 RANDOM_INIT = "random init (timing only)"
 MOTORCYCLE_WIDTH = 741  # numDisparities 64 covers the pair at this width
-MOTORCYCLE_F_PX, MOTORCYCLE_CALIB_WIDTH, MOTORCYCLE_BASELINE_M = 3979.911, 2964, 0.193001  # Middlebury calib.txt
 SGBM_BLOCK_SIZE = 5
 E2E_DOMAINS = (120, 230)  # ROS_DOMAIN_ID drawn from here, away from the tests' 1..100
 PROFILED_RUNS = 3  # predict calls under torch.profiler for the time inside convolutions
@@ -398,14 +397,15 @@ class _Peer:
         from sensor_msgs.msg import CameraInfo, Image, PointCloud2
         from stereo_msgs.msg import DisparityImage
 
+        from .data.loaders import MOTORCYCLE_CALIB
         from .qos import input_qos
 
         width, height = size
-        f_px = MOTORCYCLE_F_PX * width / MOTORCYCLE_CALIB_WIDTH
+        f_px = MOTORCYCLE_CALIB.cam0[0, 0] * width / MOTORCYCLE_CALIB.width
         self.node = rclpy.create_node("edgestereo_bench_peer", context=context)
         qos = input_qos(qos_mode, 5)
         self.messages = []
-        for side, pixels, tx in zip(("left", "right"), motorcycle_pair(width, height), (0.0, -f_px * MOTORCYCLE_BASELINE_M)):
+        for side, pixels, tx in zip(("left", "right"), motorcycle_pair(width, height), (0.0, -f_px * MOTORCYCLE_CALIB.baseline / 1000.0)):
             image = Image(height=height, width=width, encoding="rgb8", step=3 * width)
             image.data = array.array("B", pixels.tobytes())
             info = CameraInfo(height=height, width=width, p=[f_px, 0.0, width / 2, tx, 0.0, f_px, height / 2, 0.0, 0.0, 0.0, 1.0, 0.0])

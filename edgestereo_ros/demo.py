@@ -31,16 +31,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from stereo_msgs.msg import DisparityImage
 
+from .data.loaders import MOTORCYCLE_CALIB
 from .evaluation.metrics import disparity_metrics
 from .pointcloud import cloud_arrays, write_ply
 from .qos import fastdds_profile_path
 from .visualize import colorize_disparity, edge_to_png, render_points
 
-__all__ = ["main", "MOTORCYCLE"]
+__all__ = ["main"]
 
 NAMESPACE = "/edgestereo_demo"
-# skimage.data.stereo_motorcycle(): calibration of the 1/4-size images (from its docstring).
-MOTORCYCLE = {"f": 994.978, "cx": 311.193, "cy": 254.877, "doffs": 31.086, "baseline_m": 0.193001}
 SPREAD_PX = 2.0  # max_disparity_spread of the last pair: chosen on held-out synthetic scenes (bench/sparse_accuracy.py)
 VIEW_YAW_DEG = 40.0  # the cloud seen from the left of the camera
 
@@ -80,13 +79,14 @@ class NodeProcess:
 
 
 def _camera_infos(height: int, width: int) -> list[CameraInfo]:
-    m = MOTORCYCLE
+    """Rectified CameraInfos of the pair from MOTORCYCLE_CALIB (right P[3] = -f * baseline in m)."""
     infos = []
-    for cx, tx in ((m["cx"], 0.0), (m["cx"] + m["doffs"], -m["f"] * m["baseline_m"])):
+    f, baseline_m = MOTORCYCLE_CALIB.cam0[0, 0], MOTORCYCLE_CALIB.baseline / 1000.0
+    for k, tx in ((MOTORCYCLE_CALIB.cam0, 0.0), (MOTORCYCLE_CALIB.cam1, -f * baseline_m)):
         info = CameraInfo(height=height, width=width, distortion_model="plumb_bob", d=[0.0] * 5)
-        info.k = [m["f"], 0.0, cx, 0.0, m["f"], m["cy"], 0.0, 0.0, 1.0]
+        info.k = [float(v) for v in k.ravel()]
         info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-        info.p = [m["f"], 0.0, cx, tx, 0.0, m["f"], m["cy"], 0.0, 0.0, 0.0, 1.0, 0.0]
+        info.p = [float(k[0, 0]), 0.0, float(k[0, 2]), tx, 0.0, float(k[1, 1]), float(k[1, 2]), 0.0, 0.0, 0.0, 1.0, 0.0]
         infos.append(info)
     return infos
 
@@ -209,20 +209,20 @@ def main(argv: Optional[list[str]] = None) -> int:
 
     disp, edge, latencies, values = result["disparity"], result["edge"], result["latencies"], result["diagnostics"]
     args.out.mkdir(parents=True, exist_ok=True)
-    pixel_disp = disp - MOTORCYCLE["doffs"]  # back to image-pixel disparity, the ground truth's convention
+    pixel_disp = disp - MOTORCYCLE_CALIB.doffs  # back to image-pixel disparity, the ground truth's convention
     cv2.imwrite(str(args.out / "disparity.png"), cv2.cvtColor(colorize_disparity(pixel_disp), cv2.COLOR_RGB2BGR))
     cv2.imwrite(str(args.out / "edge.png"), edge_to_png(edge))
     marked_disp, marked_cloud, min_disparity = result["marked"]
     points, colors = cloud_arrays(marked_cloud)
     written = write_ply(args.out / "points.ply", points, colors)
-    views = [render_points(*cloud_arrays(cloud), MOTORCYCLE["f"], VIEW_YAW_DEG, disp.shape) for cloud in (result["cloud"], marked_cloud)]
+    views = [render_points(*cloud_arrays(cloud), MOTORCYCLE_CALIB.cam0[0, 0], VIEW_YAW_DEG, disp.shape) for cloud in (result["cloud"], marked_cloud)]
     cv2.imwrite(str(args.out / "points.png"), cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR))
     steady = latencies[1:] or latencies
     print(f"Motorcycle (Middlebury 2014, {left.shape[1]}x{left.shape[0]}) through {NAMESPACE}/edgestereo over loopback DDS, "
           f"model {values['model']} at {values['inference size']}, {values['threads']} threads")
     print(f"latency, publish to receipt: first {latencies[0]:.0f} ms, then median {np.median(steady):.0f} ms over {len(steady)} pairs; "
           f"node inference mean {values['inference ms mean']} ms (/diagnostics window, the first pair's tracing included)")
-    print(f"disparity {float(disp.min()):.1f}..{float(disp.max()):.1f} px as DisparityImage (pixel disparity + {MOTORCYCLE['doffs']} px, "
+    print(f"disparity {float(disp.min()):.1f}..{float(disp.max()):.1f} px as DisparityImage (pixel disparity + {MOTORCYCLE_CALIB.doffs} px, "
           f"cx_right - cx_left, so that Z = f*T/d)")
     accuracy = disparity_metrics(pixel_disp, ground_truth)
     print(f"accuracy against the Middlebury ground truth ({accuracy.valid_pixels} valid pixels): EPE {accuracy.epe:.2f} px, "

@@ -3,6 +3,9 @@
 Writes, named after the left image: ``<stem>_disp.png`` (16-bit, disparity x 256, 0 = invalid:
 the KITTI convention), ``<stem>_disp.pfm`` and ``<stem>_disp.npy`` (float32 px),
 ``<stem>_disp_color.png`` (TURBO with a labelled colour bar) and ``<stem>_edge.png``.
+With a calibration (``--calib`` a Middlebury ``calib.txt``; the example's own), also
+``<stem>_depth.pfm`` (float32 metres, inf where invalid, the Middlebury convention) and
+``<stem>_points.ply`` (the coloured cloud, as the node's ``depth`` and ``points2``).
 ``--example motorcycle`` runs scikit-image's Middlebury Motorcycle pair with its ground truth.
 """
 from __future__ import annotations
@@ -15,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-__all__ = ["add_arguments", "run", "write_outputs"]
+__all__ = ["add_arguments", "run", "write_outputs", "write_3d"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--inference-scale", type=float, metavar="S", help="network input scale in [0.1, 1] (default: the weights' own)")
     parser.add_argument("--threads", type=int, metavar="N", help="torch threads (default: torch's own)")
     parser.add_argument("--gt", type=Path, metavar="FILE", help="ground-truth disparity (.pfm, KITTI 16-bit .png or .npy) to score against")
+    parser.add_argument("--calib", type=Path, metavar="FILE", help="Middlebury 2014 calib.txt: also write depth (.pfm, metres) and the point cloud (.ply)")
+    parser.add_argument("--max-disparity-spread", type=float, default=0.0, metavar="PX",
+                        help="in depth and the cloud, leave out pixels whose disparity spans more than PX in their 5x5 neighbourhood (default 0: none)")
     parser.add_argument("--vmin", type=float, metavar="D", help="disparity at the bottom of the colour bar (default: 1st percentile)")
     parser.add_argument("--vmax", type=float, metavar="D", help="disparity at the top of the colour bar (default: 99th percentile)")
 
@@ -53,8 +59,22 @@ def write_outputs(out_dir: Path, stem: str, disp: np.ndarray, edge: np.ndarray |
     return paths
 
 
+def write_3d(out_dir: Path, stem: str, disp: np.ndarray, left: np.ndarray, calib, max_spread: float) -> list[Path]:
+    """Depth (PFM, metres, inf where invalid) and the coloured cloud (PLY) of ``disp`` under a Middlebury ``calib``."""
+    from .data.pfm import write_pfm
+    from .invalidation import discontinuities
+    from .pointcloud import middlebury_camera, reproject, write_ply
+
+    if (calib.height, calib.width) != disp.shape:
+        raise ValueError(f"the calibration is for {calib.width}x{calib.height} images, the pair is {disp.shape[1]}x{disp.shape[0]}")
+    points = reproject(disp, middlebury_camera(calib), discontinuities(disp, max_spread) if max_spread > 0 else None)
+    paths = [write_pfm(out_dir / f"{stem}_depth.pfm", np.nan_to_num(points[..., 2], nan=np.inf))]
+    write_ply(out_dir / f"{stem}_points.ply", points, left)
+    return paths + [out_dir / f"{stem}_points.ply"]
+
+
 def run(args: argparse.Namespace) -> int:
-    from .data.loaders import DatasetError, motorcycle, read_disparity, read_rgb
+    from .data.loaders import MOTORCYCLE_CALIB, DatasetError, motorcycle, read_disparity, read_middlebury_calib, read_rgb
     from .evaluation.metrics import disparity_metrics
     from .model import StereoPredictor, WeightsError
 
@@ -66,12 +86,18 @@ def run(args: argparse.Namespace) -> int:
         return fail("give either LEFT RIGHT or --example, not both")
     if not args.example and not (args.left and args.right):
         return fail("expected LEFT and RIGHT image paths (or --example motorcycle)")
+    if args.max_disparity_spread < 0:
+        return fail(f"--max-disparity-spread must be >= 0 px, got {args.max_disparity_spread}")
     try:
         if args.example:
             sample = motorcycle()
             left, right, gt, stem = sample["left"], sample["right"], sample["disparity"], "motorcycle"
+            calib = MOTORCYCLE_CALIB
         else:
             left, right, gt, stem = read_rgb(args.left), read_rgb(args.right), None, args.left.stem
+            calib = None
+        if args.calib is not None:
+            calib = read_middlebury_calib(args.calib)
         if args.gt is not None:
             gt = read_disparity(args.gt)
         if left.shape != right.shape:
@@ -83,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
         disp, edge = predictor.predict(left, right)
         elapsed_ms = 1000.0 * (time.perf_counter() - start)
         paths = write_outputs(args.out, stem, disp, edge, args.vmin, args.vmax)
+        if calib is not None:
+            paths += write_3d(args.out, stem, disp, left, calib, args.max_disparity_spread)
     except (DatasetError, WeightsError, ValueError, OSError) as exc:
         return fail(str(exc))
     h, w = left.shape[:2]

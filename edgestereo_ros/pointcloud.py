@@ -22,7 +22,7 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
 from std_msgs.msg import Header
 
-__all__ = ["StereoCamera", "stereo_camera", "depth", "reproject", "point_layout", "point_cloud_message", "cloud_arrays", "write_ply"]
+__all__ = ["StereoCamera", "stereo_camera", "middlebury_camera", "depth", "reproject", "point_layout", "point_cloud_message", "cloud_arrays", "write_ply"]
 
 
 class StereoCamera(NamedTuple):
@@ -42,6 +42,12 @@ def stereo_camera(left_info: Optional[CameraInfo], right_info: Optional[CameraIn
         return None
     left, right = left_info.p, right_info.p
     return StereoCamera(float(left[0]), float(left[5]), float(left[2]), float(left[6]), float(-right[3] / right[0]), float(left[2] - right[2]))
+
+
+def middlebury_camera(calib) -> StereoCamera:
+    """The StereoCamera of a Middlebury 2014 ``calib.txt`` (``data.loaders.MiddleburyCalib``; baseline in mm)."""
+    cam0 = calib.cam0
+    return StereoCamera(float(cam0[0, 0]), float(cam0[1, 1]), float(cam0[0, 2]), float(cam0[1, 2]), calib.baseline / 1000.0, -float(calib.doffs))
 
 
 def depth(disparity: np.ndarray, camera: StereoCamera, invalid: Optional[np.ndarray] = None) -> np.ndarray:

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from edgestereo_ros.cli import main
-from edgestereo_ros.data.loaders import read_kitti_disparity
+from edgestereo_ros.data.loaders import MOTORCYCLE_CALIB, read_kitti_disparity, read_middlebury_calib
 from edgestereo_ros.data.pfm import read_pfm, write_pfm
 from edgestereo_ros.infer import write_outputs
 from edgestereo_ros.model import build_model, save_weights
@@ -89,3 +89,38 @@ def test_disparity_range_and_edges():
     lo, hi = disparity_range(np.arange(1, 101, dtype=np.float32).reshape(10, 10))
     assert lo == pytest.approx(1.99) and hi == pytest.approx(99.01)
     np.testing.assert_array_equal(edge_to_png(np.array([[-1.0, 0.25, 2.0, np.nan]])), [[0, 64, 255, 0]])
+
+
+def _ply_vertices(path) -> np.ndarray:
+    header, _, body = path.read_bytes().partition(b"end_header\n")
+    assert b"property float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n" in header
+    rows = np.frombuffer(body, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgb", "u1", 3)])
+    assert len(rows) == int(header.split(b"element vertex ")[1].split(b"\n")[0])
+    return rows
+
+
+def test_infer_with_a_calibration_writes_depth_and_the_cloud(weights, pair, tmp_path):
+    calib = tmp_path / "calib.txt"
+    calib.write_text(f"cam0=[100 0 36; 0 100 20; 0 0 1]\ncam1=[100 0 40; 0 100 20; 0 0 1]\ndoffs=4\nbaseline=120\nwidth={W}\nheight={H}\nndisp=16\n")
+    out = tmp_path / "out"
+    assert main(["infer", str(pair[0]), str(pair[1]), "--out", str(out), "--weights", str(weights), "--calib", str(calib)]) == 0
+    disp = np.load(out / "scene_left_disp.npy")
+    depth = read_pfm(out / "scene_left_depth.pfm")
+    np.testing.assert_allclose(depth, read_middlebury_calib(calib).depth(disp + 1e-9) / 1000.0, rtol=1e-5)  # mm -> m
+    rows = _ply_vertices(out / "scene_left_points.ply")
+    assert len(rows) == H * W
+    np.testing.assert_allclose(rows["z"], depth.ravel(), rtol=1e-6)
+    np.testing.assert_array_equal(rows["rgb"], cv2.cvtColor(cv2.imread(str(pair[0])), cv2.COLOR_BGR2RGB).reshape(-1, 3))
+    np.testing.assert_allclose(rows["x"], ((np.arange(W) - 36.0) * depth / 100.0).ravel(), rtol=1e-5, atol=1e-7)
+
+
+def test_infer_example_cloud_leaves_out_depth_discontinuities(tmp_path):
+    out = tmp_path / "out"
+    assert main(["infer", "--example", "motorcycle", "--out", str(out), "--max-disparity-spread", "2"]) == 0
+    depth = read_pfm(out / "motorcycle_depth.pfm")
+    kept = np.isfinite(depth)
+    assert 0.8 < kept.mean() < 0.98  # the shipped weights: about 90 % (bench/sparse_accuracy.py)
+    assert len(_ply_vertices(out / "motorcycle_points.ply")) == kept.sum()
+    disp = np.load(out / "motorcycle_disp.npy")
+    np.testing.assert_allclose(depth[kept], MOTORCYCLE_CALIB.depth(disp)[kept] / 1000.0, rtol=1e-5)
+    assert main(["infer", "--example", "motorcycle", "--out", str(out), "--max-disparity-spread", "-1"]) == 2

@@ -20,7 +20,7 @@ from .pfm import read_pfm
 
 __all__ = [
     "DatasetError", "StereoSample", "EdgeSample", "MiddleburyCalib",
-    "read_rgb", "read_disparity", "read_kitti_disparity", "write_kitti_disparity", "read_middlebury_calib", "motorcycle",
+    "read_rgb", "read_disparity", "read_kitti_disparity", "write_kitti_disparity", "read_middlebury_calib", "motorcycle", "MOTORCYCLE_CALIB",
     "SceneFlow", "Kitti2012", "Kitti2015", "Middlebury2014", "BSDS500", "DATASETS", "open_dataset", "TorchDataset",
 ]
 
@@ -145,6 +145,14 @@ def read_middlebury_calib(path: str | Path) -> MiddleburyCalib:
         )
     except ValueError as exc:
         raise DatasetError(f"Middlebury calibration file {path}: {exc}") from exc
+
+
+# skimage.data.stereo_motorcycle()'s calibration (its docstring): Middlebury's, for the 1/4-size images.
+MOTORCYCLE_CALIB = MiddleburyCalib(
+    cam0=np.array([[994.978, 0.0, 311.193], [0.0, 994.978, 254.877], [0.0, 0.0, 1.0]]),
+    cam1=np.array([[994.978, 0.0, 311.193 + 31.086], [0.0, 994.978, 254.877], [0.0, 0.0, 1.0]]),
+    doffs=31.086, baseline=193.001, width=741, height=500, ndisp=70, vmin=None, vmax=None,
+)
 
 
 def motorcycle() -> StereoSample:
