@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The lite recipe from scratch: the three phases of edgestereo_ros/training/schedules.py on
-# synthetic scenes (about 2 h on 2 CPU cores). The shipped weights came from an equivalent
-# lineage that docs/MODEL.md records step by step. Re-running resumes each phase from its
+# synthetic scenes (about 2 h on 2 CPU cores, by the seconds per iteration measured in each
+# phase; the script itself has not been run end to end in one go). The shipped weights came
+# from a longer lineage of warm starts that docs/MODEL.md records step by step. Re-running resumes each phase from its
 # last checkpoint. Usage: scripts/train_lite.sh OUT_DIR
 set -euo pipefail
 out=${1:?usage: scripts/train_lite.sh OUT_DIR}
