@@ -1,9 +1,10 @@
-"""Two or more weights files timed pair by pair in one process: ``python bench/ab_weights.py A B ...``.
+"""Weights files and backends timed pair by pair in one process: ``python bench/ab_weights.py A B ...``.
 
 On shared cores a benchmark run's absolute times drift with the load; alternating the
 networks call by call gives each the same moments, so their ratio is what to quote. Prints a
-markdown table: median ``predict`` ms per backend and file, the ratio to the first file, and
-StereoSGBM_3WAY timed in the same rounds. See bench/README.md.
+markdown table: median ``predict`` ms per backend and file, the ratio to the first file (same
+backend) and to the first backend (same file), and StereoSGBM_3WAY timed in the same rounds.
+See bench/README.md.
 """
 from __future__ import annotations
 
@@ -28,30 +29,31 @@ def _ms(fn) -> float:
 
 
 def compare(files: list[Path], size: tuple[int, int], backends: list[str], rounds: int, warmup: int, threads: int) -> str:
+    """Every (backend, file) network timed once per round, all in the same rounds."""
     torch.set_num_threads(threads)
     left, right = motorcycle_pair(*size)
     sgbm = SGBM(sgbm_disparities_for(size[0]), SGBM_BLOCK_SIZE, fill=False)  # as edgestereo bench
+    networks = [(backend, path, make_predictor(backend, load_weights(path)[0])) for backend in backends for path in files]
+    for _, _, predictor in networks:
+        for _ in range(warmup):
+            predictor.predict(left, right)
+    times: list[list[float]] = [[] for _ in networks]
+    sgbm_ms = []
+    for _ in range(rounds):
+        for i, (_, _, predictor) in enumerate(networks):
+            times[i].append(_ms(lambda: predictor.predict(left, right)))
+        sgbm_ms.append(_ms(lambda: sgbm(left, right)))
+    medians = {(backend, path): statistics.median(t) for (backend, path, _), t in zip(networks, times)}
     lines = [
         f"Machine: {machine_line(machine_info(threads))}.",
-        f"Input: Motorcycle resized to {size[0]}x{size[1]}; {rounds} alternated rounds after {warmup} warm-up runs per network.",
+        f"Input: Motorcycle resized to {size[0]}x{size[1]}; {rounds} rounds, each timing every network once, after {warmup} warm-up runs each.",
         "",
-        "| backend | weights | median ms | x first file | StereoSGBM_3WAY ms, same rounds |",
-        "|---|---|---:|---:|---:|",
+        "| backend | weights | median ms | x first file | x first backend | StereoSGBM_3WAY ms, same rounds |",
+        "|---|---|---:|---:|---:|---:|",
     ]
-    for backend in backends:
-        predictors = [make_predictor(backend, load_weights(path)[0]) for path in files]
-        for predictor in predictors:
-            for _ in range(warmup):
-                predictor.predict(left, right)
-        times: list[list[float]] = [[] for _ in files]
-        sgbm_ms = []
-        for _ in range(rounds):
-            for i, predictor in enumerate(predictors):
-                times[i].append(_ms(lambda: predictor.predict(left, right)))
-            sgbm_ms.append(_ms(lambda: sgbm(left, right)))
-        medians = [statistics.median(t) for t in times]
-        for path, median in zip(files, medians):
-            lines.append(f"| {backend} | {path.name} | {median:.1f} | {median / medians[0]:.3f} | {statistics.median(sgbm_ms):.1f} |")
+    for (backend, path), median in medians.items():
+        by_file, by_backend = median / medians[backend, files[0]], median / medians[backends[0], path]
+        lines.append(f"| {backend} | {path.name} | {median:.1f} | {by_file:.3f} | {by_backend:.3f} | {statistics.median(sgbm_ms):.1f} |")
     return "\n".join(lines)
 
 
