@@ -17,7 +17,7 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 __all__ = [
-    "MAX_IMAGE_PIXELS", "ImageError", "ImageLayout", "ENCODINGS", "DELTA_D", "StereoGeometry", "validate_image",
+    "MAX_IMAGE_PIXELS", "ImageError", "ImageLayout", "ENCODINGS", "DELTA_D", "StereoGeometry", "Projection", "projection", "validate_image",
     "image_to_array", "validate_pair", "stereo_geometry", "search_range", "float_image", "disparity_message",
     "output_messages",
 ]
@@ -113,13 +113,38 @@ def validate_pair(left: np.ndarray, right: np.ndarray, left_topic: str, right_to
         )
 
 
+class Projection(NamedTuple):
+    """The rectified projection of the images as they arrive: P of a CameraInfo with its ROI and binning applied."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    tx: float  # P[3]: -fx * baseline on the right camera of a pair
+    width: int  # the image size this describes (0 if the CameraInfo gives none)
+    height: int
+
+
+def projection(info: CameraInfo) -> Projection:
+    """P of ``info`` for images cropped to its ROI and binned by binning_x/y, as image_geometry's
+    PinholeCameraModel does: the principal point moves by the ROI offset, then the first row
+    divides by binning_x and the second by binning_y. Binning 0 means 1; an all-zero ROI the full image."""
+    p = [float(v) for v in info.p]
+    bx, by = max(int(info.binning_x), 1), max(int(info.binning_y), 1)
+    roi = info.roi
+    full = roi.x_offset == 0 and roi.y_offset == 0 and roi.width == 0 and roi.height == 0
+    width, height = (info.width, info.height) if full else (roi.width, roi.height)
+    cx, cy = p[2] - (0 if full else roi.x_offset), p[6] - (0 if full else roi.y_offset)
+    return Projection(p[0] / bx, p[5] / by, cx / bx, cy / by, p[3] / bx, int(width) // bx, int(height) // by)
+
+
 def stereo_geometry(left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]) -> StereoGeometry:
-    """f = P_right[0], t = -P_right[3] / P_right[0]; zeros for what has not arrived."""
+    """f = P_right[0], t = -P_right[3] / P_right[0] (ROI and binning applied); zeros for what has not arrived."""
     if right_info is None or right_info.p[0] == 0.0:
         return StereoGeometry()
-    f, t = float(right_info.p[0]), float(-right_info.p[3] / right_info.p[0])
-    cx_offset = float(left_info.p[2] - right_info.p[2]) if left_info is not None and left_info.p[0] != 0.0 else 0.0
-    return StereoGeometry(f, t, cx_offset)
+    right = projection(right_info)
+    cx_offset = projection(left_info).cx - right.cx if left_info is not None and left_info.p[0] != 0.0 else 0.0
+    return StereoGeometry(right.fx, -right.tx / right.fx, float(cx_offset))
 
 
 def search_range(max_displacement: int, inference_scale: float) -> float:

@@ -32,7 +32,9 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from .backends import NODE_BACKENDS, load_predictor
-from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
+from .conversions import (
+    MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, projection, search_range, stereo_geometry, validate_pair,
+)
 from .diagnostics import DiagnosticsReporter, NodeStats, Throttle
 from .invalidation import WINDOW, discontinuities, mark_invalid
 from .model import WeightsError
@@ -309,8 +311,10 @@ class EdgeStereoNode(Node):
                 warnings.append(f"no {name} received yet" + (": disparity f and t are 0" if side == RIGHT else ""))
             elif info.p[0] == 0.0:
                 warnings.append(f"{name} has no projection matrix P" + (": disparity f and t are 0" if side == RIGHT else ""))
-            elif self._image_size and info.width and (info.height, info.width) != self._image_size:
-                warnings.append(f"{name} is for {info.width}x{info.height} but the images are {self._image_size[1]}x{self._image_size[0]}")
+            elif self._image_size and info.width and (projection(info).height, projection(info).width) != self._image_size:
+                described = projection(info)
+                warnings.append(f"{name} is for {described.width}x{described.height} images (binning and ROI applied) but the images are "
+                                f"{self._image_size[1]}x{self._image_size[0]}")
         return warnings
 
     def _publish_diagnostics(self) -> None:

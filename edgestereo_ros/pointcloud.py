@@ -22,6 +22,8 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
 from std_msgs.msg import Header
 
+from .conversions import projection
+
 __all__ = ["StereoCamera", "stereo_camera", "middlebury_camera", "depth", "reproject", "point_layout", "point_cloud_message", "cloud_arrays", "write_ply"]
 
 
@@ -37,11 +39,12 @@ class StereoCamera(NamedTuple):
 
 
 def stereo_camera(left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]) -> Optional[StereoCamera]:
-    """From both projection matrices P; None until both have arrived with a non-zero P and a baseline."""
+    """From both projection matrices P (ROI and binning applied); None until both have arrived
+    with a non-zero P and a baseline."""
     if left_info is None or right_info is None or left_info.p[0] == 0.0 or right_info.p[0] == 0.0 or right_info.p[3] == 0.0:
         return None
-    left, right = left_info.p, right_info.p
-    return StereoCamera(float(left[0]), float(left[5]), float(left[2]), float(left[6]), float(-right[3] / right[0]), float(left[2] - right[2]))
+    left, right = projection(left_info), projection(right_info)
+    return StereoCamera(left.fx, left.fy, left.cx, left.cy, -right.tx / right.fx, left.cx - right.cx)
 
 
 def middlebury_camera(calib) -> StereoCamera:

@@ -110,3 +110,25 @@ def test_disparity_message_fields_and_principal_point_correction():
     assert msg.header == header and msg.image.header == header
     # d' = d - (cx_l - cx_r), so that Z = f * T / d'
     np.testing.assert_array_equal(np.frombuffer(msg.image.data, np.float32), 30.0)
+
+
+def test_binning_and_roi_scale_the_projection_as_image_geometry_does():
+    from sensor_msgs.msg import RegionOfInterest
+
+    from edgestereo_ros.conversions import projection
+    from edgestereo_ros.pointcloud import stereo_camera
+
+    left, right = camera_info(0, CX_LEFT, 0.0), camera_info(0, CX_RIGHT, -F_PX * BASELINE_M)
+    assert projection(left) == (F_PX, F_PX, CX_LEFT, 240.0, 0.0, 640, 480)
+    for info in (left, right):
+        info.binning_x, info.binning_y = 2, 4
+        info.roi = RegionOfInterest(x_offset=100, y_offset=40, width=400, height=320)
+    binned = projection(right)
+    assert binned == pytest.approx((F_PX / 2, F_PX / 4, (CX_RIGHT - 100) / 2, (240.0 - 40) / 4, -F_PX * BASELINE_M / 2, 200, 80))
+    geometry = stereo_geometry(left, right)  # f in binned pixels; the baseline, a length, is unchanged
+    assert geometry == pytest.approx(StereoGeometry(F_PX / 2, BASELINE_M, (CX_LEFT - CX_RIGHT) / 2))
+    camera = stereo_camera(left, right)
+    assert (camera.fx, camera.fy, camera.cx, camera.cy, camera.baseline) == pytest.approx((F_PX / 2, F_PX / 4, (CX_LEFT - 100) / 2, 50.0, BASELINE_M))
+    left.binning_x = left.binning_y = 0  # 0 means no binning
+    left.roi = RegionOfInterest()
+    assert projection(left)[:4] == (F_PX, F_PX, CX_LEFT, 240.0)

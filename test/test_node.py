@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, REPO, TIMEOUT_S, OutputReader, Rig, image_msg, ns_of, python_env, random_pair, stamp_of
+from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, REPO, TIMEOUT_S, OutputReader, Rig, camera_info, image_msg, ns_of, python_env, random_pair, stamp_of
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
@@ -86,6 +86,27 @@ def test_without_camera_info_f_and_t_are_zero_and_diagnostics_warn(make_rig):
     assert (rig.messages("disparity")[0].f, rig.messages("disparity")[0].t) == (0.0, 0.0)
     status, _ = rig.wait_status(lambda v: v.get("pairs published") == "1")
     assert status.level == DiagnosticStatus.WARN and "right/camera_info" in status.message
+
+
+def test_binned_camera_info_matches_binned_images_and_a_full_size_one_warns(make_rig):
+    rig = make_rig()
+    infos = [camera_info(0, CX_LEFT, 0.0), camera_info(0, CX_RIGHT, -F_PX * BASELINE_M)]  # for 640x480
+    for info in infos:
+        info.binning_x = info.binning_y = 4
+    rig.pub_left_info.publish(infos[0])
+    rig.pub_right_info.publish(infos[1])
+    assert rig.wait_for(lambda: None not in rig.node._infos)
+    rig.send_pair(5 * S, *random_pair(120, 160))
+    assert _count(rig, "disparity", 1)
+    disparity = rig.messages("disparity")[0]
+    assert (disparity.f, disparity.t) == (pytest.approx(F_PX / 4), pytest.approx(BASELINE_M))
+    assert disparity.min_disparity == pytest.approx(-(CX_LEFT - CX_RIGHT) / 4)
+    status, _ = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert status.level == DiagnosticStatus.OK, status.message
+    rig.send_info()  # unbinned 640x480 infos for the same 160x120 images
+    assert rig.wait_for(lambda: rig.node._infos[1].binning_x == 0)
+    status, _ = rig.wait_status(lambda v: True)
+    assert status.level == DiagnosticStatus.WARN and "is for 640x480 images" in status.message and "160x120" in status.message
 
 
 def test_approximate_sync_pairs_jittered_stamps(make_rig):
