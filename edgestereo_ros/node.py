@@ -145,7 +145,7 @@ class EdgeStereoNode(Node):
         )
         self.publish_edge = p["publish_edge"]
         self.max_disparity_spread = p["max_disparity_spread"]
-        self.points_options = {name: p[name] for name in ("publish_depth", "publish_points", "use_color", "avoid_point_cloud_padding")}
+        self.outputs_3d = {name: p[name] for name in ("publish_depth", "publish_points", "use_color", "avoid_point_cloud_padding")}
         self.max_image_pixels = p["max_image_pixels"]
         self._sync_lock = threading.Lock()
         self.sync = StereoSynchronizer(p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"])
@@ -209,7 +209,7 @@ class EdgeStereoNode(Node):
         values = {parameter.name: parameter.value for parameter in parameters}
         self.publish_edge = values.get("publish_edge", self.publish_edge)
         self.max_disparity_spread = values.get("max_disparity_spread", self.max_disparity_spread)
-        self.points_options = {name: values.get(name, value) for name, value in self.points_options.items()}
+        self.outputs_3d = {name: values.get(name, value) for name, value in self.outputs_3d.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
         if "inference_scale" in values:
             self.predictor.inference_scale = values["inference_scale"] or self.predictor.model.config.inference_scale
@@ -279,13 +279,13 @@ class EdgeStereoNode(Node):
         self.pub_disparity_image.publish(disparity.image)
         if edge_image is not None:
             self.pub_edge.publish(edge_image)
-        depth_wanted = self.points_options["publish_depth"] and self.pub_depth.get_subscription_count() > 0
-        points_wanted = self.points_options["publish_points"] and self.pub_points.get_subscription_count() > 0
-        if depth_wanted or points_wanted:
-            self._publish_3d(job, disp, invalid, depth_wanted, points_wanted)
         latency_ms = (self.get_clock().now() - Time.from_msg(header.stamp, clock_type=self.get_clock().clock_type)).nanoseconds / 1e6
         self._image_size = disp.shape
         self.stats.published(inference_ms, latency_ms, self.predictor.inference_size(*disp.shape))
+        depth_wanted = self.outputs_3d["publish_depth"] and self.pub_depth.get_subscription_count() > 0
+        points_wanted = self.outputs_3d["publish_points"] and self.pub_points.get_subscription_count() > 0
+        if depth_wanted or points_wanted:
+            self._publish_3d(job, disp, invalid, depth_wanted, points_wanted)
 
     def _publish_3d(self, job: Job, disp, invalid, depth_wanted: bool, points_wanted: bool) -> None:
         """``depth`` and ``points2`` from the network's disparity; skipped, with a warning, until both camera infos hold P."""
@@ -298,8 +298,8 @@ class EdgeStereoNode(Node):
         if depth_wanted:
             self.pub_depth.publish(float_image(depth(disp, camera, invalid), job.header))
         if points_wanted:
-            color = job.left if self.points_options["use_color"] else None
-            cloud = point_cloud_message(reproject(disp, camera, invalid), color, job.header, self.points_options["avoid_point_cloud_padding"])
+            color = job.left if self.outputs_3d["use_color"] else None
+            cloud = point_cloud_message(reproject(disp, camera, invalid), color, job.header, self.outputs_3d["avoid_point_cloud_padding"])
             self.pub_points.publish(cloud)
 
     def _camera_warnings(self) -> list[str]:
