@@ -231,7 +231,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     kept_accuracy = disparity_metrics(np.where(kept, pixel_disp, np.nan), np.where(kept, ground_truth, np.inf))
     valid_gt = np.isfinite(ground_truth)
     print(f"with max_disparity_spread {SPREAD_PX:g} set on the running node: {100.0 * (kept & valid_gt).sum() / valid_gt.sum():.1f} % of "
-          f"those pixels kept, EPE {kept_accuracy.epe:.2f} px, bad-3 {kept_accuracy.bad3:.1f} % on them; {written} points in points2")
+          f"the ground-truth pixels kept, EPE {kept_accuracy.epe:.2f} px, bad-3 {kept_accuracy.bad3:.1f} % on them; {written} points in points2")
     print(f"wrote {args.out / 'disparity.png'}, {args.out / 'edge.png'}, {args.out / 'points.ply'} and {args.out / 'points.png'} "
           f"(the cloud from {VIEW_YAW_DEG:g} degrees aside: every pixel, then depth discontinuities marked)")
     return 0
