@@ -11,9 +11,11 @@ import platform
 import sys
 import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any, NamedTuple, Optional
 
+import numpy as np
 import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray
@@ -35,8 +37,8 @@ from .backends import NODE_BACKENDS, load_predictor
 from .conversions import (
     MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, projection, search_range, stereo_geometry, validate_pair,
 )
-from .diagnostics import DiagnosticsReporter, NodeStats, Throttle
-from .invalidation import WINDOW, discontinuities, mark_invalid
+from .diagnostics import WINDOW as STATS_WINDOW, DiagnosticsReporter, NodeStats, Throttle
+from .invalidation import WINDOW as SPREAD_WINDOW, discontinuities, mark_invalid
 from .model import WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
@@ -74,7 +76,7 @@ PARAMETERS: dict[str, Spec] = {
     "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(
-        0.0, f"mark pixels whose disparity spans more than this many px in their {WINDOW}x{WINDOW} neighbourhood (depth discontinuities) "
+        0.0, f"mark pixels whose disparity spans more than this many px in their {SPREAD_WINDOW}x{SPREAD_WINDOW} neighbourhood (depth discontinuities) "
         "invalid: below min_disparity in 'disparity', NaN in 'points2'; 0.0 = every pixel valid", 0.0, 1000.0,
     ),
     "publish_depth": Spec(False, "publish the depth image 'depth' (32FC1, metres along the optical axis, NaN where invalid; needs both camera_info topics)"),
@@ -153,6 +155,7 @@ class EdgeStereoNode(Node):
         self.stats = NodeStats()
         self._throttle = Throttle()
         self._infos: list[Optional[CameraInfo]] = [None, None]
+        self._ms_3d: deque[float] = deque(maxlen=STATS_WINDOW)  # building and publishing depth and points2
         self._image_size: Optional[tuple[int, int]] = None
         self._names = {topic: self.resolve_topic_name(topic) for topic in IMAGE_TOPICS + INFO_TOPICS}
 
@@ -285,7 +288,9 @@ class EdgeStereoNode(Node):
         depth_wanted = self.outputs_3d["publish_depth"] and self.pub_depth.get_subscription_count() > 0
         points_wanted = self.outputs_3d["publish_points"] and self.pub_points.get_subscription_count() > 0
         if depth_wanted or points_wanted:
+            start_3d = time.perf_counter()
             self._publish_3d(job, disp, invalid, depth_wanted, points_wanted)
+            self._ms_3d.append((time.perf_counter() - start_3d) * 1e3)
 
     def _publish_3d(self, job: Job, disp, invalid, depth_wanted: bool, points_wanted: bool) -> None:
         """``depth`` and ``points2`` from the network's disparity; skipped, with a warning, until both camera infos hold P."""
@@ -322,6 +327,8 @@ class EdgeStereoNode(Node):
             unmatched = self.sync.unmatched
         snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
         extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in IMAGE_TOPICS))]
+        if self.outputs_3d["publish_depth"] or self.outputs_3d["publish_points"]:
+            extra.append(("depth/points2 ms mean", f"{np.mean(self._ms_3d):.1f}" if self._ms_3d else "n/a"))
         status = self._reporter.status(snap, time.monotonic(), self._camera_warnings(), extra)
         self.pub_diagnostics.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 

@@ -391,6 +391,8 @@ def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(
     np.testing.assert_allclose(values[valid][:, 1], (v - 240.0) * z / F_PX, rtol=1e-4, atol=1e-6)
     bgr = values.view(np.uint8).reshape(250, 370, 32)[..., 16:19]
     np.testing.assert_array_equal(bgr[..., ::-1], left)
+    _, report = rig.wait_status(lambda v: v.get("depth/points2 ms mean", "n/a") != "n/a")
+    assert float(report["depth/points2 ms mean"]) > 0
 
 
 def test_points2_only_when_enabled_and_camera_info_arrived(make_rig):
