@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The lite recipe from scratch: the three phases of edgestereo_ros/training/schedules.py on
-# synthetic scenes (about 2 h on 2 CPU cores, by the seconds per iteration measured in each
-# phase; the script itself has not been run end to end in one go). The shipped weights came
-# from a longer lineage of warm starts that docs/MODEL.md records step by step. Re-running resumes each phase from its
+# synthetic scenes. On 2 CPU cores: phase 1 (100 iterations) about 2 min, phase 2 (3000) about
+# 50 min at 1.0 s per iteration, phase 3 (7250) 1.6-2 h at 0.8-1.0 s: 2.5-3 h in all. The
+# script has not been run to the end in one go. The shipped weights came from a longer lineage
+# of warm starts that docs/MODEL.md records step by step. Re-running resumes each phase from its
 # last checkpoint. Usage: scripts/train_lite.sh OUT_DIR
 set -euo pipefail
 out=${1:?usage: scripts/train_lite.sh OUT_DIR}
