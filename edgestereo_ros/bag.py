@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from .backends import NODE_BACKENDS, load_predictor
 from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
-from .invalidation import WINDOW, discontinuities, mark_invalid
+from .invalidation import WINDOW, invalid_pixels, mark_invalid
 from .model import StereoPredictor, WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .sync import LEFT, RIGHT, StereoSynchronizer
@@ -160,9 +160,8 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
                     messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)
                     continue
                 disp, edge = predictor.predict(left, right)
-                invalid = discontinuities(disp, args.max_disparity_spread) if args.max_disparity_spread > 0 else None
-                published = disp if invalid is None else mark_invalid(disp, invalid)
-                disparity, edge_image = output_messages(published, None if args.no_edge else edge, left_msg.header, stereo_geometry(*infos), span)
+                invalid = invalid_pixels(disp, args.max_disparity_spread)
+                disparity, edge_image = output_messages(mark_invalid(disp, invalid), None if args.no_edge else edge, left_msg.header, stereo_geometry(*infos), span)
                 stamp = max(left_ns, right_ns)  # when the pair was complete in the recording
                 writer.write(outputs["disparity"], stamp, serialize_message(disparity))
                 writer.write(outputs["disparity_image"], stamp, serialize_message(disparity.image))
@@ -171,11 +170,14 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
                 camera = stereo_camera(*infos) if args.depth or args.points else None
                 if (args.depth or args.points) and camera is None:
                     without_3d += 1
-                if camera is not None and args.depth:
-                    writer.write(outputs["depth"], stamp, serialize_message(float_image(depth(disp, camera, invalid), left_msg.header)))
-                if camera is not None and args.points:
-                    cloud = point_cloud_message(reproject(disp, camera, invalid), None if args.no_color else left, left_msg.header, args.points == "packed")
-                    writer.write(outputs["points2"], stamp, serialize_message(cloud))
+                elif camera is not None:
+                    points = reproject(disp, camera, invalid) if args.points else None
+                    if args.depth:
+                        z = depth(disp, camera, invalid) if points is None else points[..., 2]
+                        writer.write(outputs["depth"], stamp, serialize_message(float_image(z, left_msg.header)))
+                    if points is not None:
+                        cloud = point_cloud_message(points, None if args.no_color else left, left_msg.header, args.points == "packed")
+                        writer.write(outputs["points2"], stamp, serialize_message(cloud))
                 written += 1
     if written == 0 and rejected == 0:
         raise BagError(f"no stereo pair matched between {args.left} and {args.right} ({sync.unmatched} unmatched frames); try --approximate-sync")

@@ -215,7 +215,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     marked_disp, marked_cloud, min_disparity = result["marked"]
     points, colors = cloud_arrays(marked_cloud)
     written = write_ply(args.out / "points.ply", points, colors)
-    views = [render_points(*cloud_arrays(cloud), MOTORCYCLE_CALIB.cam0[0, 0], VIEW_YAW_DEG, disp.shape) for cloud in (result["cloud"], marked_cloud)]
+    views = [render_points(*cloud, MOTORCYCLE_CALIB.cam0[0, 0], VIEW_YAW_DEG, disp.shape) for cloud in (cloud_arrays(result["cloud"]), (points, colors))]
     cv2.imwrite(str(args.out / "points.png"), cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR))
     steady = latencies[1:] or latencies
     print(f"Motorcycle (Middlebury 2014, {left.shape[1]}x{left.shape[0]}) through {NAMESPACE}/edgestereo over loopback DDS, "

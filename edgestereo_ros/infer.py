@@ -62,12 +62,12 @@ def write_outputs(out_dir: Path, stem: str, disp: np.ndarray, edge: np.ndarray |
 def write_3d(out_dir: Path, stem: str, disp: np.ndarray, left: np.ndarray, calib, max_spread: float) -> list[Path]:
     """Depth (PFM, metres, inf where invalid) and the coloured cloud (PLY) of ``disp`` under a Middlebury ``calib``."""
     from .data.pfm import write_pfm
-    from .invalidation import discontinuities
+    from .invalidation import invalid_pixels
     from .pointcloud import middlebury_camera, reproject, write_ply
 
     if (calib.height, calib.width) != disp.shape:
         raise ValueError(f"the calibration is for {calib.width}x{calib.height} images, the pair is {disp.shape[1]}x{disp.shape[0]}")
-    points = reproject(disp, middlebury_camera(calib), discontinuities(disp, max_spread) if max_spread > 0 else None)
+    points = reproject(disp, middlebury_camera(calib), invalid_pixels(disp, max_spread))
     paths = [write_pfm(out_dir / f"{stem}_depth.pfm", np.nan_to_num(points[..., 2], nan=np.inf))]
     write_ply(out_dir / f"{stem}_points.ply", points, left)
     return paths + [out_dir / f"{stem}_points.ply"]

@@ -12,10 +12,12 @@ on the Motorcycle pair it keeps 90 % and lowers bad-3 from 16.0 % to 10.8 %.
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import cv2
 import numpy as np
 
-__all__ = ["WINDOW", "INVALID_DISPARITY", "discontinuities", "mark_invalid"]
+__all__ = ["WINDOW", "INVALID_DISPARITY", "discontinuities", "invalid_pixels", "mark_invalid"]
 
 WINDOW = 5
 INVALID_DISPARITY = -1.0  # raw disparity written at invalid pixels: published as min_disparity - 1
@@ -31,6 +33,13 @@ def discontinuities(disparity: np.ndarray, max_spread: float) -> np.ndarray:
     return spread > np.float32(max_spread)
 
 
-def mark_invalid(disparity: np.ndarray, invalid: np.ndarray) -> np.ndarray:
-    """A copy of ``disparity`` holding INVALID_DISPARITY where ``invalid``."""
+def invalid_pixels(disparity: np.ndarray, max_spread: float) -> Optional[np.ndarray]:
+    """``discontinuities`` for a ``max_disparity_spread`` setting: None (every pixel valid) at 0."""
+    return discontinuities(disparity, max_spread) if max_spread > 0 else None
+
+
+def mark_invalid(disparity: np.ndarray, invalid: Optional[np.ndarray]) -> np.ndarray:
+    """A copy of ``disparity`` holding INVALID_DISPARITY where ``invalid``; ``disparity`` itself when None."""
+    if invalid is None:
+        return disparity
     return np.where(invalid, np.float32(INVALID_DISPARITY), np.asarray(disparity, dtype=np.float32))

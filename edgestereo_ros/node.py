@@ -38,7 +38,7 @@ from .conversions import (
     MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, projection, search_range, stereo_geometry, validate_pair,
 )
 from .diagnostics import WINDOW as STATS_WINDOW, DiagnosticsReporter, NodeStats, Throttle
-from .invalidation import WINDOW as SPREAD_WINDOW, discontinuities, mark_invalid
+from .invalidation import WINDOW as SPREAD_WINDOW, invalid_pixels, mark_invalid
 from .model import WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
@@ -275,9 +275,8 @@ class EdgeStereoNode(Node):
         inference_ms = (time.perf_counter() - start) * 1e3
         header = job.header
         span = search_range(self.predictor.model.config.max_displacement, self.predictor.inference_scale)
-        invalid = discontinuities(disp, self.max_disparity_spread) if self.max_disparity_spread > 0 else None
-        published = disp if invalid is None else mark_invalid(disp, invalid)
-        disparity, edge_image = output_messages(published, edge if self.publish_edge else None, header, stereo_geometry(*self._infos), span)
+        invalid = invalid_pixels(disp, self.max_disparity_spread)
+        disparity, edge_image = output_messages(mark_invalid(disp, invalid), edge if self.publish_edge else None, header, stereo_geometry(*self._infos), span)
         self.pub_disparity.publish(disparity)
         self.pub_disparity_image.publish(disparity.image)
         if edge_image is not None:
@@ -300,12 +299,12 @@ class EdgeStereoNode(Node):
             self.get_logger().warning(f"depth and points2 not published: they need {names} with projection matrices P and a baseline",
                                       throttle_duration_sec=5.0)
             return
+        points = reproject(disp, camera, invalid) if points_wanted else None
         if depth_wanted:
-            self.pub_depth.publish(float_image(depth(disp, camera, invalid), job.header))
-        if points_wanted:
+            self.pub_depth.publish(float_image(depth(disp, camera, invalid) if points is None else points[..., 2], job.header))
+        if points is not None:
             color = job.left if self.outputs_3d["use_color"] else None
-            cloud = point_cloud_message(reproject(disp, camera, invalid), color, job.header, self.outputs_3d["avoid_point_cloud_padding"])
-            self.pub_points.publish(cloud)
+            self.pub_points.publish(point_cloud_message(points, color, job.header, self.outputs_3d["avoid_point_cloud_padding"]))
 
     def _camera_warnings(self) -> list[str]:
         warnings = []
@@ -316,8 +315,7 @@ class EdgeStereoNode(Node):
                 warnings.append(f"no {name} received yet" + (": disparity f and t are 0" if side == RIGHT else ""))
             elif info.p[0] == 0.0:
                 warnings.append(f"{name} has no projection matrix P" + (": disparity f and t are 0" if side == RIGHT else ""))
-            elif self._image_size and info.width and (projection(info).height, projection(info).width) != self._image_size:
-                described = projection(info)
+            elif self._image_size and info.width and ((described := projection(info)).height, described.width) != self._image_size:
                 warnings.append(f"{name} is for {described.width}x{described.height} images (binning and ROI applied) but the images are "
                                 f"{self._image_size[1]}x{self._image_size[0]}")
         return warnings
