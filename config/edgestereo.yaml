@@ -33,5 +33,9 @@
     approximate_sync_tolerance_seconds: 0.01
     # Frames per side waiting for a partner, and the input subscriptions' depth, 1..1000. Read-only.
     queue_size: 5
+    # How the images arrive, as image_transport's parameter: raw (sensor_msgs/Image on
+    # left/image_rect, right/image_rect) or compressed (sensor_msgs/CompressedImage, jpeg or
+    # png, on left/image_rect/compressed, right/image_rect/compressed). Read-only.
+    image_transport: raw
     # Input QoS: auto (match the publishers, like rosbag2), sensor_data, reliable, system_default. Read-only.
     input_qos: auto

@@ -16,10 +16,11 @@ from typing import Optional
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from tqdm import tqdm
 
 from .backends import NODE_BACKENDS, load_predictor
+from .compressed import COMPRESSED_SUFFIX, compressed_to_array
 from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
 from .invalidation import WINDOW, invalid_pixels, mark_invalid
 from .model import StereoPredictor, WeightsError
@@ -28,7 +29,8 @@ from .sync import LEFT, RIGHT, StereoSynchronizer
 
 __all__ = ["add_arguments", "run", "process_bag", "BagError"]
 
-IMAGE_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
+IMAGE_TYPE, COMPRESSED_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo"
+IMAGE_CLASSES = {IMAGE_TYPE: Image, COMPRESSED_TYPE: CompressedImage}  # raw, or image_transport compressed (jpeg, png)
 OUTPUT_TYPES = {"disparity": "stereo_msgs/msg/DisparityImage", "disparity_image": IMAGE_TYPE, "edge": IMAGE_TYPE, "depth": IMAGE_TYPE,
                 "points2": "sensor_msgs/msg/PointCloud2"}
 STORAGES = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}
@@ -62,11 +64,11 @@ def _non_negative(text: str) -> float:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", type=Path, help="rosbag2 directory (sqlite3 or mcap), or a .db3 / .mcap file")
     parser.add_argument("output", type=Path, help="rosbag2 directory to create (must not exist)")
-    parser.add_argument("--left", required=True, help="left rectified image topic (sensor_msgs/Image)")
-    parser.add_argument("--right", required=True, help="right rectified image topic (sensor_msgs/Image)")
+    parser.add_argument("--left", required=True, help="left rectified image topic: sensor_msgs/Image, or CompressedImage (.../image_rect/compressed)")
+    parser.add_argument("--right", required=True, help="right rectified image topic: sensor_msgs/Image, or CompressedImage")
     parser.add_argument("--left-info", help="left camera_info topic")
     parser.add_argument("--right-info", help="right camera_info topic (gives DisparityImage f and t)")
-    parser.add_argument("--namespace", help="namespace of the output topics; default: two levels above --left (/stereo/left/image_rect -> /stereo)")
+    parser.add_argument("--namespace", help="namespace of the output topics; default: two levels above --left, less /compressed (/stereo/left/image_rect -> /stereo)")
     parser.add_argument("--storage", choices=sorted(STORAGES), help="output storage; default: the input's")
     parser.add_argument("--weights", default="", help="weights file; default: the weights shipped in the package")
     parser.add_argument("--threads", type=_at_least_one, help="torch threads; default: torch's choice")
@@ -110,19 +112,27 @@ def _input_storage(path: Path) -> str:
     return "mcap" if any(f.suffix == ".mcap" for f in files) else "sqlite3"
 
 
-def _connections(reader: Reader, topic: Optional[str], msgtype: str, option: str) -> list:
+def _connections(reader: Reader, topic: Optional[str], msgtypes: tuple[str, ...], option: str) -> list:
     if topic is None:
         return []
     found = [c for c in reader.connections if c.topic == topic]
-    if not found or any(c.msgtype != msgtype for c in found):
-        offered = sorted({c.topic for c in reader.connections if c.msgtype == msgtype})
-        raise BagError(f"{option} {topic}: no {msgtype} topic of that name in the bag; it has {', '.join(offered) or 'none'}")
+    if not found or any(c.msgtype not in msgtypes for c in found):
+        offered = sorted({c.topic for c in reader.connections if c.msgtype in msgtypes})
+        raise BagError(f"{option} {topic}: no {' or '.join(msgtypes)} topic of that name in the bag; it has {', '.join(offered) or 'none'}")
     return found
+
+
+def _image(msg, max_pixels: int, topic: str):
+    """A raw or compressed image message as a numpy array (ImageError if it cannot be read)."""
+    if isinstance(msg, CompressedImage):
+        return compressed_to_array(msg, max_pixels, topic)
+    return image_to_array(msg, max_pixels, topic)
 
 
 def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
     """Run every pair of ``args.input``; returns a one-line summary."""
-    namespace = args.namespace or posixpath.dirname(posixpath.dirname(args.left.rstrip("/"))) or "/"
+    base = args.left.rstrip("/").removesuffix(COMPRESSED_SUFFIX)
+    namespace = args.namespace or posixpath.dirname(posixpath.dirname(base)) or "/"
     typestore = get_typestore(Stores.ROS2_JAZZY)
     sync = StereoSynchronizer(args.queue_size, args.approximate_sync is not None, args.approximate_sync or 0.0)
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
@@ -130,10 +140,12 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
     written = rejected = without_3d = 0
     start = time.monotonic()
     with Reader(args.input) as reader:
-        images = {c.id: side for side, topic, option in ((LEFT, args.left, "--left"), (RIGHT, args.right, "--right"))
-                  for c in _connections(reader, topic, IMAGE_TYPE, option)}
+        image_connections = [(side, c) for side, topic, option in ((LEFT, args.left, "--left"), (RIGHT, args.right, "--right"))
+                             for c in _connections(reader, topic, tuple(IMAGE_CLASSES), option)]
+        images = {c.id: side for side, c in image_connections}
+        image_classes = {c.id: IMAGE_CLASSES[c.msgtype] for _, c in image_connections}
         cameras = {c.id: side for side, topic, option in ((LEFT, args.left_info, "--left-info"), (RIGHT, args.right_info, "--right-info"))
-                   for c in _connections(reader, topic, INFO_TYPE, option)}
+                   for c in _connections(reader, topic, (INFO_TYPE,), option)}
         wanted = [c for c in reader.connections if c.id in images or c.id in cameras]
         storage = args.storage or _input_storage(args.input)
         with Writer(args.output, version=9, storage_plugin=STORAGES[storage]) as writer:
@@ -146,14 +158,14 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
                 if connection.id in cameras:
                     infos[cameras[connection.id]] = deserialize_message(bytes(raw), CameraInfo)
                     continue
-                msg = deserialize_message(bytes(raw), Image)
+                msg = deserialize_message(bytes(raw), image_classes[connection.id])
                 pair = sync.add(images[connection.id], msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, (log_ns, msg))
                 if pair is None:
                     continue
                 (left_ns, left_msg), (right_ns, right_msg) = pair.left, pair.right
                 try:
-                    left = image_to_array(left_msg, args.max_image_pixels, args.left)
-                    right = image_to_array(right_msg, args.max_image_pixels, args.right)
+                    left = _image(left_msg, args.max_image_pixels, args.left)
+                    right = _image(right_msg, args.max_image_pixels, args.right)
                     validate_pair(left, right, args.left, args.right)
                 except ImageError as exc:
                     rejected += 1

@@ -32,6 +32,7 @@ MOTORCYCLE_WIDTH = 741  # numDisparities 64 covers the pair at this width
 SGBM_BLOCK_SIZE = 5
 E2E_DOMAINS = (120, 230)  # ROS_DOMAIN_ID drawn from here, away from the tests' 1..100
 PROFILED_RUNS = 3  # predict calls under torch.profiler for the time inside convolutions
+JPEG_QUALITY = 95  # --e2e-transport compressed: compressed_image_transport's default jpeg_quality
 TARGETS = {"sgbm_ratio": 2.0, "matmul_share": 0.60, "rate_hz": 10.0, "latency_p95_ms": 150.0, "overhead_share": 0.10}
 
 
@@ -77,6 +78,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--e2e-backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"--e2e: the node's backend parameter (default {NODE_BACKENDS[0]})")
     parser.add_argument("--e2e-scale", type=float, default=0.0, metavar="S", help="--e2e: the node's inference_scale (default 0.0 = the weights' own)")
     parser.add_argument("--input-qos", choices=("reliable", "sensor_data"), default="reliable", help="--e2e: QoS of the fed topics (default reliable)")
+    parser.add_argument("--e2e-transport", choices=("raw", "compressed"), default="raw",
+                        help="--e2e: raw rgb8 Images, or CompressedImage jpeg (quality 95, compressed_image_transport's default) on "
+                             "image_rect/compressed with the node's image_transport compressed (default raw)")
     parser.add_argument("--e2e-points", choices=("padded", "packed"),
                         help="--e2e: the node also publishes points2 (publish_points, max_disparity_spread 2), 32-byte padded or 16-byte "
                              "packed points (avoid_point_cloud_padding), and the bench subscribes to it")
@@ -388,13 +392,14 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
 class _Peer:
     """Feeds the node one rgb8 pair (and camera_info) at a fixed rate; records outputs and diagnostics."""
 
-    def __init__(self, context, size: tuple[int, int], qos_mode: str, rate_hz: float, points: bool = False) -> None:
+    def __init__(self, context, size: tuple[int, int], qos_mode: str, rate_hz: float, points: bool = False, compressed: bool = False) -> None:
         import array
 
+        import cv2
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+        from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
         from stereo_msgs.msg import DisparityImage
 
         from .data.loaders import MOTORCYCLE_CALIB
@@ -406,12 +411,17 @@ class _Peer:
         qos = input_qos(qos_mode, 5)
         self.messages = []
         for side, pixels, tx in zip(("left", "right"), motorcycle_pair(width, height), (0.0, -f_px * MOTORCYCLE_CALIB.baseline / 1000.0)):
-            image = Image(height=height, width=width, encoding="rgb8", step=3 * width)
-            image.data = array.array("B", pixels.tobytes())
+            if compressed:
+                image = CompressedImage(format="rgb8; jpeg compressed bgr8")
+                image.data = array.array("B", cv2.imencode(".jpg", pixels[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])[1].tobytes())
+            else:
+                image = Image(height=height, width=width, encoding="rgb8", step=3 * width)
+                image.data = array.array("B", pixels.tobytes())
             info = CameraInfo(height=height, width=width, p=[f_px, 0.0, width / 2, tx, 0.0, f_px, height / 2, 0.0, 0.0, 0.0, 1.0, 0.0])
             for msg in (image, info):
                 msg.header.frame_id = "camera_left_optical"
-            self.messages.append((self.node.create_publisher(Image, f"{side}/image_rect", qos), image))
+            image_topic = f"{side}/image_rect" + ("/compressed" if compressed else "")
+            self.messages.append((self.node.create_publisher(type(image), image_topic, qos), image))
             self.messages.append((self.node.create_publisher(CameraInfo, f"{side}/camera_info", qos), info))
         self.sent: list[int] = []  # stamp ns of every pair
         self.outputs: list[tuple[int, int]] = []  # (stamp ns, received ns) of every disparity
@@ -570,6 +580,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         command = [sys.executable, "-m", "edgestereo_ros.benchmark", "node", str(records_path),
                    "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}",
                    "-p", f"backend:={args.e2e_backend}", "-p", f"inference_scale:={float(args.e2e_scale)}"]
+        command += ["-p", f"image_transport:={args.e2e_transport}"]
         if args.e2e_points:
             command += ["-p", "publish_points:=true", "-p", "max_disparity_spread:=2.0",
                         "-p", f"avoid_point_cloud_padding:={str(args.e2e_points == 'packed').lower()}"]
@@ -578,7 +589,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         executor = None
         try:
             rclpy.init(context=context, domain_id=domain)
-            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate, args.e2e_points is not None)
+            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate, args.e2e_points is not None, args.e2e_transport == "compressed")
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(peer.node)
             threading.Thread(target=executor.spin, name="edgestereo-bench-spin", daemon=True).start()
@@ -607,7 +618,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
     return {
         "machine": machine,
         "config": {
-            "size": list(args.e2e_size), "encoding": "rgb8", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
+            "size": list(args.e2e_size), "encoding": "rgb8" if args.e2e_transport == "raw" else f"jpeg (quality {JPEG_QUALITY})", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
             "weights": label, "random_init": label == RANDOM_INIT, "threads": args.threads, "input_qos": args.input_qos,
             "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None, "points2": args.e2e_points,
             "ros_domain_id": domain, "fastdds_profile": profile.name, "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),

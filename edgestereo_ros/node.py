@@ -29,11 +29,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.time import Time
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from .backends import NODE_BACKENDS, load_predictor
+from .compressed import COMPRESSED_SUFFIX, check_compressed, compressed_to_array
 from .conversions import (
     MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, projection, search_range, stereo_geometry, validate_pair,
 )
@@ -46,7 +47,8 @@ from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
 
 __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 
-IMAGE_TOPICS = ("left/image_rect", "right/image_rect")
+IMAGE_TOPICS = ("left/image_rect", "right/image_rect")  # base topics; image_transport compressed adds /compressed
+IMAGE_TRANSPORTS = ("raw", "compressed")
 INFO_TOPICS = ("left/camera_info", "right/camera_info")
 OUTPUT_DEPTH = 5
 # Python's GIL switch interval in the node process (default 5 ms). Every eager torch op
@@ -87,6 +89,11 @@ PARAMETERS: dict[str, Spec] = {
     "approximate_sync": Spec(False, "pair left and right by nearest stamp instead of equal stamps"),
     "approximate_sync_tolerance_seconds": Spec(0.01, "largest stamp difference of an approximate pair", 0.0, 10.0),
     "queue_size": Spec(5, "frames per side waiting for a partner; also the subscription depth", 1, 1000, read_only=True),
+    "image_transport": Spec(
+        "raw", "how the images arrive, as image_transport's parameter: raw = sensor_msgs/Image on left/image_rect and right/image_rect; "
+        "compressed = sensor_msgs/CompressedImage (jpeg or png) on left/image_rect/compressed and right/image_rect/compressed",
+        read_only=True, constraints=f"one of {', '.join(IMAGE_TRANSPORTS)}",
+    ),
     "input_qos": Spec("auto", "QoS of the inputs; auto = match the publishers, like rosbag2", read_only=True, constraints=f"one of {', '.join(INPUT_QOS_MODES)}"),
 }
 
@@ -107,6 +114,8 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
             return SetParametersResult(successful=False, reason=f"inference_scale must be 0.0 (weights default) or in [0.1, 1.0], got {parameter.value}")
         if parameter.name == "backend" and parameter.value not in NODE_BACKENDS:
             return SetParametersResult(successful=False, reason=f"backend must be one of {', '.join(NODE_BACKENDS)}, got '{parameter.value}'")
+        if parameter.name == "image_transport" and parameter.value not in IMAGE_TRANSPORTS:
+            return SetParametersResult(successful=False, reason=f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, got '{parameter.value}'")
         if parameter.name == "input_qos" and parameter.value not in INPUT_QOS_MODES:
             return SetParametersResult(successful=False, reason=f"input_qos must be one of {', '.join(INPUT_QOS_MODES)}, got '{parameter.value}'")
     return SetParametersResult(successful=True)
@@ -124,10 +133,12 @@ def _stamp_ns(msg) -> int:
 
 
 class Job(NamedTuple):
-    """A validated pair waiting for the network: the left header, two numpy views."""
+    """A checked pair waiting for the network: the left header and two numpy views ([H, W] or
+    [H, W, 3]), or, with image_transport compressed, the two CompressedImage messages: they are
+    decoded by the inference thread, so pairs dropped for a newer one are never decoded."""
 
     header: Header
-    left: Any  # [H, W] or [H, W, 3]
+    left: Any
     right: Any
 
 
@@ -157,7 +168,10 @@ class EdgeStereoNode(Node):
         self._infos: list[Optional[CameraInfo]] = [None, None]
         self._ms_3d: deque[float] = deque(maxlen=STATS_WINDOW)  # building and publishing depth and points2
         self._image_size: Optional[tuple[int, int]] = None
-        self._names = {topic: self.resolve_topic_name(topic) for topic in IMAGE_TOPICS + INFO_TOPICS}
+        self.compressed = p["image_transport"] == "compressed"
+        self._decode_ms: deque[float] = deque(maxlen=STATS_WINDOW)
+        self.image_topics = tuple(topic + COMPRESSED_SUFFIX for topic in IMAGE_TOPICS) if self.compressed else IMAGE_TOPICS
+        self._names = {topic: self.resolve_topic_name(topic) for topic in self.image_topics + INFO_TOPICS}
 
         overrides = QoSOverridingOptions.with_default_policies()
         self.pub_disparity = self.create_publisher(DisparityImage, "disparity", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
@@ -172,7 +186,8 @@ class EdgeStereoNode(Node):
         self._inputs = MutuallyExclusiveCallbackGroup()
         callbacks = (self._on_left, self._on_right, self._on_left_info, self._on_right_info)
         self._subscriptions_by_topic = {}
-        for topic, msg_type, callback in zip(IMAGE_TOPICS + INFO_TOPICS, (Image, Image, CameraInfo, CameraInfo), callbacks):
+        image_type = CompressedImage if self.compressed else Image
+        for topic, msg_type, callback in zip(self.image_topics + INFO_TOPICS, (image_type, image_type, CameraInfo, CameraInfo), callbacks):
             self._subscribe(topic, msg_type, callback, input_qos(self.input_qos_mode, self._depth))
         timers = MutuallyExclusiveCallbackGroup()
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # keeps ticking while a simulated clock is paused
@@ -186,7 +201,7 @@ class EdgeStereoNode(Node):
         self._worker.start()
         self.get_logger().info(
             f"ready: {self.predictor.name} from {self.predictor.source} ({p['backend']} backend), inference at {self.predictor.inference_scale:g} x image size, "
-            f"{torch.get_num_threads()} threads; waiting for {self._names[IMAGE_TOPICS[0]]} and {self._names[IMAGE_TOPICS[1]]}"
+            f"{torch.get_num_threads()} threads; waiting for {self._names[self.image_topics[0]]} and {self._names[self.image_topics[1]]}"
         )
 
     def _subscribe(self, topic: str, msg_type, callback, qos) -> None:
@@ -205,7 +220,7 @@ class EdgeStereoNode(Node):
                 self.get_logger().info(f"{self._names[topic]}: publishers changed, subscribing {describe(wanted)}")
 
     def input_qos_of(self, topic: str) -> str:
-        """Current QoS of an input ('left/image_rect'...), as 'reliable/volatile'."""
+        """Current QoS of an input ('left/image_rect', or 'left/image_rect/compressed'...), as 'reliable/volatile'."""
         return describe(self._subscriptions_by_topic[topic][0].qos_profile)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
@@ -223,10 +238,10 @@ class EdgeStereoNode(Node):
                     self.get_parameter("approximate_sync_tolerance_seconds").value,
                 )
 
-    def _on_left(self, msg: Image) -> None:
+    def _on_left(self, msg: Image | CompressedImage) -> None:
         self._on_image(LEFT, msg)
 
-    def _on_right(self, msg: Image) -> None:
+    def _on_right(self, msg: Image | CompressedImage) -> None:
         self._on_image(RIGHT, msg)
 
     def _on_left_info(self, msg: CameraInfo) -> None:
@@ -235,15 +250,20 @@ class EdgeStereoNode(Node):
     def _on_right_info(self, msg: CameraInfo) -> None:
         self._infos[RIGHT] = msg
 
-    def _on_image(self, side: int, msg: Image) -> None:
+    def _on_image(self, side: int, msg: Image | CompressedImage) -> None:
         self.stats.frame(side)
         with self._sync_lock:
             pair = self.sync.add(side, _stamp_ns(msg), msg)
         if pair is None:
             return
         self.stats.pair()
-        left_topic, right_topic = (self._names[topic] for topic in IMAGE_TOPICS)
+        left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
         try:
+            if self.compressed:
+                check_compressed(pair.left, self.max_image_pixels, left_topic)
+                check_compressed(pair.right, self.max_image_pixels, right_topic)
+                self.slot.put(Job(pair.left.header, pair.left, pair.right))
+                return
             left = image_to_array(pair.left, self.max_image_pixels, left_topic)
             right = image_to_array(pair.right, self.max_image_pixels, right_topic)
             validate_pair(left, right, left_topic, right_topic)
@@ -262,6 +282,8 @@ class EdgeStereoNode(Node):
         while (job := self.slot.take()) is not None:
             try:
                 self._process(job)
+            except ImageError as exc:
+                self._reject(exc)
             except (RuntimeError, ValueError) as exc:
                 if not self.context.ok():
                     return  # shutting down: the publishers are gone
@@ -269,7 +291,20 @@ class EdgeStereoNode(Node):
                 stamp = f"{job.header.stamp.sec}.{job.header.stamp.nanosec:09d}"
                 self.get_logger().error(f"inference failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
 
+    def _decode(self, job: Job) -> Job:
+        """The pair as numpy arrays: compressed images are decoded here, on the inference thread."""
+        if not self.compressed:
+            return job
+        start = time.perf_counter()
+        left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
+        left = compressed_to_array(job.left, self.max_image_pixels, left_topic)
+        right = compressed_to_array(job.right, self.max_image_pixels, right_topic)
+        validate_pair(left, right, left_topic, right_topic)
+        self._decode_ms.append((time.perf_counter() - start) * 1e3)
+        return job._replace(left=left, right=right)
+
     def _process(self, job: Job) -> None:
+        job = self._decode(job)
         start = time.perf_counter()
         disp, edge = self.predictor.predict(job.left, job.right)
         inference_ms = (time.perf_counter() - start) * 1e3
@@ -324,7 +359,9 @@ class EdgeStereoNode(Node):
         with self._sync_lock:
             unmatched = self.sync.unmatched
         snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
-        extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in IMAGE_TOPICS))]
+        extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics))]
+        if self.compressed:
+            extra.append(("decode ms mean", f"{np.mean(self._decode_ms):.1f}" if self._decode_ms else "n/a"))
         if self.outputs_3d["publish_depth"] or self.outputs_3d["publish_points"]:
             extra.append(("depth/points2 ms mean", f"{np.mean(self._ms_3d):.1f}" if self._ms_3d else "n/a"))
         status = self._reporter.status(snap, time.monotonic(), self._camera_warnings(), extra)

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Callable, Optional
 
+import cv2
 import numpy as np
 import pytest
 
@@ -32,7 +33,7 @@ from rclpy.context import Context  # noqa: E402
 from edgestereo_ros.node import ResilientExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image  # noqa: E402
 from stereo_msgs.msg import DisparityImage  # noqa: E402
 
 from edgestereo_ros.model import build_model, save_weights  # noqa: E402
@@ -88,6 +89,23 @@ def image_msg(pixels: np.ndarray, encoding: str, stamp_ns: int, frame_id: str = 
     return msg
 
 
+def compressed_msg(pixels: np.ndarray, codec: str, stamp_ns: int, frame_id: str = "left_optical", quality: int = 95) -> CompressedImage:
+    """A CompressedImage as compressed_image_transport writes it: colour encoded in BGR order,
+    ``format`` '<encoding>; <codec> compressed <encoding>' (built here with OpenCV, not by the code under test)."""
+    pixels = np.asarray(pixels)
+    color = pixels.ndim == 3
+    source = {(True, 1): "rgb8", (True, 2): "rgb16", (False, 1): "mono8", (False, 2): "mono16"}[(color, pixels.dtype.itemsize)]
+    target = source.replace("rgb", "bgr")
+    params = [cv2.IMWRITE_JPEG_QUALITY, quality] if codec == "jpeg" else []
+    ok, data = cv2.imencode(".jpg" if codec == "jpeg" else ".png", pixels[..., ::-1] if color else pixels, params)
+    assert ok
+    msg = CompressedImage(format=f"{source}; {codec} compressed {target}")
+    msg.header.stamp = stamp_of(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.data = array.array("B", data.tobytes())
+    return msg
+
+
 def camera_info(stamp_ns: int, cx: float, tx: float, width: int = 640, height: int = 480) -> CameraInfo:
     """Rectified CameraInfo; ``tx`` = -f * baseline on the right camera, 0 on the left."""
     msg = CameraInfo(width=width, height=height)
@@ -106,13 +124,15 @@ def random_pair(height: int = 480, width: int = 640, shift: int = 8, seed: int =
 class Rig:
     """The node under test plus a peer node that feeds it and records what it publishes."""
 
-    def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None, namespace: str = "") -> None:
+    def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None, namespace: str = "", compressed: bool = False) -> None:
         self.node = node
         self.closed = False
+        self.compressed = compressed
         self.peer = rclpy.create_node("edgestereo_test_peer", namespace=namespace, context=context)
         qos = qos or QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_left = self.peer.create_publisher(Image, "left/image_rect", qos)
-        self.pub_right = self.peer.create_publisher(Image, "right/image_rect", qos)
+        image_type, suffix = (CompressedImage, "/compressed") if compressed else (Image, "")
+        self.pub_left = self.peer.create_publisher(image_type, "left/image_rect" + suffix, qos)
+        self.pub_right = self.peer.create_publisher(image_type, "right/image_rect" + suffix, qos)
         self.pub_left_info = self.peer.create_publisher(CameraInfo, "left/camera_info", qos)
         self.pub_right_info = self.peer.create_publisher(CameraInfo, "right/camera_info", qos)
         self._lock = threading.Lock()
@@ -155,11 +175,16 @@ class Rig:
         self.pub_left_info.publish(camera_info(stamp_ns, CX_LEFT, 0.0, width, height))
         self.pub_right_info.publish(camera_info(stamp_ns, CX_RIGHT, -F_PX * BASELINE_M, width, height))
 
-    def send_pair(self, stamp_ns: int, left: Image | np.ndarray, right: Image | np.ndarray, right_stamp_ns: Optional[int] = None) -> None:
-        """Messages go as they are; arrays as rgb8 stamped ``stamp_ns`` (right: ``right_stamp_ns``)."""
+    def send_pair(self, stamp_ns: int, left, right, right_stamp_ns: Optional[int] = None) -> None:
+        """Messages go as they are; arrays as rgb8 (a compressed rig: png) stamped ``stamp_ns`` (right: ``right_stamp_ns``)."""
         right_ns = stamp_ns if right_stamp_ns is None else right_stamp_ns
-        left_msg = left if isinstance(left, Image) else image_msg(left, "rgb8", stamp_ns, "left_optical")
-        right_msg = right if isinstance(right, Image) else image_msg(right, "rgb8", right_ns, "right_optical")
+
+        def message(pixels, stamp: int, frame_id: str):
+            if not isinstance(pixels, np.ndarray):
+                return pixels
+            return compressed_msg(pixels, "png", stamp, frame_id) if self.compressed else image_msg(pixels, "rgb8", stamp, frame_id)
+
+        left_msg, right_msg = message(left, stamp_ns, "left_optical"), message(right, right_ns, "right_optical")
         self.pub_left.publish(left_msg)
         self.pub_right.publish(right_msg)
 
@@ -208,7 +233,7 @@ def make_rig(context, tiny_weights):
     def make(weights: Optional[Path] = None, qos: Optional[QoSProfile] = None, **parameters) -> Rig:
         values = {"weights": str(weights or tiny_weights), "num_threads": 1, "input_qos": "reliable", **parameters}
         node = EdgeStereoNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
-        rigs.append(Rig(context, node, qos))
+        rigs.append(Rig(context, node, qos, compressed=parameters.get("image_transport") == "compressed"))
         return rigs[-1]
 
     yield make
