@@ -37,5 +37,8 @@
     # left/image_rect, right/image_rect) or compressed (sensor_msgs/CompressedImage, jpeg or
     # png, on left/image_rect/compressed, right/image_rect/compressed). Read-only.
     image_transport: raw
+    # The images are unrectified (left/image_raw, right/image_raw): rectify each with its
+    # camera_info (D, K, R, P), as image_proc does, before matching. Read-only.
+    rectify: false
     # Input QoS: auto (match the publishers, like rosbag2), sensor_data, reliable, system_default. Read-only.
     input_qos: auto

@@ -25,6 +25,7 @@ from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_arr
 from .invalidation import WINDOW, invalid_pixels, mark_invalid
 from .model import StereoPredictor, WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
+from .rectification import Rectifier
 from .sync import LEFT, RIGHT, StereoSynchronizer
 
 __all__ = ["add_arguments", "run", "process_bag", "BagError"]
@@ -64,8 +65,11 @@ def _non_negative(text: str) -> float:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", type=Path, help="rosbag2 directory (sqlite3 or mcap), or a .db3 / .mcap file")
     parser.add_argument("output", type=Path, help="rosbag2 directory to create (must not exist)")
-    parser.add_argument("--left", required=True, help="left rectified image topic: sensor_msgs/Image, or CompressedImage (.../image_rect/compressed)")
-    parser.add_argument("--right", required=True, help="right rectified image topic: sensor_msgs/Image, or CompressedImage")
+    parser.add_argument("--left", required=True, help="left rectified image topic (raw with --rectify): sensor_msgs/Image, or CompressedImage (.../compressed)")
+    parser.add_argument("--right", required=True, help="right rectified image topic (raw with --rectify): sensor_msgs/Image, or CompressedImage")
+    parser.add_argument("--rectify", action="store_true",
+                        help="the image topics hold unrectified camera images (image_raw): rectify each with its camera_info (D, K, R, P) "
+                             "as image_proc does; needs --left-info and --right-info")
     parser.add_argument("--left-info", help="left camera_info topic")
     parser.add_argument("--right-info", help="right camera_info topic (gives DisparityImage f and t)")
     parser.add_argument("--namespace", help="namespace of the output topics; default: two levels above --left, less /compressed (/stereo/left/image_rect -> /stereo)")
@@ -95,9 +99,11 @@ def run(args: argparse.Namespace) -> int:
             raise BagError(f"input {args.input} does not exist")
         if args.output.exists():
             raise BagError(f"output {args.output} already exists; choose a new directory")
-        for option, wanted in (("--depth", args.depth), ("--points", args.points)):
+        for option, wanted, why in (("--depth", args.depth, "depth is reprojected with both projection matrices"),
+                                    ("--points", args.points, "depth is reprojected with both projection matrices"),
+                                    ("--rectify", args.rectify, "each image is rectified with its camera's calibration")):
             if wanted and not (args.left_info and args.right_info):
-                raise BagError(f"{option} needs --left-info and --right-info: depth is reprojected with both projection matrices")
+                raise BagError(f"{option} needs --left-info and --right-info: {why}")
         predictor = load_predictor(args.backend, args.weights or None, num_threads=args.threads, inference_scale=args.inference_scale)
         summary = process_bag(predictor, args)
     except (WeightsError, BagError, ReaderError, WriterError) as exc:
@@ -137,6 +143,7 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
     sync = StereoSynchronizer(args.queue_size, args.approximate_sync is not None, args.approximate_sync or 0.0)
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
     infos: list[Optional[CameraInfo]] = [None, None]
+    rectifiers = (Rectifier(), Rectifier()) if args.rectify else None
     written = rejected = without_3d = 0
     start = time.monotonic()
     with Reader(args.input) as reader:
@@ -167,6 +174,9 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
                     left = _image(left_msg, args.max_image_pixels, args.left)
                     right = _image(right_msg, args.max_image_pixels, args.right)
                     validate_pair(left, right, args.left, args.right)
+                    if rectifiers is not None:
+                        left = rectifiers[LEFT](left, infos[LEFT], args.left, args.left_info)
+                        right = rectifiers[RIGHT](right, infos[RIGHT], args.right, args.right_info)
                 except ImageError as exc:
                     rejected += 1
                     messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)

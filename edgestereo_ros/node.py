@@ -43,11 +43,13 @@ from .invalidation import WINDOW as SPREAD_WINDOW, invalid_pixels, mark_invalid
 from .model import WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
+from .rectification import Rectifier
 from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
 
 __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 
 IMAGE_TOPICS = ("left/image_rect", "right/image_rect")  # base topics; image_transport compressed adds /compressed
+RAW_IMAGE_TOPICS = ("left/image_raw", "right/image_raw")  # with rectify
 IMAGE_TRANSPORTS = ("raw", "compressed")
 INFO_TOPICS = ("left/camera_info", "right/camera_info")
 OUTPUT_DEPTH = 5
@@ -93,6 +95,10 @@ PARAMETERS: dict[str, Spec] = {
         "raw", "how the images arrive, as image_transport's parameter: raw = sensor_msgs/Image on left/image_rect and right/image_rect; "
         "compressed = sensor_msgs/CompressedImage (jpeg or png) on left/image_rect/compressed and right/image_rect/compressed",
         read_only=True, constraints=f"one of {', '.join(IMAGE_TRANSPORTS)}",
+    ),
+    "rectify": Spec(
+        False, "the inputs are unrectified camera images on left/image_raw and right/image_raw: rectify each with its camera_info "
+        "(D, K, R, P) as image_proc does before matching", read_only=True,
     ),
     "input_qos": Spec("auto", "QoS of the inputs; auto = match the publishers, like rosbag2", read_only=True, constraints=f"one of {', '.join(INPUT_QOS_MODES)}"),
 }
@@ -169,8 +175,11 @@ class EdgeStereoNode(Node):
         self._ms_3d: deque[float] = deque(maxlen=STATS_WINDOW)  # building and publishing depth and points2
         self._image_size: Optional[tuple[int, int]] = None
         self.compressed = p["image_transport"] == "compressed"
+        self.rectifiers = (Rectifier(), Rectifier()) if p["rectify"] else None
         self._decode_ms: deque[float] = deque(maxlen=STATS_WINDOW)
-        self.image_topics = tuple(topic + COMPRESSED_SUFFIX for topic in IMAGE_TOPICS) if self.compressed else IMAGE_TOPICS
+        self._rectify_ms: deque[float] = deque(maxlen=STATS_WINDOW)
+        base_topics = RAW_IMAGE_TOPICS if p["rectify"] else IMAGE_TOPICS
+        self.image_topics = tuple(topic + COMPRESSED_SUFFIX for topic in base_topics) if self.compressed else base_topics
         self._names = {topic: self.resolve_topic_name(topic) for topic in self.image_topics + INFO_TOPICS}
 
         overrides = QoSOverridingOptions.with_default_policies()
@@ -291,20 +300,27 @@ class EdgeStereoNode(Node):
                 stamp = f"{job.header.stamp.sec}.{job.header.stamp.nanosec:09d}"
                 self.get_logger().error(f"inference failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
 
-    def _decode(self, job: Job) -> Job:
-        """The pair as numpy arrays: compressed images are decoded here, on the inference thread."""
-        if not self.compressed:
-            return job
-        start = time.perf_counter()
+    def _prepare(self, job: Job) -> Job:
+        """The pair as the network takes it, on the inference thread: compressed images decoded,
+        raw camera images (``rectify``) rectified."""
         left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
-        left = compressed_to_array(job.left, self.max_image_pixels, left_topic)
-        right = compressed_to_array(job.right, self.max_image_pixels, right_topic)
-        validate_pair(left, right, left_topic, right_topic)
-        self._decode_ms.append((time.perf_counter() - start) * 1e3)
-        return job._replace(left=left, right=right)
+        if self.compressed:
+            start = time.perf_counter()
+            job = job._replace(left=compressed_to_array(job.left, self.max_image_pixels, left_topic),
+                               right=compressed_to_array(job.right, self.max_image_pixels, right_topic))
+            validate_pair(job.left, job.right, left_topic, right_topic)
+            self._decode_ms.append((time.perf_counter() - start) * 1e3)
+        if self.rectifiers is not None:
+            start = time.perf_counter()
+            left_info, right_info = self._infos
+            left_info_topic, right_info_topic = (self._names[topic] for topic in INFO_TOPICS)
+            job = job._replace(left=self.rectifiers[LEFT](job.left, left_info, left_topic, left_info_topic),
+                               right=self.rectifiers[RIGHT](job.right, right_info, right_topic, right_info_topic))
+            self._rectify_ms.append((time.perf_counter() - start) * 1e3)
+        return job
 
     def _process(self, job: Job) -> None:
-        job = self._decode(job)
+        job = self._prepare(job)
         start = time.perf_counter()
         disp, edge = self.predictor.predict(job.left, job.right)
         inference_ms = (time.perf_counter() - start) * 1e3
@@ -360,8 +376,9 @@ class EdgeStereoNode(Node):
             unmatched = self.sync.unmatched
         snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
         extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics))]
-        if self.compressed:
-            extra.append(("decode ms mean", f"{np.mean(self._decode_ms):.1f}" if self._decode_ms else "n/a"))
+        for key, on, times in (("decode ms mean", self.compressed, self._decode_ms), ("rectify ms mean", self.rectifiers is not None, self._rectify_ms)):
+            if on:
+                extra.append((key, f"{np.mean(times):.1f}" if times else "n/a"))
         if self.outputs_3d["publish_depth"] or self.outputs_3d["publish_points"]:
             extra.append(("depth/points2 ms mean", f"{np.mean(self._ms_3d):.1f}" if self._ms_3d else "n/a"))
         status = self._reporter.status(snap, time.monotonic(), self._camera_warnings(), extra)

@@ -124,15 +124,16 @@ def random_pair(height: int = 480, width: int = 640, shift: int = 8, seed: int =
 class Rig:
     """The node under test plus a peer node that feeds it and records what it publishes."""
 
-    def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None, namespace: str = "", compressed: bool = False) -> None:
+    def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None, namespace: str = "", compressed: bool = False, raw: bool = False) -> None:
         self.node = node
         self.closed = False
         self.compressed = compressed
         self.peer = rclpy.create_node("edgestereo_test_peer", namespace=namespace, context=context)
         qos = qos or QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         image_type, suffix = (CompressedImage, "/compressed") if compressed else (Image, "")
-        self.pub_left = self.peer.create_publisher(image_type, "left/image_rect" + suffix, qos)
-        self.pub_right = self.peer.create_publisher(image_type, "right/image_rect" + suffix, qos)
+        base = "image_raw" if raw else "image_rect"
+        self.pub_left = self.peer.create_publisher(image_type, f"left/{base}{suffix}", qos)
+        self.pub_right = self.peer.create_publisher(image_type, f"right/{base}{suffix}", qos)
         self.pub_left_info = self.peer.create_publisher(CameraInfo, "left/camera_info", qos)
         self.pub_right_info = self.peer.create_publisher(CameraInfo, "right/camera_info", qos)
         self._lock = threading.Lock()
@@ -233,7 +234,7 @@ def make_rig(context, tiny_weights):
     def make(weights: Optional[Path] = None, qos: Optional[QoSProfile] = None, **parameters) -> Rig:
         values = {"weights": str(weights or tiny_weights), "num_threads": 1, "input_qos": "reliable", **parameters}
         node = EdgeStereoNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
-        rigs.append(Rig(context, node, qos, compressed=parameters.get("image_transport") == "compressed"))
+        rigs.append(Rig(context, node, qos, compressed=parameters.get("image_transport") == "compressed", raw=parameters.get("rectify", False)))
         return rigs[-1]
 
     yield make
