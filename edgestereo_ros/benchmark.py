@@ -32,6 +32,7 @@ MOTORCYCLE_WIDTH = 741  # numDisparities 64 covers the pair at this width
 SGBM_BLOCK_SIZE = 5
 E2E_DOMAINS = (120, 230)  # ROS_DOMAIN_ID drawn from here, away from the tests' 1..100
 PROFILED_RUNS = 3  # predict calls under torch.profiler for the time inside convolutions
+RAW_DISTORTION = [-0.1, 0.02, 0.0, 0.0, 0.0]  # --e2e-rectify: plumb_bob k1, k2, p1, p2, k3
 JPEG_QUALITY = 95  # --e2e-transport compressed: compressed_image_transport's default jpeg_quality
 TARGETS = {"sgbm_ratio": 2.0, "matmul_share": 0.60, "rate_hz": 10.0, "latency_p95_ms": 150.0, "overhead_share": 0.10}
 
@@ -81,6 +82,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--e2e-transport", choices=("raw", "compressed"), default="raw",
                         help="--e2e: raw rgb8 Images, or CompressedImage jpeg (quality 95, compressed_image_transport's default) on "
                              "image_rect/compressed with the node's image_transport compressed (default raw)")
+    parser.add_argument("--e2e-rectify", action="store_true",
+                        help="--e2e: the pairs go on image_raw with a distorting camera_info (plumb_bob) and the node runs with rectify true")
     parser.add_argument("--e2e-points", choices=("padded", "packed"),
                         help="--e2e: the node also publishes points2 (publish_points, max_disparity_spread 2), 32-byte padded or 16-byte "
                              "packed points (avoid_point_cloud_padding), and the bench subscribes to it")
@@ -392,7 +395,8 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
 class _Peer:
     """Feeds the node one rgb8 pair (and camera_info) at a fixed rate; records outputs and diagnostics."""
 
-    def __init__(self, context, size: tuple[int, int], qos_mode: str, rate_hz: float, points: bool = False, compressed: bool = False) -> None:
+    def __init__(self, context, size: tuple[int, int], qos_mode: str, rate_hz: float, points: bool = False, compressed: bool = False,
+                 raw: bool = False) -> None:
         import array
 
         import cv2
@@ -418,9 +422,12 @@ class _Peer:
                 image = Image(height=height, width=width, encoding="rgb8", step=3 * width)
                 image.data = array.array("B", pixels.tobytes())
             info = CameraInfo(height=height, width=width, p=[f_px, 0.0, width / 2, tx, 0.0, f_px, height / 2, 0.0, 0.0, 0.0, 1.0, 0.0])
+            if raw:  # a mildly distorting lens, so that the node really remaps
+                info.k, info.r, info.distortion_model = [f_px, 0.0, width / 2, 0.0, f_px, height / 2, 0.0, 0.0, 1.0], [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], "plumb_bob"
+                info.d = RAW_DISTORTION
             for msg in (image, info):
                 msg.header.frame_id = "camera_left_optical"
-            image_topic = f"{side}/image_rect" + ("/compressed" if compressed else "")
+            image_topic = f"{side}/{'image_raw' if raw else 'image_rect'}" + ("/compressed" if compressed else "")
             self.messages.append((self.node.create_publisher(type(image), image_topic, qos), image))
             self.messages.append((self.node.create_publisher(CameraInfo, f"{side}/camera_info", qos), info))
         self.sent: list[int] = []  # stamp ns of every pair
@@ -580,7 +587,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         command = [sys.executable, "-m", "edgestereo_ros.benchmark", "node", str(records_path),
                    "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}",
                    "-p", f"backend:={args.e2e_backend}", "-p", f"inference_scale:={float(args.e2e_scale)}"]
-        command += ["-p", f"image_transport:={args.e2e_transport}"]
+        command += ["-p", f"image_transport:={args.e2e_transport}", "-p", f"rectify:={str(args.e2e_rectify).lower()}"]
         if args.e2e_points:
             command += ["-p", "publish_points:=true", "-p", "max_disparity_spread:=2.0",
                         "-p", f"avoid_point_cloud_padding:={str(args.e2e_points == 'packed').lower()}"]
@@ -589,7 +596,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         executor = None
         try:
             rclpy.init(context=context, domain_id=domain)
-            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate, args.e2e_points is not None, args.e2e_transport == "compressed")
+            peer = _Peer(context, args.e2e_size, args.input_qos, args.rate, args.e2e_points is not None, args.e2e_transport == "compressed", args.e2e_rectify)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(peer.node)
             threading.Thread(target=executor.spin, name="edgestereo-bench-spin", daemon=True).start()
@@ -620,7 +627,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         "config": {
             "size": list(args.e2e_size), "encoding": "rgb8" if args.e2e_transport == "raw" else f"jpeg (quality {JPEG_QUALITY})", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
             "weights": label, "random_init": label == RANDOM_INIT, "threads": args.threads, "input_qos": args.input_qos,
-            "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None, "points2": args.e2e_points,
+            "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None, "points2": args.e2e_points, "rectify": args.e2e_rectify,
             "ros_domain_id": domain, "fastdds_profile": profile.name, "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
         },
         "pairs_sent": len(sent), "outputs": len(outputs), "not_published": len(sent) - len(outputs),
@@ -657,7 +664,8 @@ def e2e_markdown(report: dict) -> str:
     lines = [
         "# edgestereo bench --e2e: the node over loopback DDS", "",
         f"Machine: {machine_line(report['machine'])}.",
-        f"Input: Motorcycle resized to {config['size'][0]}x{config['size'][1]} {config['encoding']}, left/right image_rect and camera_info "
+        f"Input: Motorcycle resized to {config['size'][0]}x{config['size'][1]} {config['encoding']}, left/right "
+        f"{'image_raw (rectified by the node)' if config.get('rectify') else 'image_rect'} and camera_info "
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
         f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}; "
         f"{config['threads']} threads; Fast DDS profile {config['fastdds_profile']}"

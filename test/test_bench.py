@@ -88,14 +88,16 @@ def test_backends_match_eager(backend):
     np.testing.assert_allclose(other[1], eager[1], atol=1e-5)
 
 
-@pytest.mark.parametrize("points, transport", [(None, "raw"), ("packed", "raw"), (None, "compressed")])
-def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport):
+@pytest.mark.parametrize("points, transport, rectify", [(None, "raw", False), ("packed", "raw", False), (None, "compressed", True)])
+def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rectify):
     out = tmp_path / "e2e"
     assert main(["bench", "--e2e", "--out", str(out), "--weights", str(tiny_weights), "--threads", "1", "--e2e-transport", transport,
+                 *(["--e2e-rectify"] if rectify else []),
                  "--duration", "1.5", "--e2e-warmup", "0.5", "--e2e-size", "96x64", *(["--e2e-points", points] if points else [])]) == 0
     report = json.loads((out / "e2e.json").read_text())
     assert report["config"]["encoding"] == ("rgb8" if transport == "raw" else "jpeg (quality 95)")
     assert ("decode ms mean" in report["diagnostics"]) is (transport == "compressed")
+    assert report["config"]["rectify"] is rectify and ("rectify ms mean" in report["diagnostics"]) is rectify
     assert report["config"]["points2"] == points and (report["points_rate_hz"] > 0 if points else report["points_rate_hz"] is None)
     assert ("| points2 rate Hz |" in (out / "e2e.md").read_text()) is (points is not None)
     assert report["config"]["size"] == [96, 64] and report["config"]["weights"] == "tiny.safetensors"
