@@ -34,8 +34,8 @@
     # Frames per side waiting for a partner, and the input subscriptions' depth, 1..1000. Read-only.
     queue_size: 5
     # How the images arrive, as image_transport's parameter: raw (sensor_msgs/Image on
-    # left/image_rect, right/image_rect) or compressed (sensor_msgs/CompressedImage, jpeg or
-    # png, on left/image_rect/compressed, right/image_rect/compressed). Read-only.
+    # left/image_rect, right/image_rect; image_raw with rectify) or compressed
+    # (sensor_msgs/CompressedImage, jpeg or png, on the same topics + /compressed). Read-only.
     image_transport: raw
     # The images are unrectified (left/image_raw, right/image_raw): rectify each with its
     # camera_info (D, K, R, P), as image_proc does, before matching. Read-only.

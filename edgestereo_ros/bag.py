@@ -25,7 +25,7 @@ from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_arr
 from .invalidation import WINDOW, invalid_pixels, mark_invalid
 from .model import StereoPredictor, WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
-from .rectification import Rectifier
+from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, StereoSynchronizer
 
 __all__ = ["add_arguments", "run", "process_bag", "BagError"]
@@ -143,7 +143,7 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
     sync = StereoSynchronizer(args.queue_size, args.approximate_sync is not None, args.approximate_sync or 0.0)
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
     infos: list[Optional[CameraInfo]] = [None, None]
-    rectifiers = (Rectifier(), Rectifier()) if args.rectify else None
+    rectifier = StereoRectifier() if args.rectify else None
     written = rejected = without_3d = 0
     start = time.monotonic()
     with Reader(args.input) as reader:
@@ -174,9 +174,8 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
                     left = _image(left_msg, args.max_image_pixels, args.left)
                     right = _image(right_msg, args.max_image_pixels, args.right)
                     validate_pair(left, right, args.left, args.right)
-                    if rectifiers is not None:
-                        left = rectifiers[LEFT](left, infos[LEFT], args.left, args.left_info)
-                        right = rectifiers[RIGHT](right, infos[RIGHT], args.right, args.right_info)
+                    if rectifier is not None:
+                        left, right = rectifier(left, right, infos, (args.left, args.right), (args.left_info, args.right_info))
                 except ImageError as exc:
                     rejected += 1
                     messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)

@@ -18,7 +18,7 @@ from stereo_msgs.msg import DisparityImage
 
 __all__ = [
     "MAX_IMAGE_PIXELS", "ImageError", "ImageLayout", "ENCODINGS", "DELTA_D", "StereoGeometry", "Projection", "projection", "validate_image",
-    "image_to_array", "validate_pair", "stereo_geometry", "search_range", "float_image", "disparity_message",
+    "image_to_array", "validate_pair", "validate_sizes", "stereo_geometry", "search_range", "float_image", "disparity_message",
     "output_messages",
 ]
 
@@ -106,11 +106,13 @@ def image_to_array(msg, max_pixels: int, topic: str) -> np.ndarray:
 
 
 def validate_pair(left: np.ndarray, right: np.ndarray, left_topic: str, right_topic: str) -> None:
-    if left.shape[:2] != right.shape[:2]:
-        raise ImageError(
-            "size mismatch",
-            f"{left_topic} is {left.shape[1]}x{left.shape[0]} but {right_topic} is {right.shape[1]}x{right.shape[0]}: a rectified pair has one size",
-        )
+    validate_sizes((left.shape[1], left.shape[0]), (right.shape[1], right.shape[0]), left_topic, right_topic)
+
+
+def validate_sizes(left: tuple[int, int], right: tuple[int, int], left_topic: str, right_topic: str) -> None:
+    """(width, height) of the two images of a pair: a stereo pair has one size."""
+    if left != right:
+        raise ImageError("size mismatch", f"{left_topic} is {left[0]}x{left[1]} but {right_topic} is {right[0]}x{right[1]}: a stereo pair has one size")
 
 
 class Projection(NamedTuple):

@@ -37,13 +37,14 @@ from .backends import NODE_BACKENDS, load_predictor
 from .compressed import COMPRESSED_SUFFIX, check_compressed, compressed_to_array
 from .conversions import (
     MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, projection, search_range, stereo_geometry, validate_pair,
+    validate_sizes,
 )
 from .diagnostics import WINDOW as STATS_WINDOW, DiagnosticsReporter, NodeStats, Throttle
 from .invalidation import WINDOW as SPREAD_WINDOW, invalid_pixels, mark_invalid
 from .model import WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
-from .rectification import Rectifier
+from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
 
 __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
@@ -92,8 +93,8 @@ PARAMETERS: dict[str, Spec] = {
     "approximate_sync_tolerance_seconds": Spec(0.01, "largest stamp difference of an approximate pair", 0.0, 10.0),
     "queue_size": Spec(5, "frames per side waiting for a partner; also the subscription depth", 1, 1000, read_only=True),
     "image_transport": Spec(
-        "raw", "how the images arrive, as image_transport's parameter: raw = sensor_msgs/Image on left/image_rect and right/image_rect; "
-        "compressed = sensor_msgs/CompressedImage (jpeg or png) on left/image_rect/compressed and right/image_rect/compressed",
+        "raw", "how the images arrive, as image_transport's parameter: raw = sensor_msgs/Image on left/image_rect and right/image_rect "
+        "(image_raw with rectify); compressed = sensor_msgs/CompressedImage (jpeg or png) on the same topics with /compressed appended",
         read_only=True, constraints=f"one of {', '.join(IMAGE_TRANSPORTS)}",
     ),
     "rectify": Spec(
@@ -175,7 +176,7 @@ class EdgeStereoNode(Node):
         self._ms_3d: deque[float] = deque(maxlen=STATS_WINDOW)  # building and publishing depth and points2
         self._image_size: Optional[tuple[int, int]] = None
         self.compressed = p["image_transport"] == "compressed"
-        self.rectifiers = (Rectifier(), Rectifier()) if p["rectify"] else None
+        self.rectifier = StereoRectifier() if p["rectify"] else None
         self._decode_ms: deque[float] = deque(maxlen=STATS_WINDOW)
         self._rectify_ms: deque[float] = deque(maxlen=STATS_WINDOW)
         base_topics = RAW_IMAGE_TOPICS if p["rectify"] else IMAGE_TOPICS
@@ -269,8 +270,8 @@ class EdgeStereoNode(Node):
         left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
         try:
             if self.compressed:
-                check_compressed(pair.left, self.max_image_pixels, left_topic)
-                check_compressed(pair.right, self.max_image_pixels, right_topic)
+                left_size = check_compressed(pair.left, self.max_image_pixels, left_topic)
+                validate_sizes(left_size, check_compressed(pair.right, self.max_image_pixels, right_topic), left_topic, right_topic)
                 self.slot.put(Job(pair.left.header, pair.left, pair.right))
                 return
             left = image_to_array(pair.left, self.max_image_pixels, left_topic)
@@ -300,9 +301,9 @@ class EdgeStereoNode(Node):
                 stamp = f"{job.header.stamp.sec}.{job.header.stamp.nanosec:09d}"
                 self.get_logger().error(f"inference failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
 
-    def _prepare(self, job: Job) -> Job:
+    def _prepare(self, job: Job, infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]) -> Job:
         """The pair as the network takes it, on the inference thread: compressed images decoded,
-        raw camera images (``rectify``) rectified."""
+        raw camera images (``rectify``) rectified with ``infos``."""
         left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
         if self.compressed:
             start = time.perf_counter()
@@ -310,24 +311,23 @@ class EdgeStereoNode(Node):
                                right=compressed_to_array(job.right, self.max_image_pixels, right_topic))
             validate_pair(job.left, job.right, left_topic, right_topic)
             self._decode_ms.append((time.perf_counter() - start) * 1e3)
-        if self.rectifiers is not None:
+        if self.rectifier is not None:
             start = time.perf_counter()
-            left_info, right_info = self._infos
-            left_info_topic, right_info_topic = (self._names[topic] for topic in INFO_TOPICS)
-            job = job._replace(left=self.rectifiers[LEFT](job.left, left_info, left_topic, left_info_topic),
-                               right=self.rectifiers[RIGHT](job.right, right_info, right_topic, right_info_topic))
+            left, right = self.rectifier(job.left, job.right, infos, (left_topic, right_topic), [self._names[topic] for topic in INFO_TOPICS])
+            job = job._replace(left=left, right=right)
             self._rectify_ms.append((time.perf_counter() - start) * 1e3)
         return job
 
     def _process(self, job: Job) -> None:
-        job = self._prepare(job)
+        infos = tuple(self._infos)  # one calibration for the whole pair, whatever arrives meanwhile
+        job = self._prepare(job, infos)
         start = time.perf_counter()
         disp, edge = self.predictor.predict(job.left, job.right)
         inference_ms = (time.perf_counter() - start) * 1e3
         header = job.header
         span = search_range(self.predictor.model.config.max_displacement, self.predictor.inference_scale)
         invalid = invalid_pixels(disp, self.max_disparity_spread)
-        disparity, edge_image = output_messages(mark_invalid(disp, invalid), edge if self.publish_edge else None, header, stereo_geometry(*self._infos), span)
+        disparity, edge_image = output_messages(mark_invalid(disp, invalid), edge if self.publish_edge else None, header, stereo_geometry(*infos), span)
         self.pub_disparity.publish(disparity)
         self.pub_disparity_image.publish(disparity.image)
         if edge_image is not None:
@@ -339,12 +339,12 @@ class EdgeStereoNode(Node):
         points_wanted = self.outputs_3d["publish_points"] and self.pub_points.get_subscription_count() > 0
         if depth_wanted or points_wanted:
             start_3d = time.perf_counter()
-            self._publish_3d(job, disp, invalid, depth_wanted, points_wanted)
+            self._publish_3d(job, infos, disp, invalid, depth_wanted, points_wanted)
             self._ms_3d.append((time.perf_counter() - start_3d) * 1e3)
 
-    def _publish_3d(self, job: Job, disp, invalid, depth_wanted: bool, points_wanted: bool) -> None:
+    def _publish_3d(self, job: Job, infos, disp, invalid, depth_wanted: bool, points_wanted: bool) -> None:
         """``depth`` and ``points2`` from the network's disparity; skipped, with a warning, until both camera infos hold P."""
-        camera = stereo_camera(*self._infos)
+        camera = stereo_camera(*infos)
         if camera is None:
             names = " and ".join(self._names[topic] for topic in INFO_TOPICS)
             self.get_logger().warning(f"depth and points2 not published: they need {names} with projection matrices P and a baseline",
@@ -376,7 +376,7 @@ class EdgeStereoNode(Node):
             unmatched = self.sync.unmatched
         snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
         extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics))]
-        for key, on, times in (("decode ms mean", self.compressed, self._decode_ms), ("rectify ms mean", self.rectifiers is not None, self._rectify_ms)):
+        for key, on, times in (("decode ms mean", self.compressed, self._decode_ms), ("rectify ms mean", self.rectifier is not None, self._rectify_ms)):
             if on:
                 extra.append((key, f"{np.mean(times):.1f}" if times else "n/a"))
         if self.outputs_3d["publish_depth"] or self.outputs_3d["publish_points"]:

@@ -3,8 +3,9 @@
 image_geometry's PinholeCameraModel undistorts with D, rotates with R and projects with P:
 OpenCV's ``initUndistortRectifyMap`` for the ``plumb_bob`` and ``rational_polynomial`` models,
 ``fisheye.initUndistortRectifyMap`` for ``equidistant``, then a bilinear remap. The maps are
-computed once per calibration. A CameraInfo that already describes rectified images (no
-distortion, R the identity or all zero, P's left 3x3 equal to K) leaves the image untouched.
+computed once per calibration. As in image_geometry, a CameraInfo whose D is empty or all zero
+leaves the image untouched (whatever R and P say); unlike it, an all-zero R (an uncalibrated
+driver's placeholder) is taken as the identity rather than handed to OpenCV.
 """
 from __future__ import annotations
 
@@ -15,10 +16,11 @@ import numpy as np
 
 from .conversions import ImageError
 
-__all__ = ["DISTORTION_MODELS", "Calibration", "calibration", "Rectifier"]
+__all__ = ["DISTORTION_MODELS", "Calibration", "calibration", "Rectifier", "StereoRectifier"]
 
-# model -> the numbers of coefficients D may hold (image_geometry's models)
-DISTORTION_MODELS = {"plumb_bob": (0, 4, 5), "rational_polynomial": (0, 8, 12, 14), "equidistant": (0, 4)}
+# model -> the numbers of coefficients D may hold: what OpenCV's undistortion takes for the
+# pinhole models (image_geometry passes D through), 4 for the fisheye model
+DISTORTION_MODELS = {"plumb_bob": (0, 4, 5, 8, 12, 14), "rational_polynomial": (0, 4, 5, 8, 12, 14), "equidistant": (0, 4)}
 
 
 class Calibration(NamedTuple):
@@ -34,9 +36,8 @@ class Calibration(NamedTuple):
 
     @property
     def is_rectified(self) -> bool:
-        k, p = np.reshape(self.k, (3, 3)), np.reshape(self.p, (3, 4))[:, :3]
-        r = np.reshape(self.r, (3, 3))
-        return not any(self.d) and (np.allclose(r, np.eye(3)) or not r.any()) and np.allclose(k, p)
+        """image_geometry's rule: no distortion coefficient is non-zero."""
+        return not any(self.d)
 
 
 def calibration(info, topic: str) -> Calibration:
@@ -85,6 +86,21 @@ class Rectifier:
             raise ImageError("camera_info", f"{image_topic} is {image.shape[1]}x{image.shape[0]} but {info_topic} describes {cal.width}x{cal.height}")
         if cal.is_rectified:
             return image
-        if cal != self._calibration:
-            self._maps, self._calibration = _maps(cal), cal
-        return cv2.remap(np.ascontiguousarray(image), *self._maps, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        try:
+            if cal != self._calibration:
+                self._maps, self._calibration = _maps(cal), cal
+            return cv2.remap(np.ascontiguousarray(image), *self._maps, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        except cv2.error as exc:
+            raise ImageError("camera_info", f"{image_topic}: OpenCV cannot rectify with {info_topic}: {exc}") from None
+
+
+class StereoRectifier:
+    """Both cameras of a pair, each with its own maps."""
+
+    def __init__(self) -> None:
+        self._cameras = (Rectifier(), Rectifier())
+
+    def __call__(self, left: np.ndarray, right: np.ndarray, infos, image_topics, info_topics) -> tuple[np.ndarray, np.ndarray]:
+        """The pair rectified by (left info, right info); topics name the inputs in errors."""
+        return tuple(camera(image, info, image_topic, info_topic)
+                     for camera, image, info, image_topic, info_topic in zip(self._cameras, (left, right), infos, image_topics, info_topics))

@@ -91,11 +91,12 @@ def image_msg(pixels: np.ndarray, encoding: str, stamp_ns: int, frame_id: str = 
 
 def compressed_msg(pixels: np.ndarray, codec: str, stamp_ns: int, frame_id: str = "left_optical", quality: int = 95) -> CompressedImage:
     """A CompressedImage as compressed_image_transport writes it: colour encoded in BGR order,
-    ``format`` '<encoding>; <codec> compressed <encoding>' (built here with OpenCV, not by the code under test)."""
+    ``format`` '<encoding>; <codec> compressed <target>', the target named for colour only
+    ('rgb8; jpeg compressed bgr8', 'mono8; png compressed '); built here with OpenCV, not by the code under test."""
     pixels = np.asarray(pixels)
     color = pixels.ndim == 3
     source = {(True, 1): "rgb8", (True, 2): "rgb16", (False, 1): "mono8", (False, 2): "mono16"}[(color, pixels.dtype.itemsize)]
-    target = source.replace("rgb", "bgr")
+    target = source.replace("rgb", "bgr") if color else ""
     params = [cv2.IMWRITE_JPEG_QUALITY, quality] if codec == "jpeg" else []
     ok, data = cv2.imencode(".jpg" if codec == "jpeg" else ".png", pixels[..., ::-1] if color else pixels, params)
     assert ok

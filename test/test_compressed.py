@@ -39,6 +39,7 @@ def test_png_colour_mono_and_16_bit_decode_exactly(motorcycle):
     left = motorcycle[0]
     np.testing.assert_array_equal(compressed_to_array(compressed_msg(left, "png", 0), 10**7, TOPIC), left)
     mono = cv2.cvtColor(left, cv2.COLOR_RGB2GRAY)
+    assert compressed_msg(mono, "png", 0).format == "mono8; png compressed "
     decoded = compressed_to_array(compressed_msg(mono, "png", 0), 10**7, TOPIC)
     assert decoded.shape == mono.shape and decoded.dtype == np.uint8
     np.testing.assert_array_equal(decoded, mono)
@@ -58,15 +59,15 @@ def test_jpeg_colour_is_rgb_and_close_to_the_original(motorcycle):
     assert swapped.mean() > 3 * error.mean()  # channel order is RGB, not OpenCV's BGR
 
 
-def test_rgba_png_loses_alpha_and_legacy_format_strings_are_read(motorcycle):
+def test_rgba_png_loses_alpha_and_the_codec_comes_from_the_data(motorcycle):
     left = motorcycle[0]
     rgba = np.concatenate([left, np.full(left.shape[:2] + (1,), 200, np.uint8)], axis=2)
     ok, data = cv2.imencode(".png", cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGRA))
     msg = _with_data(CompressedImage(format="rgba8; png compressed bgra8"), data.tobytes())
     np.testing.assert_array_equal(compressed_to_array(msg, 10**7, TOPIC), left)
     ok, data = cv2.imencode(".jpg", left[..., ::-1], [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])
-    msg = _with_data(CompressedImage(format="jpeg"), data.tobytes())
-    assert compressed_to_array(msg, 10**7, TOPIC).shape == left.shape
+    for legacy in ("jpeg", "jpg", "", "rgb8; png compressed bgr8"):  # as compressed_image_transport's decoder, imdecode decides
+        assert compressed_to_array(_with_data(CompressedImage(format=legacy), data.tobytes()), 10**7, TOPIC).shape == left.shape
 
 
 def test_header_size_of_progressive_jpeg_and_after_a_large_app_segment(motorcycle):
@@ -82,20 +83,44 @@ def test_header_size_of_progressive_jpeg_and_after_a_large_app_segment(motorcycl
     assert encoded_size(memoryview(data.tobytes()), "png") == (741, 500)
 
 
+def _jpeg(pixels: np.ndarray) -> bytes:
+    return cv2.imencode(".jpg", pixels)[1].tobytes()
+
+
+def test_jpeg_header_with_fill_bytes_and_restart_markers_and_a_cut_off_header(motorcycle):
+    data = _jpeg(motorcycle[0])
+    padded = data[:2] + b"\xff\xff\xff" + b"\xff\xd0" + data[2:]  # fill bytes, then a lone RST0 before the first segment
+    assert encoded_size(memoryview(padded), "jpeg") == (741, 500)
+    sof = next(i for i in range(2, len(data)) if data[i] == 0xFF and data[i + 1] in (0xC0, 0xC2))
+    with pytest.raises(ValueError, match="no JPEG frame header"):
+        encoded_size(memoryview(data[: sof + 6]), "jpeg")
+
+
+def _huge_jpeg(motorcycle) -> bytes:
+    """A real JPEG whose frame header claims 60000 x 60000 pixels."""
+    data = bytearray(_jpeg(motorcycle[0][:16, :16]))
+    sof = next(i for i in range(2, len(data)) if data[i] == 0xFF and data[i + 1] in (0xC0, 0xC2))
+    data[sof + 5: sof + 9] = struct.pack(">HH", 60_000, 60_000)
+    return bytes(data)
+
+
 def _png_header(width: int, height: int) -> bytes:
     ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
     return b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + ihdr + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
 
 
 @pytest.mark.parametrize("fmt, data, kind, words", [
-    ("rgb8; png compressed bgr8", _png_header(100_000, 100_000) + bytes(64), "too large", "exceeds max_image_pixels"),
-    ("rgb8; png compressed bgr8", _png_header(64, 48) + b"not a zlib stream", "decode", "cannot decode"),
-    ("rgb8; jpeg compressed bgr8", _png_header(64, 48), "decode", "is not jpeg"),
+    ("rgb8; png compressed bgr8", _png_header(100_000, 100_000) + bytes(64), "too large", "100000x100000 = 10000000000 pixels exceeds"),
+    ("rgb8; jpeg compressed bgr8", "huge jpeg", "too large", "60000x60000 = 3600000000 pixels exceeds"),
+    ("rgb8; png compressed bgr8", _png_header(64, 48) + b"not a zlib stream", "decode", "cannot decode the png data"),
+    ("rgb8; png compressed bgr8", _png_header(64, 48)[:20], "decode", "broken png header"),
+    ("rgb8; jpeg compressed bgr8", b"\xff\xd8\xff\xda\x00\x08" + bytes(40), "decode", "broken jpeg header"),
     ("rgb8; png compressed bgr8", b"", "empty", "empty CompressedImage"),
     ("16UC1; compressedDepth png", _png_header(64, 48), "format", "compressedDepth"),
-    ("rgb8; theora compressed", b"\x00" * 32, "format", "expected jpeg or png"),
+    ("rgb8; theora compressed", b"\x00" * 32, "format", "neither jpeg nor png"),
 ])
-def test_bad_compressed_images_are_refused_naming_the_topic(fmt, data, kind, words):
+def test_bad_compressed_images_are_refused_naming_the_topic(motorcycle, fmt, data, kind, words):
+    data = _huge_jpeg(motorcycle) if data == "huge jpeg" else data
     with pytest.raises(ImageError) as caught:
         compressed_to_array(_with_data(CompressedImage(format=fmt), data), 10**7, TOPIC)
     assert caught.value.kind == kind and words in str(caught.value) and TOPIC in str(caught.value)
@@ -123,6 +148,9 @@ def test_node_decodes_png_pairs_as_the_raw_path_and_rejects_garbage(make_rig, ti
     rig.send_pair(3 * S, compressed_msg(left, "jpeg", 3 * S), compressed_msg(right, "jpeg", 3 * S, "right_optical"))
     assert rig.wait_for(lambda: len(rig.messages("disparity")) >= 2)
     assert ns_of(rig.messages("disparity")[1].header.stamp) == 3 * S
+    rig.send_pair(4 * S, compressed_msg(left, "jpeg", 4 * S), compressed_msg(right[:240, :320], "jpeg", 4 * S, "right_optical"))
+    status, _ = rig.wait_status(lambda v: v.get("rejected inputs") == "2")
+    assert "is 640x480 but" in status.message and "is 320x240: a stereo pair has one size" in status.message
 
 
 def test_node_refuses_an_unknown_transport(context, tiny_weights):

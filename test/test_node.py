@@ -144,7 +144,7 @@ def _mutate(msg: Image, **fields) -> Image:
 
 BAD_INPUTS = {
     "unsupported encoding": (lambda l, s: _mutate(image_msg(l, "rgb8", s), encoding="yuv422"), "yuv422"),
-    "size mismatch": (None, "a rectified pair has one size"),
+    "size mismatch": (None, "a stereo pair has one size"),
     "data length": (lambda l, s: _mutate(image_msg(l, "rgb8", s), data=bytes(100)), "expected step x height"),
     "step too small": (lambda l, s: _mutate(image_msg(l[:, :-1], "rgb8", s), width=l.shape[1]), "smaller than width x bytes per pixel"),
     "zero size": (lambda l, s: _mutate(image_msg(l, "rgb8", s), height=0, width=0, step=0, data=b""), "empty image"),

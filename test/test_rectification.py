@@ -52,9 +52,9 @@ def test_raw_images_rectify_back_to_the_rectified_view(rectified, model):
     back = rectify(raw, _info(model, MODELS[model]), "/left/image_raw", "/left/camera_info")
     covered = rectify(np.full((H, W), 255, np.uint8), _info(model, MODELS[model]), "/left/image_raw", "/left/camera_info") == 255
     inside = cv2.erode(covered.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
-    assert inside.mean() > 0.6
+    assert inside.mean() > 0.9
     error = np.abs(back.astype(int) - rectified)[inside].mean()
-    assert error < 1.5
+    assert error < 0.75
     assert np.abs(raw.astype(int) - rectified)[inside].mean() > 8 * error  # the raw view really differs
 
 
@@ -64,15 +64,26 @@ def test_mono16_and_bgr_views_are_rectified_and_rectified_infos_leave_images_alo
     info = _info("plumb_bob", MODELS["plumb_bob"])
     colour = rectify(raw[..., ::-1], info, "/l", "/i")[..., ::-1]  # a negative-stride view, as BGR messages give
     np.testing.assert_array_equal(colour, rectify(raw, info, "/l", "/i"))
-    deep = cv2.cvtColor(raw, cv2.COLOR_RGB2GRAY).astype(np.uint16) * 257
-    assert rectify(deep, info, "/l", "/i").dtype == np.uint16
-    already = _info("plumb_bob", (), k=P[:, :3], r=np.zeros((3, 3)), p=P)
-    assert rectify(raw, already, "/l", "/i") is raw
+    mono = cv2.cvtColor(raw, cv2.COLOR_RGB2GRAY)
+    deep = rectify(mono.astype(np.uint16) * 257, info, "/l", "/i")
+    assert deep.dtype == np.uint16
+    np.testing.assert_allclose(deep / 257.0, rectify(mono, info, "/l", "/i"), atol=1.0)
+    for d in ((), (0.0,) * 5):  # image_geometry's rule: no distortion, no remap, whatever R and P say
+        assert rectify(raw, _info("plumb_bob", d), "/l", "/i") is raw
+
+
+@pytest.mark.parametrize("model, d", [("rational_polynomial", MODELS["plumb_bob"]), ("plumb_bob", MODELS["rational_polynomial"]),
+                                      ("rational_polynomial", MODELS["rational_polynomial"] + (0.0,) * 6)])
+def test_every_coefficient_count_opencv_takes_rectifies_as_the_same_lens(rectified, model, d):
+    raw = _raw_from_rectified(rectified, "plumb_bob" if len(d) == 5 else "rational_polynomial", d[:8])
+    back = Rectifier()(raw, _info(model, d), "/l", "/i")
+    assert np.abs(back.astype(int) - rectified)[100:400, 100:640].mean() < 0.75
 
 
 @pytest.mark.parametrize("change, words", [
     ({"distortion_model": "fisheye_unknown"}, "distortion_model 'fisheye_unknown'"),
-    ({"d": [0.1, 0.2, 0.3]}, "plumb_bob takes 0 or 4 or 5 coefficients in D, got 3"),
+    ({"d": [0.1, 0.2, 0.3]}, "plumb_bob takes 0 or 4 or 5 or 8 or 12 or 14 coefficients in D, got 3"),
+    ({"distortion_model": "equidistant", "d": [0.1] * 5}, "equidistant takes 0 or 4 coefficients in D, got 5"),
     ({"k": [0.0] * 9}, "rectify needs K, P and the image size"),
     ({"binning_x": 2}, "full-size, unbinned images only"),
 ])
