@@ -1,4 +1,5 @@
-"""EdgeStereoNode: a synchronized rectified pair in; disparity, edge map, depth, point cloud and diagnostics out.
+"""EdgeStereoNode: a synchronized stereo pair in (rectified, or raw or compressed ones it rectifies or decodes);
+disparity, edge map, depth, point cloud and diagnostics out.
 
 Topics and parameters follow stereo_image_proc's DisparityNode, and for ``points2`` its
 PointCloudNode; the network runs on a worker thread that only ever holds the newest pair
