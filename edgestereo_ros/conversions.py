@@ -2,7 +2,8 @@
 
 Decoding reads any object with the Image fields (an rclpy message or a rosbags one) and
 returns numpy views of its buffer where the layout allows (no copy for row padding, BGR
-order or a native-endian 16-bit image). DisparityImage fields follow stereo_image_proc's
+order or a native-endian 16-bit image); Bayer mosaics are demosaiced to RGB, as cv_bridge does
+(OpenCV's bilinear demosaicing). DisparityImage fields follow stereo_image_proc's
 DisparityNode: ``Z = f * T / d``, ``d`` corrected for the principal-point offset of the pair.
 """
 from __future__ import annotations
@@ -11,6 +12,7 @@ import array
 import sys
 from typing import NamedTuple, Optional
 
+import cv2
 import numpy as np
 from sensor_msgs.msg import CameraInfo, Image, RegionOfInterest
 from std_msgs.msg import Header
@@ -32,7 +34,12 @@ class Encoding(NamedTuple):
     channels: int
     dtype: str
     order: Optional[tuple[int, int, int]]  # source channels that give R, G, B; None for mono
+    demosaic: Optional[int] = None  # Bayer mosaics: the OpenCV conversion to RGB
 
+
+# ROS names a mosaic by its first row and column (rggb: R at (0, 0)); OpenCV by the second row's
+# second and third pixels, so ROS rggb is OpenCV's BG (as cv_bridge maps them).
+_BAYER = {"rggb": cv2.COLOR_BayerBG2RGB, "bggr": cv2.COLOR_BayerRG2RGB, "gbrg": cv2.COLOR_BayerGR2RGB, "grbg": cv2.COLOR_BayerGB2RGB}
 
 ENCODINGS: dict[str, Encoding] = {
     "mono8": Encoding(1, "u1", None),
@@ -44,6 +51,7 @@ ENCODINGS: dict[str, Encoding] = {
     "8UC3": Encoding(3, "u1", (2, 1, 0)),  # OpenCV channel order, as cv_bridge assumes
     "rgba8": Encoding(4, "u1", (0, 1, 2)),
     "bgra8": Encoding(4, "u1", (2, 1, 0)),
+    **{f"bayer_{pattern}{bits}": Encoding(1, dtype, None, code) for pattern, code in _BAYER.items() for bits, dtype in ((8, "u1"), (16, "u2"))},
 }
 
 
@@ -97,6 +105,8 @@ def image_to_array(msg, max_pixels: int, topic: str) -> np.ndarray:
         rows = rows.view(np.dtype(encoding.dtype).newbyteorder(">" if msg.is_bigendian else "<"))
         if not rows.dtype.isnative:
             rows = rows.astype(rows.dtype.newbyteorder("="))
+    if encoding.demosaic is not None:
+        return cv2.cvtColor(np.ascontiguousarray(rows), encoding.demosaic)  # H x W x 3 RGB, a copy
     if encoding.order is None:
         return rows
     pixels = rows.reshape(height, width, encoding.channels)  # [H, W, C]

@@ -1,6 +1,8 @@
 """Image <-> numpy for every supported encoding and layout; DisparityImage fields."""
+import cv2
 import numpy as np
 import pytest
+from skimage.data import stereo_motorcycle
 from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, camera_info, image_msg
 from std_msgs.msg import Header
 
@@ -36,6 +38,27 @@ def test_every_encoding_decodes(encoding, pad):
     decoded = image_to_array(image_msg(sent, encoding, 0, pad=pad), 10_000, TOPIC)
     assert decoded.shape == expected.shape and decoded.dtype == expected.dtype
     np.testing.assert_array_equal(decoded, expected)
+
+
+def _mosaic(rgb: np.ndarray, pattern: str) -> np.ndarray:
+    """One colour sample per pixel, laid out as the ROS name reads: rggb = R G on even rows, G B on odd ones."""
+    mosaic = np.empty(rgb.shape[:2], rgb.dtype)
+    for (dy, dx), colour in zip(((0, 0), (0, 1), (1, 0), (1, 1)), pattern):
+        mosaic[dy::2, dx::2] = rgb[dy::2, dx::2, "rgb".index(colour)]
+    return mosaic
+
+
+@pytest.mark.parametrize("bits", [8, 16])
+@pytest.mark.parametrize("pattern", ["rggb", "bggr", "gbrg", "grbg"])
+def test_bayer_mosaics_demosaic_to_the_scene_colours(pattern, bits):
+    scene = cv2.GaussianBlur(stereo_motorcycle()[0][:96, :128], (0, 0), 2.0)
+    scene = scene.astype(np.uint16) * 257 if bits == 16 else scene
+    decoded = image_to_array(image_msg(_mosaic(scene, pattern), f"bayer_{pattern}{bits}", 0, pad=6), 10**6, TOPIC)
+    assert decoded.shape == scene.shape and decoded.dtype == scene.dtype
+    inner = (slice(4, -4), slice(4, -4))
+    error = np.abs(decoded.astype(float) - scene)[inner].mean() / (257 if bits == 16 else 1)
+    swapped = np.abs(decoded[..., ::-1].astype(float) - scene)[inner].mean() / (257 if bits == 16 else 1)
+    assert error < 1.0 and swapped > 10 * error  # the right colours, not red and blue exchanged
 
 
 @pytest.mark.parametrize("encoding", ["mono16", "16UC1"])

@@ -169,7 +169,7 @@ def test_bad_input_is_rejected_counted_and_the_next_pair_processed(make_rig, kin
     assert values["rejected inputs"] == "1"
 
 
-@pytest.mark.parametrize("encoding, pad, bigendian", [("bgr8", 7, False), ("mono16", 4, True), ("bgra8", 0, False)])
+@pytest.mark.parametrize("encoding, pad, bigendian", [("bgr8", 7, False), ("mono16", 4, True), ("bgra8", 0, False), ("bayer_rggb8", 2, False)])
 def test_other_encodings_and_layouts_over_dds(make_rig, encoding, pad, bigendian):
     rig = make_rig()
     left, right = random_pair(64, 96)
@@ -177,6 +177,8 @@ def test_other_encodings_and_layouts_over_dds(make_rig, encoding, pad, bigendian
         left, right = (x[..., 0].astype(np.uint16) * 257 for x in (left, right))
     elif encoding == "bgra8":
         left, right = (np.concatenate([x, np.zeros_like(x[..., :1])], axis=2) for x in (left, right))
+    elif encoding == "bayer_rggb8":
+        left, right = (x[..., 1] for x in (left, right))  # any one-sample-per-pixel mosaic
     rig.send_pair(3 * S, *(image_msg(x, encoding, 3 * S, pad=pad, bigendian=bigendian) for x in (left, right)))
     assert _count(rig, "disparity", 1)
     assert (rig.messages("disparity")[0].image.width, rig.messages("disparity")[0].image.height) == (96, 64)
