@@ -367,6 +367,8 @@ class EdgeStereoNode(Node):
                 warnings.append(f"no {name} received yet" + (": disparity f and t are 0" if side == RIGHT else ""))
             elif info.p[0] == 0.0:
                 warnings.append(f"{name} has no projection matrix P" + (": disparity f and t are 0" if side == RIGHT else ""))
+            elif side == RIGHT and info.p[3] >= 0.0:
+                warnings.append(f"{name} has P[3] = {info.p[3]:g}, but a right camera's is -fx * baseline < 0: are left and right swapped?")
             elif self._image_size and info.width and ((described := projection(info)).height, described.width) != self._image_size:
                 warnings.append(f"{name} is for {described.width}x{described.height} images (binning and ROI applied) but the images are "
                                 f"{self._image_size[1]}x{self._image_size[0]}")

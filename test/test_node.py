@@ -88,6 +88,18 @@ def test_without_camera_info_f_and_t_are_zero_and_diagnostics_warn(make_rig):
     assert status.level == DiagnosticStatus.WARN and "right/camera_info" in status.message
 
 
+def test_swapped_camera_infos_are_pointed_out(make_rig):
+    rig = make_rig()
+    rig.pub_left_info.publish(camera_info(0, CX_RIGHT, -F_PX * BASELINE_M))  # the right camera's info on the left topic
+    rig.pub_right_info.publish(camera_info(0, CX_LEFT, 0.0))
+    assert rig.wait_for(lambda: rig.node._infos[1] is not None)
+    rig.send_pair(5 * S, *random_pair())
+    assert _count(rig, "disparity", 1)
+    status, _ = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert status.level == DiagnosticStatus.WARN
+    assert "/right/camera_info has P[3] = 0, but a right camera's is -fx * baseline < 0: are left and right swapped?" in status.message
+
+
 def test_binned_camera_info_matches_binned_images_and_a_full_size_one_warns(make_rig):
     rig = make_rig()
     infos = [camera_info(0, CX_LEFT, 0.0), camera_info(0, CX_RIGHT, -F_PX * BASELINE_M)]  # for 640x480
