@@ -16,7 +16,7 @@ import numpy as np
 
 from .conversions import ImageError
 
-__all__ = ["COMPRESSED_SUFFIX", "codec_of", "encoded_size", "check_compressed", "compressed_to_array"]
+__all__ = ["COMPRESSED_SUFFIX", "codec_of", "encoded_size", "check_compressed", "decode_compressed", "compressed_to_array"]
 
 COMPRESSED_SUFFIX = "/compressed"  # image_transport: <base topic>/compressed
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -89,9 +89,8 @@ def check_compressed(msg, max_pixels: int, topic: str) -> tuple[int, int]:
     return width, height
 
 
-def compressed_to_array(msg, max_pixels: int, topic: str) -> np.ndarray:
-    """A CompressedImage as H x W (mono, uint8 or uint16) or H x W x 3 RGB array."""
-    check_compressed(msg, max_pixels, topic)
+def decode_compressed(msg, topic: str) -> np.ndarray:
+    """A CompressedImage that passed ``check_compressed`` as H x W (mono, uint8 or uint16) or H x W x 3 RGB array."""
     try:
         image = cv2.imdecode(np.frombuffer(msg.data, np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error as exc:
@@ -103,3 +102,9 @@ def compressed_to_array(msg, max_pixels: int, topic: str) -> np.ndarray:
     if image.ndim == 3:
         image = image[..., 2::-1]  # OpenCV's BGR(A) -> RGB, a view
     return image
+
+
+def compressed_to_array(msg, max_pixels: int, topic: str) -> np.ndarray:
+    """``check_compressed``, then ``decode_compressed``."""
+    check_compressed(msg, max_pixels, topic)
+    return decode_compressed(msg, topic)

@@ -35,7 +35,7 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from .backends import NODE_BACKENDS, load_predictor
-from .compressed import COMPRESSED_SUFFIX, check_compressed, compressed_to_array
+from .compressed import COMPRESSED_SUFFIX, check_compressed, decode_compressed
 from .conversions import (
     MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, projection, search_range, stereo_geometry, validate_pair,
     validate_sizes,
@@ -303,14 +303,12 @@ class EdgeStereoNode(Node):
                 self.get_logger().error(f"inference failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
 
     def _prepare(self, job: Job, infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]) -> Job:
-        """The pair as the network takes it, on the inference thread: compressed images decoded,
-        raw camera images (``rectify``) rectified with ``infos``."""
+        """The pair as the network takes it, on the inference thread: compressed images decoded
+        (``_on_image`` checked their headers and sizes), raw camera images (``rectify``) rectified with ``infos``."""
         left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
         if self.compressed:
             start = time.perf_counter()
-            job = job._replace(left=compressed_to_array(job.left, self.max_image_pixels, left_topic),
-                               right=compressed_to_array(job.right, self.max_image_pixels, right_topic))
-            validate_pair(job.left, job.right, left_topic, right_topic)
+            job = job._replace(left=decode_compressed(job.left, left_topic), right=decode_compressed(job.right, right_topic))
             self._decode_ms.append((time.perf_counter() - start) * 1e3)
         if self.rectifier is not None:
             start = time.perf_counter()
