@@ -25,8 +25,8 @@ class _TensorOutputs(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        out = self.model(left, right)
+    def forward(self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        out = self.model(left, right, *camera)
         return (out.disparity,) if out.edge is None else (out.disparity, out.edge)
 
 
@@ -43,23 +43,24 @@ class TracedEdgeStereo(nn.Module):
         self.config = model.config
         self._graphs: dict[tuple[int, ...], torch.jit.ScriptModule] = {}
 
-    def _graph(self, left: torch.Tensor, right: torch.Tensor) -> torch.jit.ScriptModule:
-        key = tuple(left.shape)
+    def _graph(self, *inputs: torch.Tensor) -> torch.jit.ScriptModule:
+        key = tuple(tuple(t.shape) for t in inputs)
         if key not in self._graphs:
             with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
                 warnings.simplefilter("ignore", torch.jit.TracerWarning)
                 warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates TorchScript; it still runs
-                example = (left.clone(), right.clone())  # normal tensors: tracing rejects inference tensors
+                example = tuple(t.clone() for t in inputs)  # normal tensors: tracing rejects inference tensors
                 graph = torch.jit.freeze(torch.jit.trace(self.net, example, check_trace=False).eval())
                 for _ in range(PROFILING_RUNS):
                     graph(*example)
                 self._graphs[key] = graph
         return self._graphs[key]
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor) -> StereoOutput:
+    def forward(self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor) -> StereoOutput:
+        """As ``EdgeStereo.forward``; ``camera`` = (camera_left, camera_right) or nothing."""
         if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:
             raise ValueError(f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and {tuple(right.shape)}")
-        outputs = self._graph(left, right)(left, right)
+        outputs = self._graph(left, right, *camera)(left, right, *camera)
         return StereoOutput(outputs[0], outputs[1] if len(outputs) > 1 else None)
 
 
@@ -76,8 +77,8 @@ class CompiledEdgeStereo(nn.Module):
         self.config = model.config
         self._forward = torch.compile(self.net.forward, dynamic=False)
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor) -> StereoOutput:
-        return self._forward(left, right)
+    def forward(self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor) -> StereoOutput:
+        return self._forward(left, right, *camera)
 
 
 class Backend(NamedTuple):

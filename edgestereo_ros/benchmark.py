@@ -237,7 +237,7 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
     report["matmul"]["gflops_start"] = matmul_gflops(args.matmul_size)
     log(f"matmul {args.matmul_size}x{args.matmul_size} float32: {report['matmul']['gflops_start']:.1f} GFLOP/s")
     networks = _networks(args.presets, args.weights)
-    gflops_cache: dict[tuple[str, tuple[int, int]], float] = {}
+    gflops_cache: dict[tuple[str, tuple[int, int], tuple[int, int]], dict[str, float]] = {}
     for width, height in args.sizes:
         left, right = motorcycle_pair(width, height)
         disparities = args.sgbm_disparities or sgbm_disparities_for(width)
@@ -255,8 +255,9 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
                 try:
                     predictor = make_predictor(backend, model, num_threads=args.threads)
                     inf_h, inf_w = predictor.inference_size(height, width)
-                    if (preset, (inf_w, inf_h)) not in gflops_cache:
-                        gflops_cache[preset, (inf_w, inf_h)] = gflops_by_op(model, inf_h, inf_w)
+                    key = (preset, (width, height), (inf_w, inf_h))
+                    if key not in gflops_cache:
+                        gflops_cache[key] = gflops_by_op(model, height, width, (inf_h, inf_w))
                     total, network, first = _time_predictor(predictor, left, right, warmup, repeats)
                     conv_ms = _convolution_ms(predictor, left, right, PROFILED_RUNS)
                 except (RuntimeError, OSError, ValueError) as exc:
@@ -264,7 +265,7 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
                     report["rows"].append(row)
                     log(f"{width}x{height} {preset}/{backend}: failed: {row['error']}")
                     continue
-                by_op = gflops_cache[preset, (inf_w, inf_h)]
+                by_op = gflops_cache[key]
                 gflop, conv_gflop = sum(by_op.values()), by_op.get("convolution", 0.0)
                 row.update({
                     "inference_size": [inf_w, inf_h], "warmup": warmup, "first_ms": first,

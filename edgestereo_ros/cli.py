@@ -14,7 +14,7 @@ __all__ = ["main"]
 SUBCOMMANDS = {
     "infer": ("edgestereo_ros.infer", "run the network on one rectified pair and write maps"),
     "eval": ("edgestereo_ros.evaluation.evaluate", "accuracy against ground truth, side by side with StereoSGBM"),
-    "train": ("edgestereo_ros.training.train", "train EdgeStereo (paper Sec. 3.5, phases 1-3)"),
+    "train": ("edgestereo_ros.training.train", "train EdgeStereo (paper Sec. 3.5, phases 1-3; phase 4 the camera refinement)"),
     "bag": ("edgestereo_ros.bag", "run every stereo pair of a rosbag2 and write the outputs to a new bag"),
     "bench": ("edgestereo_ros.benchmark", "latency and throughput against StereoSGBM, measured in one run"),
 }

@@ -12,3 +12,18 @@ FULL_SIZE = dict(decoder=(8, 8, 8, 8, 8, 4, 4), finest_scale=1)  # the paper's p
 
 def tiny_model(**overrides):
     return build_model("lite", **{**TINY, **overrides})
+
+REFINED = dict(camera_refinement=(4, 4, 4, 4))  # with a camera refinement at 1/4 and 1/2 of the camera
+
+
+def with_random_outputs(model, seed=0):
+    """Give the zero-initialised output convs random weights, so every scale adds a residual."""
+    import torch
+
+    generator = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for name, module in model.named_modules():
+            if name.endswith(".out"):
+                module.weight.copy_(torch.randn(module.weight.shape, generator=generator) * 0.05)
+                module.bias.fill_(0.5)
+    return model

@@ -39,6 +39,8 @@ class EdgeStereoConfig:
     local_cost_scales: tuple[int, ...] = (8, 4)  # where it is read: 1/8, 1/4 (conv3_3), 1/2 (conv2_2)
     finest_scale: int = 1  # 1 = the pyramid refines up to full size (paper); 2 = it stops at 1/2
     leaky_relu_slope: float = 0.0  # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
+    camera_refinement: tuple[int, ...] = ()  # () = none; (f_2, f_4, r_4 block, r_2 block) widths of CameraRefinement
+    camera_refinement_radii: tuple[int, int] = (4, 1)  # local-cost radii at 1/4 and 1/2 of the camera
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
@@ -55,6 +57,10 @@ class EdgeStereoConfig:
             raise ValueError(f"local_cost_radius must lie in [0, max_displacement = {self.max_displacement}], got {self.local_cost_radius}")
         if not set(self.local_cost_scales) <= set(LOCAL_COST_SCALES) or len(set(self.local_cost_scales)) != len(self.local_cost_scales):
             raise ValueError(f"local_cost_scales must hold distinct values from {LOCAL_COST_SCALES} (1/8, 1/4, 1/2), got {self.local_cost_scales}")
+        if len(self.camera_refinement) not in (0, 4) or any(w < 1 for w in self.camera_refinement):
+            raise ValueError(f"camera_refinement must be () or 4 positive widths (f_2, f_4, r_4 block, r_2 block), got {self.camera_refinement}")
+        if len(self.camera_refinement_radii) != 2 or any(r < 0 for r in self.camera_refinement_radii):
+            raise ValueError(f"camera_refinement_radii must be 2 radii >= 0 (at 1/4 and 1/2), got {self.camera_refinement_radii}")
         if not 0.0 <= self.leaky_relu_slope < 1.0:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
         if not 0.1 <= self.inference_scale <= 1.0:

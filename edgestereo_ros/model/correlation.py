@@ -11,10 +11,16 @@ of D + 1 elementwise passes over the features.
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
-__all__ = ["correlation_1d", "local_correlation", "soft_argmin"]
+__all__ = ["correlation_1d", "local_correlation", "soft_argmin", "unit_features"]
 
 TILE = 64  # left pixels per batched matmul; each computes TILE x (TILE + D) products per row
+
+
+def unit_features(features: torch.Tensor) -> torch.Tensor:
+    """Per-pixel L2-normalised features scaled by sqrt(C): the channel mean of products is the cosine."""
+    return F.normalize(features, dim=1) * features.shape[1] ** 0.5
 
 
 def correlation_1d(feat_left: torch.Tensor, feat_right: torch.Tensor, max_displacement: int) -> torch.Tensor:

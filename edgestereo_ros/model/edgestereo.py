@@ -25,6 +25,10 @@ its estimate is upsampled bilinearly (values doubled) to full size. Trained at t
 the full-size block (4 channels) improved Motorcycle EPE by 0.016 px at the default scale and
 0.003 px at full scale while taking a fifth of the network's time.
 
+Deviation (``camera_refinement``, on in the ``lite`` preset): two more residual scales at 1/4
+and 1/2 of the camera image, with their own features of it (model/camera_refinement.py). The
+network itself runs on the image shrunk by ``inference_scale``.
+
 Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
 holds cosine similarities. Without pretrained features, raw products of ReLU features track
 feature magnitude rather than similarity, and matching is not learned in a CPU budget.
@@ -39,9 +43,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from .backbone import VGGBackbone
+from .camera_refinement import CameraRefinement
 from .config import EdgeStereoConfig
 from .context_pyramid import ContextPyramid
-from .correlation import correlation_1d, local_correlation, soft_argmin
+from .correlation import correlation_1d, local_correlation, soft_argmin, unit_features
 from .edge_branch import EdgeCues, HEDBeta
 from .layers import conv_relu, resize_disparity
 from .padding import InputPadder
@@ -58,9 +63,12 @@ SCALES = 7  # 1/64 .. 1/1
 class StereoOutput:
     """``disparity`` [B,1,H,W] >= 0 in input pixels; ``edge`` [B,1,H,W] in [0,1] or None.
 
+    With a camera refinement, ``disparity`` has the camera images' size and ``edge`` the network input's.
+
     Training mode adds ``disparities`` (the per-scale maps from 1/64 to 1/``finest_scale``,
     coarsest first, each in its own pixel units, on the padded input's grid), ``edge_logits`` (five side maps then the fused
-    map, full size) and ``cost_prior`` (soft-argmin disparity at 1/4, in 1/4-scale pixels).
+    map, full size), ``cost_prior`` (soft-argmin disparity at 1/4, in 1/4-scale pixels) and
+    ``refinements`` (the camera refinement's estimates at 1/4 and 1/2 of the camera, in their own units).
     """
 
     disparity: torch.Tensor
@@ -68,16 +76,12 @@ class StereoOutput:
     disparities: Optional[list[torch.Tensor]] = None
     edge_logits: Optional[list[torch.Tensor]] = None
     cost_prior: Optional[torch.Tensor] = None
+    refinements: Optional[list[torch.Tensor]] = None
 
 
 def _pyramid_index(denominator: int) -> int:
     """Residual-pyramid index (0 = 1/64 ... 6 = 1/1) of the scale 1/``denominator``."""
     return SCALES - denominator.bit_length()
-
-
-def _unit(features: torch.Tensor) -> torch.Tensor:
-    """Per-pixel L2-normalised features scaled by sqrt(C): the channel mean of products is the cosine."""
-    return F.normalize(features, dim=1) * features.shape[1] ** 0.5
 
 
 def _use_leaky_relu(model: nn.Module, slope: float) -> None:
@@ -111,6 +115,9 @@ class EdgeStereo(nn.Module):
         read_at = {_pyramid_index(s) for s in config.local_cost_scales} if config.local_cost_radius else set()
         matching_ch = [2 * config.local_cost_radius + 1 if i in read_at else 0 for i in range(self.scales)]
         self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder, matching_ch)
+        self.camera_refinement = (
+            CameraRefinement(config.camera_refinement, config.camera_refinement_radii, config.edge) if config.camera_refinement else None
+        )
         if config.leaky_relu_slope > 0:
             _use_leaky_relu(self, config.leaky_relu_slope)
         self._init_weights()
@@ -121,6 +128,8 @@ class EdgeStereo(nn.Module):
         """He initialisation for the ReLU convolutions (no pretrained backbone exists here); the
         residual-pyramid outputs start at zero and the cost-prior logits at 10 x identity."""
         outputs = {block.out for block in self.residual_pyramid.blocks}
+        if self.camera_refinement is not None:
+            outputs |= {self.camera_refinement.block_quarter.out, self.camera_refinement.block_half.out}
         for module in self.modules():
             if isinstance(module, nn.Conv2d) and module not in outputs and module is not self.prior_logits:
                 nn.init.kaiming_normal_(module.weight, a=self.config.leaky_relu_slope, nonlinearity="leaky_relu")
@@ -143,9 +152,9 @@ class EdgeStereo(nn.Module):
         (both views stacked on the batch) at the configured scales: conv3_3 average-pooled at
         1/8, conv3_3 at 1/4, conv2_2 at 1/2."""
         sources = {
-            8: lambda: _unit(F.avg_pool2d(unit, 2)),
+            8: lambda: unit_features(F.avg_pool2d(unit, 2)),
             4: lambda: unit,
-            2: lambda: _unit(conv2_2),
+            2: lambda: unit_features(conv2_2),
         }
         by_scale = {_pyramid_index(s): sources[s]() for s in self.config.local_cost_scales}
         radius = self.config.local_cost_radius
@@ -156,17 +165,24 @@ class EdgeStereo(nn.Module):
 
         return matching
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor) -> StereoOutput:
-        """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W."""
+    def forward(
+        self, left: torch.Tensor, right: torch.Tensor, camera_left: Optional[torch.Tensor] = None, camera_right: Optional[torch.Tensor] = None
+    ) -> StereoOutput:
+        """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W. ``camera_left``/``camera_right``:
+        the same views at the camera's size, read by the camera refinement (default: ``left``/``right``)."""
         if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:
             raise ValueError(f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and {tuple(right.shape)}")
+        if camera_left is None or camera_right is None:
+            camera_left, camera_right = left, right
+        elif camera_left.shape != camera_right.shape or camera_left.shape[:2] != left.shape[:2]:
+            raise ValueError(f"expected two camera images [B, 3, H, W] of one shape, got {tuple(camera_left.shape)} and {tuple(camera_right.shape)}")
         padder = InputPadder(left.shape[-2], left.shape[-1])
         left, right = padder.pad((left - self.mean) / self.std, (right - self.mean) / self.std)
         b = left.shape[0]
 
         feats = self.backbone(torch.cat((left, right), dim=0))  # siamese: both views in one batch
         feats_left = type(feats)(*(f[:b] for f in feats))
-        unit = _unit(feats.conv3_3)
+        unit = unit_features(feats.conv3_3)
         cost = correlation_1d(unit[:b], unit[b:], self.config.max_displacement)  # F_c [B, 41, H/4, W/4]
         size_s4 = tuple(feats_left.conv3_3.shape[-2:])
 
@@ -198,9 +214,15 @@ class EdgeStereo(nn.Module):
             right_pyr.append(F.avg_pool2d(right_pyr[-1], 2))
         disparities = self.residual_pyramid(skips, cues, left_pyr[::-1][: self.scales], right_pyr[::-1][: self.scales], matching)
 
-        disparity = padder.unpad(resize_disparity(disparities[-1], tuple(left.shape[-2:]))).clamp(min=0.0)
         edge = padder.unpad(edges.probability) if edges is not None else None
+        refinements = None
+        if self.camera_refinement is None:
+            disparity = padder.unpad(resize_disparity(disparities[-1], tuple(left.shape[-2:]))).clamp(min=0.0)
+        else:
+            camera = ((camera_left - self.mean) / self.std, (camera_right - self.mean) / self.std)
+            refinements = self.camera_refinement(*camera, padder.unpad_coarse(disparities[-1]), edge)
+            disparity = resize_disparity(refinements[-1], tuple(camera_left.shape[-2:])).clamp(min=0.0)
         if not self.training:
             return StereoOutput(disparity, edge)
         edge_logits = edges.side_logits + [edges.fused_logits] if edges is not None else None
-        return StereoOutput(disparity, edge, disparities, edge_logits, prior_s4)
+        return StereoOutput(disparity, edge, disparities, edge_logits, prior_s4, refinements)

@@ -26,3 +26,8 @@ class InputPadder:
 
     def unpad(self, tensor: torch.Tensor) -> torch.Tensor:
         return tensor[..., : self.height, : self.width]
+
+    def unpad_coarse(self, tensor: torch.Tensor) -> torch.Tensor:
+        """Crop a map on a coarser grid of the padded input to the input's extent, rounded up."""
+        (ph, pw), (h, w) = self.padded_size, tensor.shape[-2:]
+        return tensor[..., : -(-self.height * h // ph), : -(-self.width * w // pw)]

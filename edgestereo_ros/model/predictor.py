@@ -10,7 +10,7 @@ import torch.nn.functional as F
 
 from .weights import WeightsError, load_weights
 
-__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor"]
+__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor", "resize_image"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
 
@@ -39,12 +39,17 @@ def _unit_float(tensor: torch.Tensor) -> torch.Tensor:
     return tensor.float().div_(255.0) if tensor.dtype == torch.uint8 else tensor
 
 
+def _network_input(tensor: torch.Tensor) -> torch.Tensor:
+    """[1, 3, H, W] uint8 or float -> float32 in [0, 1], channels_last."""
+    return _unit_float(tensor).contiguous(memory_format=torch.channels_last)
+
+
 def image_to_tensor(image: np.ndarray) -> torch.Tensor:
     """H x W x 3 RGB or H x W mono (uint8, uint16 or float in [0, 1]) -> [1, 3, H, W] float32."""
     return _unit_float(_image_tensor(image))
 
 
-def _resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+def resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     """Antialiased bilinear resize of a [1, 3, H, W] uint8 or float image.
 
     uint8 images are resized before they become float: PyTorch's vectorised uint8 path is
@@ -66,6 +71,7 @@ class StereoPredictor:
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
         self.source = source
+        self.refines_on_camera_grid = bool(model.config.camera_refinement)
 
     @classmethod
     def from_pretrained(cls, path: Optional[str | Path] = None, num_threads: Optional[int] = None, inference_scale: Optional[float] = None) -> "StereoPredictor":
@@ -95,15 +101,17 @@ class StereoPredictor:
             raise ValueError(f"left and right images differ in size: {tuple(left.shape[-2:])} vs {tuple(right.shape[-2:])}")
         h, w = left.shape[-2:]
         size = self.inference_size(h, w)
-        if size != (h, w):
-            left, right = _resize_image(left, size), _resize_image(right, size)
-        left = _unit_float(left).contiguous(memory_format=torch.channels_last)
-        right = _unit_float(right).contiguous(memory_format=torch.channels_last)
-        out = self.model(left, right)
+        if size == (h, w):
+            out = self.model(*(_network_input(image) for image in (left, right)))
+        elif self.refines_on_camera_grid:
+            out = self.model(*(_network_input(resize_image(image, size)) for image in (left, right)), *(_network_input(image) for image in (left, right)))
+        else:
+            out = self.model(*(_network_input(resize_image(image, size)) for image in (left, right)))
         disp, edge = out.disparity, out.edge
-        if size != (h, w):
-            disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (w / size[1])
-            edge = F.interpolate(edge, size=(h, w), mode="bilinear", align_corners=False) if edge is not None else None
+        if disp.shape[-2:] != (h, w):
+            disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (w / disp.shape[-1])
+        if edge is not None and edge.shape[-2:] != (h, w):
+            edge = F.interpolate(edge, size=(h, w), mode="bilinear", align_corners=False)
         return disp[0, 0], (edge[0, 0] if edge is not None else None)
 
     def predict(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, Optional[np.ndarray]]:

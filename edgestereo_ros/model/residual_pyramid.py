@@ -52,11 +52,11 @@ class Encoder(nn.Module):
 
 
 class EstimationBlock(nn.Module):
-    """Four 3x3 conv + ReLU layers and an output 3x3 conv regressing disparity or residual."""
+    """``depth`` (four in Sec. 4.1) 3x3 conv + ReLU layers and an output 3x3 conv regressing disparity or residual."""
 
-    def __init__(self, in_ch: int, width: int) -> None:
+    def __init__(self, in_ch: int, width: int, depth: int = 4) -> None:
         super().__init__()
-        self.body = nn.Sequential(*[conv_relu(in_ch if i == 0 else width, width) for i in range(4)])
+        self.body = nn.Sequential(*[conv_relu(in_ch if i == 0 else width, width) for i in range(depth)])
         self.out = conv3x3(width, 1)
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)

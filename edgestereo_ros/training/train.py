@@ -5,6 +5,11 @@ with the edge-only layers frozen, deep supervision of L1 + lambda_ds * edge-awar
 phase 3 all layers with L1 deep supervision. The paper keeps an ImageNet VGG-16 backbone
 frozen throughout; none exists here, so the backbone is trained unless ``--freeze-backbone``
 (use with ``--backbone-weights``, a torchvision VGG-16 state dict).
+
+Phase 4 (a deviation, see model/camera_refinement.py) trains the camera refinement alone with
+every other layer frozen, on camera-size crops: the network runs on them shrunk by the preset's
+``inference_scale``, as the predictor runs it, and the refinement's two estimates are supervised
+with L1 at the camera's size.
 """
 from __future__ import annotations
 
@@ -23,19 +28,20 @@ from ..model.backbone import TORCHVISION_VGG16_LAYERS
 from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
 from ..model.layers import resize_disparity
 from ..model.padding import InputPadder
+from ..model.predictor import resize_image
 from ..data.synthetic import HELD_OUT_SEED
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from .data import synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
 from .schedules import RECIPES, learning_rate
 
-__all__ = ["add_arguments", "run", "train_phase", "phase_loss", "load_vgg16_backbone", "warm_start", "COST_PRIOR_WEIGHT"]
+__all__ = ["add_arguments", "run", "train_phase", "phase_loss", "forward_at_scale", "refinement_loss", "load_vgg16_backbone", "warm_start", "COST_PRIOR_WEIGHT"]
 
 COST_PRIOR_WEIGHT = 0.5  # L1 weight of the soft-argmin cost prior (deviation, see model/edgestereo.py)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--phase", type=int, choices=(1, 2, 3), required=True)
+    parser.add_argument("--phase", type=int, choices=(1, 2, 3, 4), required=True, help="1-3: Sec. 3.5; 4: the camera refinement alone")
     parser.add_argument("--preset", default="lite", choices=sorted(RECIPES))
     parser.add_argument("--no-edge", action="store_true", help="train CP-RPN (no edge branch; phases 2-3 only)")
     parser.add_argument("--context-pyramid", default="P-2_4_8_16")
@@ -84,11 +90,23 @@ def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
 
 
 def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[torch.nn.Parameter]:
-    """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all."""
+    """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all but
+    the camera refinement; phase 4: the camera refinement alone."""
+    if phase == 4 and model.camera_refinement is None:
+        raise ValueError(
+            "--phase 4 trains the camera refinement, and this network has none (camera_refinement = ()): "
+            "start from a network that has one (--warm-start FILE --preset lite)"
+        )
     for name, param in model.named_parameters():
         in_backbone = name.startswith("backbone.")
         in_edge = name.startswith("edge_branch.")
-        if phase == 1:
+        in_refinement = name.startswith("camera_refinement.")
+        if phase == 4:
+            param.requires_grad = in_refinement
+            continue
+        if in_refinement:
+            param.requires_grad = False
+        elif phase == 1:
             param.requires_grad = in_backbone or in_edge
         elif phase == 2:
             param.requires_grad = not in_edge
@@ -97,6 +115,22 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
         if freeze_backbone and in_backbone:
             param.requires_grad = False
     return [p for p in model.parameters() if p.requires_grad]
+
+
+def forward_at_scale(model: torch.nn.Module, left: torch.Tensor, right: torch.Tensor, scale: float):
+    """The network on the pair shrunk by ``scale`` (as ``StereoPredictor`` runs it), its camera
+    refinement on the pair itself."""
+    h, w = left.shape[-2:]
+    size = (max(1, round(h * scale)), max(1, round(w * scale)))
+    if size == (h, w):
+        return model(left, right)
+    return model(resize_image(left, size), resize_image(right, size), left, right)
+
+
+def refinement_loss(refinements: list[torch.Tensor], gt: torch.Tensor) -> torch.Tensor:
+    """Phase 4: L1 of each camera-refinement estimate upsampled to the ground truth's size."""
+    mask = valid_mask(gt)
+    return sum(masked_l1(resize_disparity(d, tuple(gt.shape[-2:])), gt, mask) for d in refinements)
 
 
 def phase_loss(
@@ -110,6 +144,9 @@ def phase_loss(
         label = batch["edge"]
         edges = net.detect_edges(batch["left"])
         return edge_supervision(edges.side_logits + [edges.fused_logits], label), None
+    if phase == 4:
+        out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
+        return refinement_loss(out.refinements, batch["disparity"]), out.disparity
     out = model(batch["left"], batch["right"])
     gt = batch["disparity"]
     edge = out.edge.detach() if (phase == 2 and out.edge is not None) else None
@@ -140,15 +177,15 @@ def _batch_epe(pred: torch.Tensor, gt: torch.Tensor) -> float:
 
 
 @torch.no_grad()
-def evaluate_synthetic(net: EdgeStereo, crop: tuple[int, int], count: int = 8) -> float:
-    """Mean EPE on ``count`` held-out synthetic scenes (seed HELD_OUT_SEED)."""
+def evaluate_synthetic(net: EdgeStereo, crop: tuple[int, int], count: int = 8, scale: float = 1.0) -> float:
+    """Mean EPE on ``count`` held-out synthetic scenes (seed HELD_OUT_SEED), the network at ``scale``."""
     was_training = net.training
     net.eval()
     data = synthetic_pairs(HELD_OUT_SEED, crop)
     errors = []
     for i in range(count):
         sample = data[i]
-        out = net(sample["left"][None], sample["right"][None])
+        out = forward_at_scale(net, sample["left"][None], sample["right"][None], scale)
         errors.append(_batch_epe(out.disparity, sample["disparity"][None]))
     net.train(was_training)
     return float(np.mean(errors))
@@ -272,7 +309,8 @@ def train_phase(args) -> Path:
             sec, tick = now - tick, now
             eval_epe = ""
             if ctx.is_main and args.phase > 1 and args.eval_every and step % args.eval_every == 0:
-                eval_epe = f"{evaluate_synthetic(net, tuple(args.crop)):.4f}"
+                scale = net.config.inference_scale if args.phase == 4 else 1.0
+                eval_epe = f"{evaluate_synthetic(net, tuple(args.crop), scale=scale):.4f}"
             if ctx.is_main:
                 bar.set_postfix(loss=f"{running_loss:.3f}", epe=f"{running_epe:.2f}" if running_epe is not None else "-", lr=f"{lr:.1e}")
                 bar.update(1)

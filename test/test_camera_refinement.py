@@ -1,0 +1,128 @@
+"""The camera refinement: residual scales at 1/4 and 1/2 of the camera image (model/camera_refinement.py)."""
+import argparse
+
+import numpy as np
+import pytest
+import torch
+
+from edgestereo_ros.backends import make_predictor
+from edgestereo_ros.model import StereoPredictor, count_gflops, load_weights, save_weights
+from edgestereo_ros.model.config import preset_config
+from edgestereo_ros.training import train as train_module
+from edgestereo_ros.training.data import synthetic_pairs
+from edgestereo_ros.training.train import phase_loss, set_trainable
+
+from model_fixtures import REFINED, tiny_model, with_random_outputs
+
+torch.set_num_threads(1)
+
+
+def scene(height=96, width=160, index=0):
+    sample = synthetic_pairs(23, (height, width))[index]
+    to_image = lambda t: (t.permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+    return to_image(sample["left"]), to_image(sample["right"]), sample["disparity"][0].numpy()
+
+
+def test_an_untrained_refinement_passes_the_network_estimate_through():
+    base = with_random_outputs(tiny_model())
+    refined = tiny_model(**REFINED)
+    refined.load_state_dict(base.state_dict(), strict=False)  # the refinement keeps its zero output convs
+    left, right, _ = scene()
+    plain = StereoPredictor(base, inference_scale=0.5).predict(left, right)[0]
+    passed = StereoPredictor(refined, inference_scale=0.5).predict(left, right)[0]
+    assert np.abs(plain).max() > 1.0
+    inside = np.s_[4:-4, 4:-4]  # bilinear upsampling in two steps instead of one differs at the borders
+    assert np.abs(passed - plain)[inside].max() < 0.1 * np.abs(plain).max()
+    assert np.median(np.abs(passed - plain)) < 0.02 * np.abs(plain).max()
+
+
+def test_the_refinement_reads_the_camera_images_and_returns_their_size():
+    model = with_random_outputs(tiny_model(**REFINED)).eval()
+    left, right, _ = scene()
+    cam_l = torch.from_numpy(left).permute(2, 0, 1)[None].float() / 255
+    cam_r = torch.from_numpy(right).permute(2, 0, 1)[None].float() / 255
+    small_l, small_r = cam_l[..., ::2, ::2], cam_r[..., ::2, ::2]
+    with torch.no_grad():
+        out = model(small_l, small_r, cam_l, cam_r)
+        flipped = model(small_l, small_r, cam_l.flip(-1), cam_r.flip(-1))
+    assert out.disparity.shape[-2:] == (96, 160) and out.edge.shape[-2:] == (48, 80)
+    assert (out.disparity - flipped.disparity).abs().max() > 1e-3  # same network input, other camera pixels
+    with pytest.raises(ValueError, match="camera images"):
+        model(small_l, small_r, cam_l, cam_r[..., :-1])
+
+
+def test_training_mode_returns_the_two_refinement_estimates():
+    model = with_random_outputs(tiny_model(**REFINED)).train()
+    left, right = torch.rand(2, 1, 3, 96, 160)
+    out = model(left[..., ::2, ::2], right[..., ::2, ::2], left, right)
+    assert [tuple(d.shape[-2:]) for d in out.refinements] == [(24, 40), (48, 80)]
+    assert out.disparities[-1].shape[-2:] == (32, 64)  # the network's own 1/2 estimate, on its 64 x 128 padded grid
+
+
+def test_traced_backend_matches_eager_with_a_refinement():
+    model = with_random_outputs(tiny_model(**REFINED))
+    left, right, _ = scene(80, 144)
+    eager = make_predictor("eager", model, inference_scale=0.5).predict(left, right)
+    traced = make_predictor("trace", model, inference_scale=0.5).predict(left, right)
+    assert eager[0].shape == left.shape[:2]
+    np.testing.assert_allclose(traced[0], eager[0], atol=1e-3)
+    np.testing.assert_allclose(traced[1], eager[1], atol=1e-5)
+
+
+def test_refinement_flops_are_counted_at_the_camera_size():
+    plain, refined = tiny_model(), tiny_model(**REFINED)
+    at_half = count_gflops(refined, 480, 640, (240, 320)) - count_gflops(plain, 240, 320)
+    at_full = count_gflops(refined, 960, 1280, (240, 320)) - count_gflops(plain, 240, 320)
+    assert at_half > 0 and at_full == pytest.approx(4 * at_half, rel=0.05)
+
+
+def test_phase_4_trains_the_refinement_alone_and_lowers_its_loss():
+    torch.manual_seed(0)
+    model = with_random_outputs(tiny_model(**REFINED)).train()
+    params = set_trainable(model, 4, freeze_backbone=False)
+    assert all(p.requires_grad == n.startswith("camera_refinement.") for n, p in model.named_parameters())
+    frozen = {n: p.detach().clone() for n, p in model.named_parameters() if not p.requires_grad}
+    optimizer = torch.optim.Adam(params, lr=3e-3)
+    data = synthetic_pairs(5, (64, 128))
+    batch = {k: torch.stack([data[i][k] for i in range(2)]) for k in ("left", "right", "disparity")}
+    losses = []
+    for _ in range(25):
+        loss, pred = phase_loss(model, model, batch, 4, smoothness_weight=0.0)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert pred.shape[-2:] == (64, 128)
+    assert sum(losses[-3:]) / 3 < 0.9 * sum(losses[:3]) / 3
+    assert all(torch.equal(p, frozen[n]) for n, p in model.named_parameters() if n in frozen)
+
+
+def test_phases_1_to_3_leave_the_refinement_frozen():
+    model = tiny_model(**REFINED)
+    for phase in (1, 2, 3):
+        set_trainable(model, phase, freeze_backbone=False)
+        assert not any(p.requires_grad for n, p in model.named_parameters() if n.startswith("camera_refinement."))
+
+
+def test_phase_4_needs_a_network_with_a_refinement():
+    with pytest.raises(ValueError, match="--phase 4 trains the camera refinement.*--warm-start"):
+        set_trainable(tiny_model(), 4, freeze_backbone=False)
+
+
+def test_phase_4_from_the_command_line_writes_weights_and_a_held_out_score(tmp_path):
+    init = save_weights(tiny_model(**REFINED), tmp_path / "init.safetensors")
+    parser = argparse.ArgumentParser()
+    train_module.add_arguments(parser)
+    args = parser.parse_args(["--phase", "4", "--init", str(init), "--out", str(tmp_path / "run"), "--iterations", "4", "--batch-size", "2",
+                              "--crop", "64", "128", "--workers", "0", "--eval-every", "2"])
+    weights = train_module.train_phase(args)
+    model, meta = load_weights(weights)
+    assert meta["phase"] == "4" and model.config.camera_refinement == REFINED["camera_refinement"]
+    rows = (tmp_path / "run" / "phase4_log.csv").read_text().splitlines()
+    assert len(rows) == 5 and rows[2].split(",")[-1] != "" and rows[1].split(",")[-1] == ""
+
+
+@pytest.mark.parametrize("bad, match", [(dict(camera_refinement=(4, 4)), "4 positive widths"), (dict(camera_refinement_radii=(4,)), "2 radii")])
+def test_bad_refinement_configs_are_refused(bad, match):
+    with pytest.raises(ValueError, match=match):
+        preset_config("lite", **bad)
