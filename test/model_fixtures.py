@@ -4,6 +4,7 @@ from edgestereo_ros.model import build_model
 TINY = dict(
     backbone=(4, 4, 4, 4, 4), reduced_width=4, mixed_width=8, context_width=2,
     encoder=(8, 8, 8, 8, 8), decoder=(8, 8, 8, 8, 8, 4), edge_side_width=2,  # like lite: the pyramid stops at 1/2
+    camera_refinement=(),
 )
 
 
@@ -13,7 +14,7 @@ FULL_SIZE = dict(decoder=(8, 8, 8, 8, 8, 4, 4), finest_scale=1)  # the paper's p
 def tiny_model(**overrides):
     return build_model("lite", **{**TINY, **overrides})
 
-REFINED = dict(camera_refinement=(4, 4, 4, 4))  # with a camera refinement at 1/4 and 1/2 of the camera
+REFINED = dict(camera_refinement=(4, 4, 4, 4))  # like lite: a camera refinement at 1/4 and 1/2 of the camera
 
 
 def with_random_outputs(model, seed=0):

@@ -126,3 +126,14 @@ def test_phase_4_from_the_command_line_writes_weights_and_a_held_out_score(tmp_p
 def test_bad_refinement_configs_are_refused(bad, match):
     with pytest.raises(ValueError, match=match):
         preset_config("lite", **bad)
+
+
+def test_at_full_scale_the_refinement_is_skipped():
+    base = with_random_outputs(tiny_model())
+    refined = with_random_outputs(tiny_model(**REFINED))
+    refined.load_state_dict(base.state_dict(), strict=False)
+    left, right, _ = scene()
+    np.testing.assert_array_equal(StereoPredictor(refined, inference_scale=1.0).predict(left, right)[0], StereoPredictor(base, inference_scale=1.0).predict(left, right)[0])
+    assert count_gflops(refined, 96, 160) == count_gflops(base, 96, 160)
+    with pytest.raises(ValueError, match="runs only below inference_scale 1.0"):
+        set_trainable(tiny_model(inference_scale=1.0, **REFINED), 4, freeze_backbone=False)

@@ -85,7 +85,7 @@ def test_lite_costs_at_most_6_gflop_at_its_default_inference_size():
     model = build_model("lite")
     predictor = StereoPredictor(model)
     h, w = predictor.inference_size(480, 640)
-    gflop = count_gflops(model, h, w)
+    gflop = count_gflops(model, 480, 640, (h, w))  # the network at h x w, its camera refinement at 640 x 480
     assert gflop <= 6.0, f"lite at {h}x{w}: {gflop:.2f} GFLOP"
     assert count_gflops(build_model("paper"), 480, 640) > 20 * gflop  # same topology, VGG-16 widths
 
@@ -93,7 +93,7 @@ def test_lite_costs_at_most_6_gflop_at_its_default_inference_size():
 def test_presets_share_topology_up_to_the_full_size_block():
     lite, paper = build_model("lite"), build_model("paper")
     full_size_block = "residual_pyramid.blocks.6"
-    assert [n for n, _ in lite.named_modules() if n != "prior_logits"] == [
+    assert [n for n, _ in lite.named_modules() if n != "prior_logits" and not n.startswith("camera_refinement")] == [
         n for n, _ in paper.named_modules() if not n.startswith(full_size_block)
     ]
     assert set(PRESETS) == {"lite", "paper"}

@@ -108,6 +108,8 @@ PRESETS: dict[str, EdgeStereoConfig] = {
     # at 20 % of the network's time (finest_scale, a deviation described in model/edgestereo.py).
     # The 1/8, 1/4 and 1/2 blocks also see the features' matching cost at 9 shifts around the
     # upsampled estimate (local_cost_radius, a deviation described in model/edgestereo.py).
+    # Two residual scales at 1/4 and 1/2 of the camera read the camera's own pixels, which the
+    # network at half size never sees (camera_refinement, model/camera_refinement.py).
     "lite": EdgeStereoConfig(
         decoder=(64, 48, 32, 24, 32, 12),
         finest_scale=2,
@@ -115,6 +117,7 @@ PRESETS: dict[str, EdgeStereoConfig] = {
         inference_scale=0.5,
         local_cost_radius=4,
         local_cost_scales=(8, 4, 2),
+        camera_refinement=(8, 16, 16, 8),
     ),
 }
 

@@ -26,8 +26,9 @@ the full-size block (4 channels) improved Motorcycle EPE by 0.016 px at the defa
 0.003 px at full scale while taking a fifth of the network's time.
 
 Deviation (``camera_refinement``, on in the ``lite`` preset): two more residual scales at 1/4
-and 1/2 of the camera image, with their own features of it (model/camera_refinement.py). The
-network itself runs on the image shrunk by ``inference_scale``.
+and 1/2 of the camera image, with their own features of it (model/camera_refinement.py), run
+when the network itself runs on the image shrunk by ``inference_scale``; at 1.0 the network sees
+the camera's pixels itself and the refinement is skipped.
 
 Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
 holds cosine similarities. Without pretrained features, raw products of ReLU features track
@@ -63,7 +64,7 @@ SCALES = 7  # 1/64 .. 1/1
 class StereoOutput:
     """``disparity`` [B,1,H,W] >= 0 in input pixels; ``edge`` [B,1,H,W] in [0,1] or None.
 
-    With a camera refinement, ``disparity`` has the camera images' size and ``edge`` the network input's.
+    Refined on camera images, ``disparity`` has their size and ``edge`` the network input's.
 
     Training mode adds ``disparities`` (the per-scale maps from 1/64 to 1/``finest_scale``,
     coarsest first, each in its own pixel units, on the padded input's grid), ``edge_logits`` (five side maps then the fused
@@ -169,12 +170,12 @@ class EdgeStereo(nn.Module):
         self, left: torch.Tensor, right: torch.Tensor, camera_left: Optional[torch.Tensor] = None, camera_right: Optional[torch.Tensor] = None
     ) -> StereoOutput:
         """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W. ``camera_left``/``camera_right``:
-        the same views at the camera's size, read by the camera refinement (default: ``left``/``right``)."""
+        the same views at the camera's size, when ``left``/``right`` are them shrunk; the camera
+        refinement, if the network has one, runs on them (and only when they are given)."""
         if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:
             raise ValueError(f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and {tuple(right.shape)}")
-        if camera_left is None or camera_right is None:
-            camera_left, camera_right = left, right
-        elif camera_left.shape != camera_right.shape or camera_left.shape[:2] != left.shape[:2]:
+        refine = self.camera_refinement is not None and camera_left is not None and camera_right is not None
+        if refine and (camera_left.shape != camera_right.shape or camera_left.shape[:2] != left.shape[:2]):
             raise ValueError(f"expected two camera images [B, 3, H, W] of one shape, got {tuple(camera_left.shape)} and {tuple(camera_right.shape)}")
         padder = InputPadder(left.shape[-2], left.shape[-1])
         left, right = padder.pad((left - self.mean) / self.std, (right - self.mean) / self.std)
@@ -216,11 +217,10 @@ class EdgeStereo(nn.Module):
 
         edge = padder.unpad(edges.probability) if edges is not None else None
         refinements = None
-        if self.camera_refinement is None:
+        if not refine:
             disparity = padder.unpad(resize_disparity(disparities[-1], tuple(left.shape[-2:]))).clamp(min=0.0)
         else:
-            camera = ((camera_left - self.mean) / self.std, (camera_right - self.mean) / self.std)
-            refinements = self.camera_refinement(*camera, padder.unpad_coarse(disparities[-1]), edge)
+            refinements = self.camera_refinement(camera_left, camera_right, padder.unpad_coarse(disparities[-1]), edge)
             disparity = resize_disparity(refinements[-1], tuple(camera_left.shape[-2:])).clamp(min=0.0)
         if not self.training:
             return StereoOutput(disparity, edge)

@@ -14,13 +14,15 @@ def count_parameters(model: nn.Module) -> int:
 
 def gflops_by_op(model: nn.Module, height: int, width: int, inference_size: tuple[int, int] | None = None) -> dict[str, float]:
     """GFLOP of one inference on an ``height`` x ``width`` pair, per counted op ("convolution", "bmm", ...),
-    the network run at ``inference_size`` (default: the pair's) and a camera refinement at the pair's size."""
+    the network run at ``inference_size`` (default: the pair's) and, when that is smaller, a camera
+    refinement at the pair's size (as ``StereoPredictor`` runs them)."""
     was_training = model.training
     model.eval()
-    camera = torch.zeros(1, 3, height, width)
-    left = torch.zeros(1, 3, *(inference_size or (height, width)))
+    size = inference_size or (height, width)
+    camera = [torch.zeros(1, 3, height, width)] * 2 if tuple(size) != (height, width) else []
+    left = torch.zeros(1, 3, *size)
     with FlopCounterMode(display=False) as counter, torch.no_grad():
-        model(left, left, camera, camera) if model.config.camera_refinement else model(left, left)
+        model(left, left, *camera)
     model.train(was_training)
     return {str(op).split(".")[1]: flops / 1e9 for op, flops in counter.get_flop_counts()["Global"].items()}
 

@@ -97,6 +97,8 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
             "--phase 4 trains the camera refinement, and this network has none (camera_refinement = ()): "
             "start from a network that has one (--warm-start FILE --preset lite)"
         )
+    if phase == 4 and model.config.inference_scale >= 1.0:
+        raise ValueError(f"--phase 4 trains the camera refinement, which runs only below inference_scale 1.0; this network's is {model.config.inference_scale}")
     for name, param in model.named_parameters():
         in_backbone = name.startswith("backbone.")
         in_edge = name.startswith("edge_branch.")
