@@ -117,7 +117,7 @@ PRESETS: dict[str, EdgeStereoConfig] = {
         inference_scale=0.5,
         local_cost_radius=4,
         local_cost_scales=(8, 4, 2),
-        camera_refinement=(8, 16, 16, 8),
+        camera_refinement=(8, 16, 24, 8),
     ),
 }
 
