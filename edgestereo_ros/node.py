@@ -79,7 +79,7 @@ PARAMETERS: dict[str, Spec] = {
         "trace", "how torch runs the network: trace = a TorchScript graph per image size, traced on the first pair; eager = plain PyTorch",
         read_only=True, constraints=f"one of {', '.join(NODE_BACKENDS)}",
     ),
-    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
+    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default; below 1.0 a camera refinement, if the weights have one, reads the image at its own size", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(
         0.0, f"mark pixels whose disparity spans more than this many px in their {SPREAD_WINDOW}x{SPREAD_WINDOW} neighbourhood (depth discontinuities) "
