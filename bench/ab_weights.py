@@ -16,6 +16,7 @@ from pathlib import Path
 
 import torch
 
+from edgestereo_ros.allocator import retain_freed_memory
 from edgestereo_ros.backends import make_predictor
 from edgestereo_ros.benchmark import SGBM_BLOCK_SIZE, machine_info, machine_line, motorcycle_pair, parse_size, sgbm_disparities_for
 from edgestereo_ros.evaluation.sgbm import SGBM
@@ -58,6 +59,7 @@ def compare(files: list[Path], size: tuple[int, int], backends: list[str], round
 
 
 def main(argv: list[str]) -> int:
+    retain_freed_memory()  # as the node and the edgestereo CLI do
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("weights", nargs="+", type=Path, help="weights files (.safetensors); ratios are to the first")
     parser.add_argument("--size", type=parse_size, default=(640, 480), metavar="WxH", help="input size (default 640x480)")

@@ -9,6 +9,8 @@ import argparse
 import importlib
 import sys
 
+from .allocator import retain_freed_memory
+
 __all__ = ["main"]
 
 SUBCOMMANDS = {
@@ -37,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     selected = next((a for a in argv if not a.startswith("-")), None)
     args = build_parser(selected).parse_args(argv)
+    retain_freed_memory()
     return int(args.run(args) or 0)
 
 

@@ -34,6 +34,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
+from .allocator import retain_freed_memory
 from .backends import NODE_BACKENDS, load_predictor
 from .compressed import COMPRESSED_SUFFIX, check_compressed, decode_compressed
 from .conversions import (
@@ -80,6 +81,10 @@ PARAMETERS: dict[str, Spec] = {
         read_only=True, constraints=f"one of {', '.join(NODE_BACKENDS)}",
     ),
     "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default; below 1.0 a camera refinement, if the weights have one, reads the image at its own size", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
+    "camera_refinement": Spec(
+        True, "run the weights' camera refinement below inference_scale 1.0 (lite: two residual scales on the image's own grid; "
+        "Motorcycle EPE 1.86 instead of 2.28 px for about 1.5x the inference time); false = the network's estimate upsampled",
+    ),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(
         0.0, f"mark pixels whose disparity spans more than this many px in their {SPREAD_WINDOW}x{SPREAD_WINDOW} neighbourhood (depth discontinuities) "
@@ -164,6 +169,7 @@ class EdgeStereoNode(Node):
         self.predictor = load_predictor(
             p["backend"], p["weights"] or None, num_threads=p["num_threads"] or default_threads(), inference_scale=p["inference_scale"] or None,
         )
+        self.predictor.refines_on_camera_grid = p["camera_refinement"] and bool(self.predictor.model.config.camera_refinement)
         self.publish_edge = p["publish_edge"]
         self.max_disparity_spread = p["max_disparity_spread"]
         self.outputs_3d = {name: p[name] for name in ("publish_depth", "publish_points", "use_color", "avoid_point_cloud_padding")}
@@ -242,6 +248,8 @@ class EdgeStereoNode(Node):
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
         if "inference_scale" in values:
             self.predictor.inference_scale = values["inference_scale"] or self.predictor.model.config.inference_scale
+        if "camera_refinement" in values:
+            self.predictor.refines_on_camera_grid = values["camera_refinement"] and bool(self.predictor.model.config.camera_refinement)
         if {"approximate_sync", "approximate_sync_tolerance_seconds"} & set(values):
             with self._sync_lock:
                 self.sync.configure(
@@ -412,6 +420,7 @@ class ResilientExecutor(SingleThreadedExecutor):
 
 def main(args: Optional[list[str]] = None) -> int:
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    retain_freed_memory()
     rclpy.init(args=args)
     try:
         node = EdgeStereoNode()

@@ -137,3 +137,24 @@ def test_at_full_scale_the_refinement_is_skipped():
     assert count_gflops(refined, 96, 160) == count_gflops(base, 96, 160)
     with pytest.raises(ValueError, match="runs only below inference_scale 1.0"):
         set_trainable(tiny_model(inference_scale=1.0, **REFINED), 4, freeze_backbone=False)
+
+
+def test_the_node_can_switch_the_refinement_off_and_on(make_rig, tmp_path):
+    from rclpy.parameter import Parameter
+
+    base = with_random_outputs(tiny_model())
+    refined = with_random_outputs(tiny_model(**REFINED), seed=1)
+    refined.load_state_dict(base.state_dict(), strict=False)
+    weights = save_weights(refined, tmp_path / "refined.safetensors")
+    left, right, _ = scene(96, 160)
+    rig = make_rig(weights=weights, backend="eager", inference_scale=0.5, camera_refinement=False)
+    rig.send_pair(1_000_000_000, left, right)
+    assert rig.wait_for(lambda: len(rig.messages("disparity_image")) >= 1)
+    rig.node.set_parameters([Parameter("camera_refinement", value=True)])
+    rig.send_pair(2_000_000_000, left, right)
+    assert rig.wait_for(lambda: len(rig.messages("disparity_image")) >= 2)
+    maps = [np.frombuffer(m.data, np.float32).reshape(m.height, m.width) for m in rig.messages("disparity_image")[:2]]
+    rig.close()
+    np.testing.assert_allclose(maps[0], StereoPredictor(base, inference_scale=0.5).predict(left, right)[0], atol=1e-4)
+    np.testing.assert_allclose(maps[1], StereoPredictor(refined, inference_scale=0.5).predict(left, right)[0], atol=1e-4)
+    assert np.abs(maps[1] - maps[0]).max() > 1e-2

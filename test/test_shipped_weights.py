@@ -1,12 +1,12 @@
 """The weights shipped in the package: they load by default and they see depth in a real pair.
 
 Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on).
-At the default inference scale (0.5) two bars: a baseline computed from the pair itself, the
-best constant disparity (the median of the ground truth), and the model the shipped one
-replaced (stage J: EPE 2.356 px, bad-3 16.04 %), so that a retrained default can only ship if
-it is no worse. The project's target (EPE <= 2.0 px, bad-3 <= 12 %) is asserted at
-inference_scale 1.0, where it is met; at the default scale it is not reached yet.
-docs/MODEL.md records the full numbers beside StereoSGBM.
+At the default inference scale (0.5): a baseline computed from the pair itself, the best
+constant disparity (the median of the ground truth), the model the shipped one replaced
+(stage K: EPE 2.275 px, bad-3 15.70 %), so that a retrained default can only ship if it is no
+worse, and the project's target (EPE <= 2.0 px, bad-3 <= 12 %), met since stage M's camera
+refinement. The target is also asserted at inference_scale 1.0, where the network runs on the
+camera's pixels itself. docs/MODEL.md records the full numbers beside StereoSGBM.
 """
 import numpy as np
 import pytest
@@ -56,7 +56,14 @@ def test_shipped_model_beats_the_best_constant_on_motorcycle(motorcycle_result):
 def test_shipped_model_is_no_worse_than_the_one_it_replaced(motorcycle_result):
     _, gt, disp, _ = motorcycle_result
     model = disparity_metrics(disp, gt)
-    assert model.epe <= 2.356 and model.bad3 <= 16.04, model
+    assert model.epe <= 2.275 and model.bad3 <= 15.70, model
+
+
+def test_shipped_weights_meet_the_required_accuracy_at_the_default_scale(motorcycle_result):
+    predictor, gt, disp, _ = motorcycle_result
+    assert predictor.inference_scale == 0.5 and predictor.refines_on_camera_grid
+    model = disparity_metrics(disp, gt)
+    assert model.epe <= 2.0 and model.bad3 <= 12.0, model
 
 
 def test_shipped_weights_meet_the_required_accuracy_at_full_resolution():
