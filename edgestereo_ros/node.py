@@ -169,7 +169,7 @@ class EdgeStereoNode(Node):
         self.predictor = load_predictor(
             p["backend"], p["weights"] or None, num_threads=p["num_threads"] or default_threads(), inference_scale=p["inference_scale"] or None,
         )
-        self.predictor.refines_on_camera_grid = p["camera_refinement"] and bool(self.predictor.model.config.camera_refinement)
+        self.predictor.refines_on_camera_grid = p["camera_refinement"]
         self.publish_edge = p["publish_edge"]
         self.max_disparity_spread = p["max_disparity_spread"]
         self.outputs_3d = {name: p[name] for name in ("publish_depth", "publish_points", "use_color", "avoid_point_cloud_padding")}
@@ -249,7 +249,7 @@ class EdgeStereoNode(Node):
         if "inference_scale" in values:
             self.predictor.inference_scale = values["inference_scale"] or self.predictor.model.config.inference_scale
         if "camera_refinement" in values:
-            self.predictor.refines_on_camera_grid = values["camera_refinement"] and bool(self.predictor.model.config.camera_refinement)
+            self.predictor.refines_on_camera_grid = values["camera_refinement"]
         if {"approximate_sync", "approximate_sync_tolerance_seconds"} & set(values):
             with self._sync_lock:
                 self.sync.configure(

@@ -10,7 +10,7 @@ import torch.nn.functional as F
 
 from .weights import WeightsError, load_weights
 
-__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor", "resize_image"]
+__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor", "resize_image", "scaled_size"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
 
@@ -49,6 +49,11 @@ def image_to_tensor(image: np.ndarray) -> torch.Tensor:
     return _unit_float(_image_tensor(image))
 
 
+def scaled_size(height: int, width: int, scale: float) -> tuple[int, int]:
+    """The (height, width) a network runs at for an input of ``height`` x ``width`` shrunk by ``scale``."""
+    return max(1, round(height * scale)), max(1, round(width * scale))
+
+
 def resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     """Antialiased bilinear resize of a [1, 3, H, W] uint8 or float image.
 
@@ -71,7 +76,7 @@ class StereoPredictor:
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
         self.source = source
-        self.refines_on_camera_grid = bool(model.config.camera_refinement)
+        self._refines = bool(model.config.camera_refinement)
 
     @classmethod
     def from_pretrained(cls, path: Optional[str | Path] = None, num_threads: Optional[int] = None, inference_scale: Optional[float] = None) -> "StereoPredictor":
@@ -90,9 +95,18 @@ class StereoPredictor:
     def name(self) -> str:
         return f"{self.model.config.preset}{'' if self.model.config.edge else ' (CP-RPN)'}"
 
+    @property
+    def refines_on_camera_grid(self) -> bool:
+        """Whether the camera refinement runs below ``inference_scale`` 1.0 (never for weights without one)."""
+        return self._refines
+
+    @refines_on_camera_grid.setter
+    def refines_on_camera_grid(self, value: bool) -> None:
+        self._refines = bool(value) and bool(self.model.config.camera_refinement)
+
     def inference_size(self, height: int, width: int) -> tuple[int, int]:
         """The (height, width) the network runs at for an input of ``height`` x ``width``."""
-        return max(1, round(height * self.inference_scale)), max(1, round(width * self.inference_scale))
+        return scaled_size(height, width, self.inference_scale)
 
     @torch.inference_mode()
     def predict_tensors(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
@@ -101,12 +115,10 @@ class StereoPredictor:
             raise ValueError(f"left and right images differ in size: {tuple(left.shape[-2:])} vs {tuple(right.shape[-2:])}")
         h, w = left.shape[-2:]
         size = self.inference_size(h, w)
-        if size == (h, w):
-            out = self.model(*(_network_input(image) for image in (left, right)))
-        elif self.refines_on_camera_grid:
-            out = self.model(*(_network_input(resize_image(image, size)) for image in (left, right)), *(_network_input(image) for image in (left, right)))
-        else:
-            out = self.model(*(_network_input(resize_image(image, size)) for image in (left, right)))
+        inputs = [left, right]
+        if size != (h, w):
+            inputs = [resize_image(image, size) for image in inputs] + (inputs if self._refines else [])
+        out = self.model(*(_network_input(image) for image in inputs))
         disp, edge = out.disparity, out.edge
         if disp.shape[-2:] != (h, w):
             disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (w / disp.shape[-1])

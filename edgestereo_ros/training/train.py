@@ -28,7 +28,7 @@ from ..model.backbone import TORCHVISION_VGG16_LAYERS
 from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
 from ..model.layers import resize_disparity
 from ..model.padding import InputPadder
-from ..model.predictor import resize_image
+from ..model.predictor import resize_image, scaled_size
 from ..data.synthetic import HELD_OUT_SEED
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from .data import synthetic_pairs, training_pairs
@@ -123,7 +123,7 @@ def forward_at_scale(model: torch.nn.Module, left: torch.Tensor, right: torch.Te
     """The network on the pair shrunk by ``scale`` (as ``StereoPredictor`` runs it), its camera
     refinement on the pair itself."""
     h, w = left.shape[-2:]
-    size = (max(1, round(h * scale)), max(1, round(w * scale)))
+    size = scaled_size(h, w, scale)
     if size == (h, w):
         return model(left, right)
     return model(resize_image(left, size), resize_image(right, size), left, right)
