@@ -11,6 +11,7 @@ from safetensors.torch import load_file, save_file
 from edgestereo_ros.model import PRESETS, StereoPredictor, WeightsError, build_model, count_gflops, count_parameters, load_weights, save_weights
 from edgestereo_ros.model import predictor as predictor_module
 from edgestereo_ros.model.correlation import local_correlation
+from edgestereo_ros.model.edgestereo import IMAGE_MEAN, IMAGE_STD
 from edgestereo_ros.model.weights import CONFIG_KEY
 
 from model_fixtures import FULL_SIZE, tiny_model
@@ -231,7 +232,8 @@ def test_the_half_scale_cost_is_the_local_correlation_of_conv2_2_around_the_esti
     left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
     with torch.no_grad():
         model(left, right)
-        conv2_2 = model.backbone(torch.cat(((left - model.mean) / model.std, (right - model.mean) / model.std))).conv2_2
+        mean, std = torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1), torch.tensor(IMAGE_STD).view(1, 3, 1, 1)
+        conv2_2 = model.backbone(torch.cat(((left - mean) / std, (right - mean) / std))).conv2_2
     unit = torch.nn.functional.normalize(conv2_2, dim=1) * conv2_2.shape[1] ** 0.5
     disp_up = seen["x"][:, -16:-15]  # u(d_{s+1}), then warped I_R (3), error (3), the cost (9)
     assert disp_up.std() > 0.1

@@ -78,6 +78,32 @@ def test_local_correlation_interpolates_between_whole_pixel_estimates():
     torch.testing.assert_close(at(5.25), 0.75 * at(5.0) + 0.25 * at(6.0))  # bilinear in the right features
 
 
+def naive_local_correlation(fl, fr, disp, radius):
+    """The formula of ``local_correlation`` pixel by pixel: right features sampled linearly at
+    x - disp - (k - r), each whole-pixel neighbour outside the row counting as zero."""
+    b, c, h, w = fl.shape
+    out = torch.zeros(b, 2 * radius + 1, h, w, dtype=fl.dtype)
+    pixel = lambda i, y, x: fr[i, :, y, x] if 0 <= x < w else torch.zeros(c, dtype=fl.dtype)
+    for i in range(b):
+        for y in range(h):
+            for x in range(w):
+                for k in range(2 * radius + 1):
+                    pos = x - float(disp[i, 0, y, x]) - (k - radius)
+                    x0 = int(torch.floor(torch.tensor(pos)))
+                    t = pos - x0
+                    sampled = (1 - t) * pixel(i, y, x0) + t * pixel(i, y, x0 + 1)
+                    out[i, k, y, x] = (fl[i, :, y, x] * sampled).mean()
+    return out
+
+
+def test_local_correlation_matches_the_formula_across_both_image_borders():
+    torch.manual_seed(6)
+    fl, fr = torch.randn(2, 4, 3, 13, dtype=torch.float64), torch.randn(2, 4, 3, 13, dtype=torch.float64)
+    disp = torch.rand(2, 1, 3, 13, dtype=torch.float64) * 20.0 - 4.0  # reaches past the left edge and, negative, past the right
+    disp[0, 0, 0, :4] = torch.tensor([0.0, 3.0, 12.5, 40.0])  # whole pixels, and an estimate far outside
+    torch.testing.assert_close(local_correlation(fl, fr, disp, 2), naive_local_correlation(fl, fr, disp, 2))
+
+
 def test_local_correlation_gradcheck_in_features_and_estimate():
     torch.manual_seed(5)
     fl = torch.randn(1, 3, 2, 9, dtype=torch.float64, requires_grad=True)

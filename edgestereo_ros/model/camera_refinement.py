@@ -39,6 +39,7 @@ class CameraRefinement(nn.Module):
         super().__init__()
         half, quarter, block_quarter, block_half = widths
         self.radii = radii
+        self.register_buffer("grey_shift", torch.tensor(-GREY_MEAN / GREY_STD), persistent=False)  # (x - mean) / std = shift + x / std
         self.features_half = conv_relu(3, half, stride=2)
         self.features_quarter = nn.Sequential(conv_relu(half, quarter, stride=2), conv_relu(quarter, quarter))
         self.block_quarter = EstimationBlock(quarter + 2 * radii[0] + 1 + 1 + int(edge), block_quarter, depth=2)
@@ -54,7 +55,7 @@ class CameraRefinement(nn.Module):
     def forward(self, left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, edge: Optional[torch.Tensor]) -> list[torch.Tensor]:
         """Camera images [B, 3, H, W] in [0, 1], the network's estimate (any grid, its own pixel
         units) and edge probability (any grid, or None) -> [d_4, d_2], each in its own units."""
-        half = [self.features_half((view - GREY_MEAN) / GREY_STD) for view in (left, right)]
+        half = [self.features_half(torch.add(self.grey_shift, view, alpha=1.0 / GREY_STD)) for view in (left, right)]
         quarter = [self.features_quarter(view) for view in half]
         d_4 = self._scale(self.block_quarter, self.radii[0], *quarter, disparity, [edge] if edge is not None else [])
         return [d_4, self._scale(self.block_half, self.radii[1], *half, d_4, [])]

@@ -71,6 +71,8 @@ def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: t
     the image (as in ``correlation_1d``). The 2r + 2 whole-pixel costs around floor(disp) are
     gathered once and each output blends two neighbours by the fractional part, which equals
     sampling the features (the cost is linear in them) at a fraction of grid_sample's time.
+    Each row is padded with one zero pixel on either side and every shift outside the image
+    reads one of them, so no mask is needed.
     Shapes: [B, C, H, W] x2 and disparity [B, 1, H, W] -> [B, 2r + 1, H, W].
     """
     b, c, h, w = feat_left.shape
@@ -78,12 +80,11 @@ def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: t
     frac = disp - whole
     shifts = torch.arange(-radius, radius + 2, dtype=disp.dtype, device=disp.device)
     xs = torch.arange(w, dtype=disp.dtype, device=disp.device).view(1, 1, w, 1)
-    x_src = xs - whole.view(b, h, w, 1) - shifts  # [B, H, W, 2r+2], whole pixels
-    inside = (x_src >= 0) & (x_src <= w - 1)
-    rows = torch.arange(b * h, device=disp.device).view(b, h, 1, 1) * w
-    index = (rows + x_src.clamp(0, w - 1).long()).view(-1)
-    right = feat_right.permute(0, 2, 3, 1).reshape(b * h * w, c)  # pixel-major: each gather copies C values
+    x_src = (xs - whole.view(b, h, w, 1) - shifts).clamp_(-1, w)  # [B, H, W, 2r+2], -1 and w: the zero pixels
+    rows = torch.arange(b * h, device=disp.device).view(b, h, 1, 1) * (w + 2) + 1
+    index = (rows + x_src.long()).view(-1)
+    right = F.pad(feat_right, (1, 1)).permute(0, 2, 3, 1).reshape(b * h * (w + 2), c)  # pixel-major: each gather copies C values
     gathered = right.index_select(0, index).view(b * h * w, 2 * radius + 2, c)
     left = feat_left.permute(0, 2, 3, 1).reshape(b * h * w, c, 1)
-    costs = (torch.bmm(gathered, left).view(b, h, w, -1) / c * inside).permute(0, 3, 1, 2)  # [B, 2r+2, H, W]
-    return (1.0 - frac) * costs[:, :-1] + frac * costs[:, 1:]
+    costs = torch.bmm(gathered, left).view(b, h, w, -1).permute(0, 3, 1, 2)  # [B, 2r+2, H, W]
+    return torch.lerp(costs[:, :-1], costs[:, 1:], frac) / c

@@ -122,8 +122,9 @@ class EdgeStereo(nn.Module):
         if config.leaky_relu_slope > 0:
             _use_leaky_relu(self, config.leaky_relu_slope)
         self._init_weights()
-        self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1), persistent=False)
+        std = torch.tensor(IMAGE_STD).view(1, 3, 1, 1)
+        self.register_buffer("scale", 1.0 / std, persistent=False)  # (x - mean) / std = x * scale + shift, one pass
+        self.register_buffer("shift", -torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1) / std, persistent=False)
 
     def _init_weights(self) -> None:
         """He initialisation for the ReLU convolutions (no pretrained backbone exists here); the
@@ -146,7 +147,11 @@ class EdgeStereo(nn.Module):
         """HED_beta alone on [B, 3, H, W] RGB in [0, 1] (training phase 1); H, W multiples of 64."""
         if self.edge_branch is None:
             raise ValueError("this network is CP-RPN (edge=False): it has no edge branch")
-        return self.edge_branch(self.backbone((left - self.mean) / self.std))
+        return self.edge_branch(self.backbone(self._normalize(left)))
+
+    def _normalize(self, image: torch.Tensor) -> torch.Tensor:
+        """ImageNet normalisation, (x - mean) / std, as VGG-16 expects."""
+        return torch.addcmul(self.shift, image, self.scale)
 
     def _local_cost(self, unit: torch.Tensor, conv2_2: torch.Tensor, b: int):
         """``matching(i, disp)`` for the residual pyramid: the local correlation of unit features
@@ -178,10 +183,11 @@ class EdgeStereo(nn.Module):
         if refine and (camera_left.shape != camera_right.shape or camera_left.shape[:2] != left.shape[:2]):
             raise ValueError(f"expected two camera images [B, 3, H, W] of one shape, got {tuple(camera_left.shape)} and {tuple(camera_right.shape)}")
         padder = InputPadder(left.shape[-2], left.shape[-1])
-        left, right = padder.pad((left - self.mean) / self.std, (right - self.mean) / self.std)
         b = left.shape[0]
+        (pair,) = padder.pad(self._normalize(torch.cat((left, right), dim=0)))  # siamese: both views in one batch
+        left, right = pair[:b], pair[b:]
 
-        feats = self.backbone(torch.cat((left, right), dim=0))  # siamese: both views in one batch
+        feats = self.backbone(pair)
         feats_left = type(feats)(*(f[:b] for f in feats))
         unit = unit_features(feats.conv3_3)
         cost = correlation_1d(unit[:b], unit[b:], self.config.max_displacement)  # F_c [B, 41, H/4, W/4]

@@ -35,8 +35,8 @@ def _image_tensor(image: np.ndarray) -> torch.Tensor:
 
 
 def _unit_float(tensor: torch.Tensor) -> torch.Tensor:
-    """uint8 -> float32 in [0, 1]; float tensors pass through."""
-    return tensor.float().div_(255.0) if tensor.dtype == torch.uint8 else tensor
+    """uint8 -> float32 in [0, 1] (one pass: the division promotes); float tensors pass through."""
+    return tensor.div(255.0) if tensor.dtype == torch.uint8 else tensor
 
 
 def _network_input(tensor: torch.Tensor) -> torch.Tensor:
