@@ -78,6 +78,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--e2e-size", type=parse_size, default=(640, 480), metavar="WxH", help="--e2e: rgb8 input size (default 640x480)")
     parser.add_argument("--e2e-backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"--e2e: the node's backend parameter (default {NODE_BACKENDS[0]})")
     parser.add_argument("--e2e-scale", type=float, default=0.0, metavar="S", help="--e2e: the node's inference_scale (default 0.0 = the weights' own)")
+    parser.add_argument("--e2e-no-refinement", action="store_true",
+                        help="--e2e: the node runs with camera_refinement false (the network's estimate upsampled: faster, less accurate)")
     parser.add_argument("--input-qos", choices=("reliable", "sensor_data"), default="reliable", help="--e2e: QoS of the fed topics (default reliable)")
     parser.add_argument("--e2e-transport", choices=("raw", "compressed"), default="raw",
                         help="--e2e: raw rgb8 Images, or CompressedImage jpeg (quality 95, compressed_image_transport's default) on "
@@ -588,7 +590,8 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         command = [sys.executable, "-m", "edgestereo_ros.benchmark", "node", str(records_path),
                    "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}",
                    "-p", f"backend:={args.e2e_backend}", "-p", f"inference_scale:={float(args.e2e_scale)}"]
-        command += ["-p", f"image_transport:={args.e2e_transport}", "-p", f"rectify:={str(args.e2e_rectify).lower()}"]
+        command += ["-p", f"image_transport:={args.e2e_transport}", "-p", f"rectify:={str(args.e2e_rectify).lower()}",
+                    "-p", f"camera_refinement:={str(not args.e2e_no_refinement).lower()}"]
         if args.e2e_points:
             command += ["-p", "publish_points:=true", "-p", "max_disparity_spread:=2.0",
                         "-p", f"avoid_point_cloud_padding:={str(args.e2e_points == 'packed').lower()}"]
@@ -629,6 +632,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
             "size": list(args.e2e_size), "encoding": "rgb8" if args.e2e_transport == "raw" else f"jpeg (quality {JPEG_QUALITY})", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
             "weights": label, "random_init": label == RANDOM_INIT, "threads": args.threads, "input_qos": args.input_qos,
             "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None, "points2": args.e2e_points, "rectify": args.e2e_rectify,
+            "camera_refinement": not args.e2e_no_refinement,
             "ros_domain_id": domain, "fastdds_profile": profile.name, "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
         },
         "pairs_sent": len(sent), "outputs": len(outputs), "not_published": len(sent) - len(outputs),
@@ -668,7 +672,8 @@ def e2e_markdown(report: dict) -> str:
         f"Input: Motorcycle resized to {config['size'][0]}x{config['size'][1]} {config['encoding']}, left/right "
         f"{'image_raw (rectified by the node)' if config.get('rectify') else 'image_rect'} and camera_info "
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
-        f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}; "
+        f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}"
+        f"{'' if config.get('camera_refinement', True) else ', camera refinement off'}; "
         f"{config['threads']} threads; Fast DDS profile {config['fastdds_profile']}"
         f"{points}.", "",
         "| measure | value | target (issue 5) |", "|---|---:|---|",

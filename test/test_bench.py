@@ -12,7 +12,7 @@ from edgestereo_ros.backends import BACKENDS, make_predictor
 from edgestereo_ros.cli import main
 from edgestereo_ros.model import build_model, save_weights
 
-from model_fixtures import FULL_SIZE, TINY
+from model_fixtures import FULL_SIZE, REFINED, TINY
 
 torch.set_num_threads(1)
 QUICK = ["--threads", "1", "--warmup", "1", "--repeats", "1", "--matmul-size", "64"]
@@ -22,6 +22,12 @@ QUICK = ["--threads", "1", "--warmup", "1", "--repeats", "1", "--matmul-size", "
 def tiny_weights(tmp_path_factory):
     torch.manual_seed(0)
     return save_weights(build_model("lite", **TINY), tmp_path_factory.mktemp("bench") / "tiny.safetensors")
+
+
+@pytest.fixture(scope="module")
+def refined_weights(tmp_path_factory):
+    torch.manual_seed(0)
+    return save_weights(build_model("lite", **{**TINY, **REFINED}), tmp_path_factory.mktemp("bench") / "refined.safetensors")
 
 
 def test_predictor_bench_writes_markdown_and_json(tiny_weights, tmp_path, capsys):
@@ -107,6 +113,18 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
     assert {"receive_ms_mean", "publish_ms_mean", "inference_ms", "overhead_share"} <= set(report["node_timing"])
     markdown = (out / "e2e.md").read_text()
     assert "| output rate Hz |" in markdown and "| node overhead / inference |" in markdown
+    assert report["config"]["camera_refinement"] is True and report["diagnostics"]["camera refinement"] == "not in the weights"
+
+
+@pytest.mark.parametrize("off", [False, True])
+def test_e2e_bench_switches_the_nodes_camera_refinement(refined_weights, tmp_path, off):
+    out = tmp_path / "e2e"
+    assert main(["bench", "--e2e", "--out", str(out), "--weights", str(refined_weights), "--threads", "1", "--duration", "1.5",
+                 "--e2e-warmup", "0.5", "--e2e-size", "96x64", *(["--e2e-no-refinement"] if off else [])]) == 0
+    report = json.loads((out / "e2e.json").read_text())
+    assert report["outputs"] > 0 and report["config"]["camera_refinement"] is not off
+    assert report["diagnostics"]["camera refinement"] == ("off (camera_refinement false)" if off else "on")
+    assert ("camera refinement off" in (out / "e2e.md").read_text()) is off
 
 
 def test_ab_weights_script_alternates_the_files_and_reports_ratios(tiny_weights, tmp_path):
