@@ -97,6 +97,48 @@ def test_phase_4_trains_the_refinement_alone_and_lowers_its_loss():
     assert all(torch.equal(p, frozen[n]) for n, p in model.named_parameters() if n in frozen)
 
 
+def test_phase_5_trains_every_layer_with_the_refinement_in_the_loop():
+    torch.manual_seed(0)
+    model = with_random_outputs(tiny_model(**REFINED)).train()
+    params = set_trainable(model, 5, freeze_backbone=False)
+    assert len(params) == len(list(model.parameters()))
+    before = {n: p.detach().clone() for n, p in model.named_parameters()}
+    optimizer = torch.optim.Adam(params, lr=1e-3)
+    data = synthetic_pairs(5, (128, 256))
+    batch = {k: torch.stack([data[i][k] for i in range(2)]) for k in ("left", "right", "disparity", "edge")}
+    losses = []
+    for _ in range(25):
+        loss, pred = phase_loss(model, model, batch, 5, smoothness_weight=0.0, edge_weight=0.5)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert pred.shape[-2:] == (128, 256)
+    assert sum(losses[-3:]) / 3 < 0.9 * sum(losses[:3]) / 3
+    moved = {n.split(".")[0] for n, p in model.named_parameters() if not torch.equal(p, before[n])}
+    assert {"backbone", "edge_branch", "residual_pyramid", "camera_refinement"} <= moved
+
+
+def test_phase_5_supervises_the_network_and_the_refinement_at_the_camera_size():
+    model = with_random_outputs(tiny_model(**REFINED)).train()
+    data = synthetic_pairs(6, (128, 256))
+    batch = {k: data[0][k][None] for k in ("left", "right", "disparity", "edge")}
+    out = train_module.forward_at_scale(model, batch["left"], batch["right"], model.config.inference_scale)
+    expected = train_module.network_loss(out, batch, 0.0, 0.5) + train_module.refinement_loss(out.refinements, batch["disparity"])
+    loss, _ = phase_loss(model, model, batch, 5, smoothness_weight=0.0, edge_weight=0.5)
+    torch.testing.assert_close(loss, expected)
+    assert out.disparities[-1].shape[-2:] == (32, 64) and out.edge_logits[0].shape[-2:] == (64, 128)  # the network at half the crop
+
+
+def test_phase_5_refuses_a_crop_the_shrunk_network_input_would_pad(tmp_path):
+    init = save_weights(tiny_model(**REFINED), tmp_path / "init.safetensors")
+    parser = argparse.ArgumentParser()
+    train_module.add_arguments(parser)
+    args = parser.parse_args(["--phase", "5", "--init", str(init), "--out", str(tmp_path / "run"), "--crop", "64", "128"])
+    with pytest.raises(ValueError, match="--phase 5 --crop 64 128: the crop shrunk by the network's inference_scale"):
+        train_module.train_phase(args)
+
+
 def test_phases_1_to_3_leave_the_refinement_frozen():
     model = tiny_model(**REFINED)
     for phase in (1, 2, 3):
@@ -104,9 +146,10 @@ def test_phases_1_to_3_leave_the_refinement_frozen():
         assert not any(p.requires_grad for n, p in model.named_parameters() if n.startswith("camera_refinement."))
 
 
-def test_phase_4_needs_a_network_with_a_refinement():
-    with pytest.raises(ValueError, match="--phase 4 trains the camera refinement.*--warm-start"):
-        set_trainable(tiny_model(), 4, freeze_backbone=False)
+@pytest.mark.parametrize("phase", [4, 5])
+def test_phases_4_and_5_need_a_network_with_a_refinement(phase):
+    with pytest.raises(ValueError, match=f"--phase {phase} trains the camera refinement.*--warm-start"):
+        set_trainable(tiny_model(), phase, freeze_backbone=False)
 
 
 def test_phase_4_from_the_command_line_writes_weights_and_a_held_out_score(tmp_path):

@@ -1,6 +1,7 @@
 """Per-preset training recipes (paper Sec. 4.4 for ``paper``; CPU-sized for ``lite``).
 
-Phase 4 (no counterpart in the paper) trains the camera refinement alone, the rest frozen."""
+Phase 4 (no counterpart in the paper) trains the camera refinement alone, the rest frozen;
+phase 5 (neither) every layer with the refinement in the loop."""
 from __future__ import annotations
 
 import math
@@ -30,12 +31,14 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
         2: PhaseRecipe(400_000, 2, 1e-4, "steps", (), 1.0, smoothness_weight=0.1),
         3: PhaseRecipe(600_000, 2, 1e-4, "steps", (300_000, 500_000), 0.5),
         4: PhaseRecipe(100_000, 2, 1e-4, "steps", (50_000, 80_000), 0.5),
+        5: PhaseRecipe(100_000, 2, 1e-5, "steps", (50_000, 80_000), 0.5),
     },
     "lite": {
         1: PhaseRecipe(100, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
         2: PhaseRecipe(3_000, 4, 1e-3, "cosine", warmup=100, decay_start=0.7, final_lr_fraction=0.2, smoothness_weight=0.1),
         3: PhaseRecipe(7_250, 4, 5e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1, edge_weight=0.5),
         4: PhaseRecipe(8_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.7, final_lr_fraction=0.01),
+        5: PhaseRecipe(4_000, 4, 2e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.05, edge_weight=0.5),
     },
 }
 

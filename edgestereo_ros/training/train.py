@@ -10,6 +10,11 @@ Phase 4 (a deviation, see model/camera_refinement.py) trains the camera refineme
 every other layer frozen, on camera-size crops: the network runs on them shrunk by the preset's
 ``inference_scale``, as the predictor runs it, and the refinement's two estimates are supervised
 with L1 at the camera's size.
+
+Phase 5 (a deviation as well) trains every layer together on such crops: the network's
+per-scale estimates (upsampled to the crop), its cost prior and the refinement's two estimates
+are all supervised at the camera's size, so the network learns what the refinement needs; the
+edge loss is kept beside them as in phase 3.
 """
 from __future__ import annotations
 
@@ -20,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
@@ -35,13 +41,15 @@ from .data import synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
 from .schedules import RECIPES, learning_rate
 
-__all__ = ["add_arguments", "run", "train_phase", "phase_loss", "forward_at_scale", "refinement_loss", "load_vgg16_backbone", "warm_start", "COST_PRIOR_WEIGHT"]
+__all__ = ["add_arguments", "run", "train_phase", "phase_loss", "network_loss", "forward_at_scale", "refinement_loss", "load_vgg16_backbone", "warm_start", "COST_PRIOR_WEIGHT"]
 
+CAMERA_PHASES = (4, 5)  # phases on camera-size crops, the network on them shrunk by inference_scale
 COST_PRIOR_WEIGHT = 0.5  # L1 weight of the soft-argmin cost prior (deviation, see model/edgestereo.py)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--phase", type=int, choices=(1, 2, 3, 4), required=True, help="1-3: Sec. 3.5; 4: the camera refinement alone")
+    parser.add_argument("--phase", type=int, choices=(1, 2, 3, 4, 5), required=True,
+                        help="1-3: Sec. 3.5; 4: the camera refinement alone; 5: every layer, the refinement in the loop")
     parser.add_argument("--preset", default="lite", choices=sorted(RECIPES))
     parser.add_argument("--no-edge", action="store_true", help="train CP-RPN (no edge branch; phases 2-3 only)")
     parser.add_argument("--context-pyramid", default="P-2_4_8_16")
@@ -91,14 +99,14 @@ def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
 
 def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[torch.nn.Parameter]:
     """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all but
-    the camera refinement; phase 4: the camera refinement alone."""
-    if phase == 4 and model.camera_refinement is None:
+    the camera refinement; phase 4: the camera refinement alone; phase 5: all."""
+    if phase in CAMERA_PHASES and model.camera_refinement is None:
         raise ValueError(
-            "--phase 4 trains the camera refinement, and this network has none (camera_refinement = ()): "
+            f"--phase {phase} trains the camera refinement, and this network has none (camera_refinement = ()): "
             "start from a network that has one (--warm-start FILE --preset lite)"
         )
-    if phase == 4 and model.config.inference_scale >= 1.0:
-        raise ValueError(f"--phase 4 trains the camera refinement, which runs only below inference_scale 1.0; this network's is {model.config.inference_scale}")
+    if phase in CAMERA_PHASES and model.config.inference_scale >= 1.0:
+        raise ValueError(f"--phase {phase} trains the camera refinement, which runs only below inference_scale 1.0; this network's is {model.config.inference_scale}")
     for name, param in model.named_parameters():
         in_backbone = name.startswith("backbone.")
         in_edge = name.startswith("edge_branch.")
@@ -107,7 +115,7 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
             param.requires_grad = in_refinement
             continue
         if in_refinement:
-            param.requires_grad = False
+            param.requires_grad = phase == 5
         elif phase == 1:
             param.requires_grad = in_backbone or in_edge
         elif phase == 2:
@@ -130,7 +138,7 @@ def forward_at_scale(model: torch.nn.Module, left: torch.Tensor, right: torch.Te
 
 
 def refinement_loss(refinements: list[torch.Tensor], gt: torch.Tensor) -> torch.Tensor:
-    """Phase 4: L1 of each camera-refinement estimate upsampled to the ground truth's size."""
+    """Phases 4 and 5: L1 of each camera-refinement estimate upsampled to the ground truth's size."""
     mask = valid_mask(gt)
     return sum(masked_l1(resize_disparity(d, tuple(gt.shape[-2:])), gt, mask) for d in refinements)
 
@@ -140,7 +148,7 @@ def phase_loss(
 ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Loss of one batch and the full-size disparity prediction (None in phase 1).
 
-    ``edge_weight`` (phase 3 only) keeps the class-balanced edge loss beside L1, a deviation
+    ``edge_weight`` (phases 3 and 5) keeps the class-balanced edge loss beside L1, a deviation
     from Sec. 3.5 that keeps the published edge map sharp while the shared layers move."""
     if phase == 1:
         label = batch["edge"]
@@ -149,16 +157,29 @@ def phase_loss(
     if phase == 4:
         out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
         return refinement_loss(out.refinements, batch["disparity"]), out.disparity
+    if phase == 5:
+        out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
+        loss = network_loss(out, batch, smoothness_weight=0.0, edge_weight=edge_weight)
+        return loss + refinement_loss(out.refinements, batch["disparity"]), out.disparity
     out = model(batch["left"], batch["right"])
+    return network_loss(out, batch, smoothness_weight if phase == 2 else 0.0, edge_weight if phase == 3 else 0.0, detach_edge=phase == 2), out.disparity
+
+
+def network_loss(out, batch: dict, smoothness_weight: float, edge_weight: float, detach_edge: bool = False) -> torch.Tensor:
+    """Deep supervision of the network's per-scale estimates (each upsampled to the ground
+    truth's size), the cost prior's L1 and, with ``edge_weight``, the edge loss on the label
+    max-pooled to the edge maps' size (so thin edges survive a shrunk network input)."""
     gt = batch["disparity"]
-    edge = out.edge.detach() if (phase == 2 and out.edge is not None) else None
-    loss = deep_supervision(out.disparities, gt, edge=edge, smoothness_weight=smoothness_weight if phase == 2 else 0.0)
+    edge = out.edge.detach() if (detach_edge and out.edge is not None) else None
+    loss = deep_supervision(out.disparities, gt, edge=edge, smoothness_weight=smoothness_weight)
     if out.cost_prior is not None:
         prior = resize_disparity(out.cost_prior, InputPadder(*gt.shape[-2:]).padded_size)[..., : gt.shape[-2], : gt.shape[-1]]
         loss = loss + COST_PRIOR_WEIGHT * masked_l1(prior, gt)
-    if phase == 3 and edge_weight > 0 and out.edge_logits is not None and "edge" in batch:
-        loss = loss + edge_weight * edge_supervision(out.edge_logits, batch["edge"])
-    return loss, out.disparity
+    if edge_weight > 0 and out.edge_logits is not None and "edge" in batch:
+        label = batch["edge"]
+        size = tuple(out.edge_logits[0].shape[-2:])
+        loss = loss + edge_weight * edge_supervision(out.edge_logits, label if tuple(label.shape[-2:]) == size else F.adaptive_max_pool2d(label, size))
+    return loss
 
 
 LOG_COLUMNS = ["step", "phase", "loss", "train_epe", "lr", "sec_per_it", "eval_epe"]
@@ -262,6 +283,9 @@ def train_phase(args) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
 
     net = _initial_model(args, ctx)
+    if args.phase == 5 and any(c % 64 for c in scaled_size(*args.crop, net.config.inference_scale)):
+        raise ValueError(f"--phase 5 --crop {args.crop[0]} {args.crop[1]}: the crop shrunk by the network's inference_scale "
+                         f"({net.config.inference_scale}) must be a multiple of 64 too, so its estimates lie on the crop's grid (e.g. 256 512 at 0.5)")
     params = set_trainable(net, args.phase, args.freeze_backbone)
     optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.999))
     start = 0
@@ -311,7 +335,7 @@ def train_phase(args) -> Path:
             sec, tick = now - tick, now
             eval_epe = ""
             if ctx.is_main and args.phase > 1 and args.eval_every and step % args.eval_every == 0:
-                scale = net.config.inference_scale if args.phase == 4 else 1.0
+                scale = net.config.inference_scale if args.phase in CAMERA_PHASES else 1.0
                 eval_epe = f"{evaluate_synthetic(net, tuple(args.crop), scale=scale):.4f}"
             if ctx.is_main:
                 bar.set_postfix(loss=f"{running_loss:.3f}", epe=f"{running_epe:.2f}" if running_epe is not None else "-", lr=f"{lr:.1e}")
