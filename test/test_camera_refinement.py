@@ -76,23 +76,29 @@ def test_refinement_flops_are_counted_at_the_camera_size():
     assert at_half > 0 and at_full == pytest.approx(4 * at_half, rel=0.05)
 
 
+def train_steps(model, params, phase, crop, lr, steps=25, **weights):
+    """``steps`` Adam steps of ``phase_loss`` on one batch of two synthetic scenes; the losses and the last prediction."""
+    optimizer = torch.optim.Adam(params, lr=lr)
+    data = synthetic_pairs(5, crop)
+    batch = {k: torch.stack([data[i][k] for i in range(2)]) for k in ("left", "right", "disparity", "edge")}
+    losses = []
+    for _ in range(steps):
+        loss, pred = phase_loss(model, model, batch, phase, smoothness_weight=0.0, **weights)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert pred.shape[-2:] == crop
+    return losses
+
+
 def test_phase_4_trains_the_refinement_alone_and_lowers_its_loss():
     torch.manual_seed(0)
     model = with_random_outputs(tiny_model(**REFINED)).train()
     params = set_trainable(model, 4, freeze_backbone=False)
     assert all(p.requires_grad == n.startswith("camera_refinement.") for n, p in model.named_parameters())
     frozen = {n: p.detach().clone() for n, p in model.named_parameters() if not p.requires_grad}
-    optimizer = torch.optim.Adam(params, lr=3e-3)
-    data = synthetic_pairs(5, (64, 128))
-    batch = {k: torch.stack([data[i][k] for i in range(2)]) for k in ("left", "right", "disparity")}
-    losses = []
-    for _ in range(25):
-        loss, pred = phase_loss(model, model, batch, 4, smoothness_weight=0.0)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        losses.append(loss.item())
-    assert pred.shape[-2:] == (64, 128)
+    losses = train_steps(model, params, 4, (64, 128), lr=3e-3)
     assert sum(losses[-3:]) / 3 < 0.9 * sum(losses[:3]) / 3
     assert all(torch.equal(p, frozen[n]) for n, p in model.named_parameters() if n in frozen)
 
@@ -103,17 +109,7 @@ def test_phase_5_trains_every_layer_with_the_refinement_in_the_loop():
     params = set_trainable(model, 5, freeze_backbone=False)
     assert len(params) == len(list(model.parameters()))
     before = {n: p.detach().clone() for n, p in model.named_parameters()}
-    optimizer = torch.optim.Adam(params, lr=1e-3)
-    data = synthetic_pairs(5, (128, 256))
-    batch = {k: torch.stack([data[i][k] for i in range(2)]) for k in ("left", "right", "disparity", "edge")}
-    losses = []
-    for _ in range(25):
-        loss, pred = phase_loss(model, model, batch, 5, smoothness_weight=0.0, edge_weight=0.5)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        losses.append(loss.item())
-    assert pred.shape[-2:] == (128, 256)
+    losses = train_steps(model, params, 5, (128, 256), lr=1e-3, edge_weight=0.5)
     assert sum(losses[-3:]) / 3 < 0.9 * sum(losses[:3]) / 3
     moved = {n.split(".")[0] for n, p in model.named_parameters() if not torch.equal(p, before[n])}
     assert {"backbone", "edge_branch", "residual_pyramid", "camera_refinement"} <= moved
