@@ -9,6 +9,8 @@ from edgestereo_ros.cli import main
 from edgestereo_ros.evaluation.evaluate import evaluate_pairs
 from edgestereo_ros.model import build_model, save_weights
 
+from model_fixtures import REFINED, tiny_model, with_random_outputs
+
 torch.set_num_threads(1)
 
 
@@ -73,3 +75,18 @@ def test_cli_errors(weights, tmp_path, capsys):
     assert "BSDS500 has no disparity" in capsys.readouterr().err
     assert main(["eval", "--weights", str(tmp_path / "missing.safetensors"), "--dataset", "motorcycle"]) == 2
     assert "missing.safetensors does not exist" in capsys.readouterr().err
+
+
+def test_cli_can_skip_the_camera_refinement(tmp_path, capsys):
+    weights = save_weights(with_random_outputs(tiny_model(**REFINED)), tmp_path / "refined.safetensors")
+    epe = {}
+    for off in (False, True):
+        out = tmp_path / f"eval_{off}.json"
+        args = ["eval", "--weights", str(weights), "--dataset", "synthetic", "--synthetic-count", "2", "--synthetic-size", "64", "128",
+                "--threads", "1", "--json", str(out)]
+        assert main(args + (["--no-camera-refinement"] if off else [])) == 0
+        assert ("camera refinement off" in capsys.readouterr().out) is off
+        report = json.loads(out.read_text())
+        assert report["camera_refinement"] is not off
+        epe[off] = report["tables"][0]["methods"][0]["epe"]
+    assert epe[False] != epe[True]

@@ -149,6 +149,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--synthetic-count", type=int, default=16, metavar="N", help="held-out synthetic pairs (default 16)")
     parser.add_argument("--synthetic-size", type=int, nargs=2, default=(256, 384), metavar=("H", "W"), help="synthetic pair size (default 256 384)")
     parser.add_argument("--inference-scale", type=float, metavar="S", help="network input scale in [0.1, 1] (default: the weights' own)")
+    parser.add_argument("--no-camera-refinement", action="store_true",
+                        help="skip the weights' camera refinement (the network's estimate upsampled, as the node's camera_refinement false)")
     parser.add_argument("--sgbm-num-disparities", type=int, metavar="N", help="fixed SGBM range, a multiple of 16 (default: cover each pair's ground truth)")
     parser.add_argument("--threads", type=int, metavar="N", help="torch and OpenCV threads (default: the libraries' own)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the tables, with per-pair rows, as JSON")
@@ -165,9 +167,11 @@ def run(args: argparse.Namespace) -> int:
         if args.threads is not None:
             cv2.setNumThreads(args.threads)
         predictor = StereoPredictor.from_pretrained(args.weights, num_threads=args.threads, inference_scale=args.inference_scale)
+        predictor.refines_on_camera_grid = not args.no_camera_refinement
         method = f"EdgeStereo {predictor.name}"
         sgbm_range = args.sgbm_num_disparities or "the smallest multiple of 16 covering each pair's ground truth"
-        print(f"{method}: weights {Path(predictor.source).name}, inference scale {predictor.inference_scale:g}")
+        refinement = "" if predictor.refines_on_camera_grid or not predictor.model.config.camera_refinement else ", camera refinement off"
+        print(f"{method}: weights {Path(predictor.source).name}, inference scale {predictor.inference_scale:g}{refinement}")
         print(f"{SGBM.name}: blockSize 5, numDisparities {sgbm_range}, holes filled (Middlebury)")
         print(f"threads: torch {torch.get_num_threads()}, OpenCV {cv2.getNumThreads()}\n")
         tables = []
@@ -182,7 +186,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"weights": predictor.source, "inference_scale": predictor.inference_scale, "tables": [t.as_dict() for t in tables]}
+        payload = {"weights": predictor.source, "inference_scale": predictor.inference_scale,
+                   "camera_refinement": predictor.refines_on_camera_grid, "tables": [t.as_dict() for t in tables]}
         args.json.write_text(json.dumps(payload, indent=2))
         print(f"wrote {args.json}")
     return 0
