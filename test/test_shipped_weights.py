@@ -3,7 +3,7 @@
 Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on).
 At the default inference scale (0.5): a baseline computed from the pair itself, the best
 constant disparity (the median of the ground truth), the model the shipped one replaced
-(stage K: EPE 2.275 px, bad-3 15.70 %), so that a retrained default can only ship if it is no
+(stage N: EPE 1.862 px, bad-3 11.80 %), so that a retrained default can only ship if it is no
 worse, and the project's target (EPE <= 2.0 px, bad-3 <= 12 %), met since stage M's camera
 refinement. The target is also asserted at inference_scale 1.0, where the network runs on the
 camera's pixels itself. docs/MODEL.md records the full numbers beside StereoSGBM.
@@ -56,7 +56,7 @@ def test_shipped_model_beats_the_best_constant_on_motorcycle(motorcycle_result):
 def test_shipped_model_is_no_worse_than_the_one_it_replaced(motorcycle_result):
     _, gt, disp, _ = motorcycle_result
     model = disparity_metrics(disp, gt)
-    assert model.epe <= 2.275 and model.bad3 <= 15.70, model
+    assert model.epe <= 1.862 and model.bad3 <= 11.80, model
 
 
 def test_shipped_weights_meet_the_required_accuracy_at_the_default_scale(motorcycle_result):
