@@ -364,14 +364,6 @@ class EdgeStereoNode(Node):
             color = job.left if self.outputs_3d["use_color"] else None
             self.pub_points.publish(point_cloud_message(points, color, job.header, self.outputs_3d["avoid_point_cloud_padding"]))
 
-    def _refinement_state(self) -> str:
-        """Whether the camera refinement runs, and if not, why (the ``camera refinement`` diagnostics value)."""
-        if not self.predictor.model.config.camera_refinement:
-            return "not in the weights"
-        if self.predictor.inference_scale >= 1.0:
-            return "skipped (inference_scale 1.0)"
-        return "on" if self.predictor.refines_on_camera_grid else "off (camera_refinement false)"
-
     def _camera_warnings(self) -> list[str]:
         warnings = []
         for side, topic in ((LEFT, INFO_TOPICS[0]), (RIGHT, INFO_TOPICS[1])):
@@ -392,7 +384,9 @@ class EdgeStereoNode(Node):
         with self._sync_lock:
             unmatched = self.sync.unmatched
         snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
-        extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)), ("camera refinement", self._refinement_state())]
+        refinement = self.predictor.camera_refinement_state
+        refinement = "off (camera_refinement false)" if refinement == "off" else refinement
+        extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)), ("camera refinement", refinement)]
         for key, on, times in (("decode ms mean", self.compressed, self._decode_ms), ("rectify ms mean", self.rectifier is not None, self._rectify_ms)):
             if on:
                 extra.append((key, f"{np.mean(times):.1f}" if times else "n/a"))

@@ -170,8 +170,8 @@ def run(args: argparse.Namespace) -> int:
         predictor.refines_on_camera_grid = not args.no_camera_refinement
         method = f"EdgeStereo {predictor.name}"
         sgbm_range = args.sgbm_num_disparities or "the smallest multiple of 16 covering each pair's ground truth"
-        refinement = "" if predictor.refines_on_camera_grid or not predictor.model.config.camera_refinement else ", camera refinement off"
-        print(f"{method}: weights {Path(predictor.source).name}, inference scale {predictor.inference_scale:g}{refinement}")
+        print(f"{method}: weights {Path(predictor.source).name}, inference scale {predictor.inference_scale:g}, "
+              f"camera refinement {predictor.camera_refinement_state}")
         print(f"{SGBM.name}: blockSize 5, numDisparities {sgbm_range}, holes filled (Middlebury)")
         print(f"threads: torch {torch.get_num_threads()}, OpenCV {cv2.getNumThreads()}\n")
         tables = []

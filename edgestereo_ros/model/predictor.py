@@ -104,6 +104,16 @@ class StereoPredictor:
     def refines_on_camera_grid(self, value: bool) -> None:
         self._refines = bool(value) and bool(self.model.config.camera_refinement)
 
+    @property
+    def camera_refinement_state(self) -> str:
+        """Whether the camera refinement runs, and if not, why: ``on``, ``off`` (switched off),
+        ``skipped (inference_scale 1.0)`` or ``not in the weights``."""
+        if not self.model.config.camera_refinement:
+            return "not in the weights"
+        if self.inference_scale >= 1.0:
+            return "skipped (inference_scale 1.0)"
+        return "on" if self._refines else "off"
+
     def inference_size(self, height: int, width: int) -> tuple[int, int]:
         """The (height, width) the network runs at for an input of ``height`` x ``width``."""
         return scaled_size(height, width, self.inference_scale)
