@@ -5,7 +5,11 @@
   ros__parameters:
     # Weights file (.safetensors); "" = the weights shipped in the package. Read-only.
     weights: ""
-    # torch intra-op threads, 0..256; 0 = one fewer than the usable cores (at least 1). Read-only.
+    # Pairs the network runs on side by side, each on its own thread, 0..64; outputs keep the
+    # pairs' order. 0 = one per usable core, at most 4. Read-only.
+    inference_workers: 0
+    # torch intra-op threads of every inference worker, 0..256; 0 = the usable cores shared
+    # among the workers, at least 1 (one fewer than the cores for a single worker). Read-only.
     num_threads: 0
     # How torch runs the network: trace (a TorchScript graph per image size, traced on the
     # first pair: that pair takes a few seconds) or eager (plain PyTorch). Read-only.
@@ -13,7 +17,7 @@
     # Network input size / image size: 0.0 = the weights' own default, else 0.1..1.0.
     inference_scale: 0.0
     # Run the weights' camera refinement below inference_scale 1.0 (lite: two residual scales
-    # on the image's own grid; Motorcycle EPE 1.86 instead of 2.28 px for about 1.5x the
+    # on the image's own grid; Motorcycle EPE 1.81 instead of 2.23 px for about 1.5x the
     # inference time). false = the network's estimate upsampled.
     camera_refinement: true
     # Publish the edge probability map on 'edge'.

@@ -5,6 +5,7 @@ differ only in how torch executes it. ``make_predictor(name, model, ...)`` is th
 """
 from __future__ import annotations
 
+import threading
 import warnings
 from typing import Callable, NamedTuple, Optional
 
@@ -34,7 +35,8 @@ class TracedEdgeStereo(nn.Module):
     """``torch.jit.trace`` + ``torch.jit.freeze`` of an eval network, one graph per input shape.
 
     The first pair of a new shape is traced and run through the profiling executor's warm-up
-    (a few eager runs longer); later pairs of that shape run the optimised frozen graph.
+    (a few eager runs longer); later pairs of that shape run the optimised frozen graph. Several
+    threads may run it at once; one traces a new shape while the others wait for its graph.
     """
 
     def __init__(self, model: EdgeStereo) -> None:
@@ -42,19 +44,25 @@ class TracedEdgeStereo(nn.Module):
         self.net = _TensorOutputs(model.eval())
         self.config = model.config
         self._graphs: dict[tuple[int, ...], torch.jit.ScriptModule] = {}
+        self._tracing = threading.Lock()
 
     def _graph(self, *inputs: torch.Tensor) -> torch.jit.ScriptModule:
         key = tuple(tuple(t.shape) for t in inputs)
         if key not in self._graphs:
-            with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
-                warnings.simplefilter("ignore", torch.jit.TracerWarning)
-                warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates TorchScript; it still runs
-                example = tuple(t.clone() for t in inputs)  # normal tensors: tracing rejects inference tensors
-                graph = torch.jit.freeze(torch.jit.trace(self.net, example, check_trace=False).eval())
-                for _ in range(PROFILING_RUNS):
-                    graph(*example)
-                self._graphs[key] = graph
+            with self._tracing:
+                if key not in self._graphs:
+                    self._graphs[key] = self._trace(inputs)
         return self._graphs[key]
+
+    def _trace(self, inputs: tuple[torch.Tensor, ...]) -> torch.jit.ScriptModule:
+        with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates TorchScript; it still runs
+            example = tuple(t.clone() for t in inputs)  # normal tensors: tracing rejects inference tensors
+            graph = torch.jit.freeze(torch.jit.trace(self.net, example, check_trace=False).eval())
+            for _ in range(PROFILING_RUNS):
+                graph(*example)
+        return graph
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor) -> StereoOutput:
         """As ``EdgeStereo.forward``; ``camera`` = (camera_left, camera_right) or nothing."""

@@ -27,6 +27,7 @@ import numpy as np
 __all__ = ["add_arguments", "run", "machine_info", "matmul_gflops", "predictor_bench", "e2e_bench"]
 
 SIZES = "640x480,1242x375,1280x720"
+PREDICTOR_THREADS = 2  # --threads of the predictor bench: the two cores of the reference machine
 RANDOM_INIT = "random init (timing only)"
 MOTORCYCLE_WIDTH = 741  # numDisparities 64 covers the pair at this width
 SGBM_BLOCK_SIZE = 5
@@ -60,7 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from .backends import BACKENDS, NODE_BACKENDS
 
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="writes DIR/bench.md and DIR/bench.json (DIR/e2e.* with --e2e)")
-    parser.add_argument("--threads", type=int, default=2, metavar="N", help="torch and OpenCV threads (default 2)")
+    parser.add_argument("--threads", type=int, metavar="N",
+                        help="torch and OpenCV threads (default 2); --e2e: the node's num_threads (default the node's own)")
     parser.add_argument("--weights", type=Path, metavar="FILE", help="weights for the preset stored in FILE (default: the shipped lite weights, else random init)")
     parser.add_argument("--sizes", type=_sizes, default=_sizes(SIZES), metavar="WxH,...", help=f"input sizes (default {SIZES})")
     parser.add_argument("--presets", type=_names, default=["lite", "paper"], metavar="P,...", help="network presets (default lite,paper)")
@@ -77,6 +79,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=30.0, metavar="HZ", help="--e2e: input pair rate (default 30)")
     parser.add_argument("--e2e-size", type=parse_size, default=(640, 480), metavar="WxH", help="--e2e: rgb8 input size (default 640x480)")
     parser.add_argument("--e2e-backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"--e2e: the node's backend parameter (default {NODE_BACKENDS[0]})")
+    parser.add_argument("--e2e-workers", type=int, default=0, metavar="N",
+                        help="--e2e: the node's inference_workers (default 0 = the node's own: one per usable core, at most 4)")
     parser.add_argument("--e2e-scale", type=float, default=0.0, metavar="S", help="--e2e: the node's inference_scale (default 0.0 = the weights' own)")
     parser.add_argument("--e2e-no-refinement", action="store_true",
                         help="--e2e: the node runs with camera_refinement false (the network's estimate upsampled: faster, less accurate)")
@@ -233,9 +237,10 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
     unknown = [b for b in args.backends if b not in BACKENDS]
     if unknown:
         raise ValueError(f"unknown --backends {','.join(unknown)}; expected some of {','.join(BACKENDS)}")
-    torch.set_num_threads(args.threads)
-    cv2.setNumThreads(args.threads)
-    report = {"machine": machine_info(args.threads), "matmul": {"size": args.matmul_size}, "rows": []}
+    threads = args.threads or PREDICTOR_THREADS
+    torch.set_num_threads(threads)
+    cv2.setNumThreads(threads)
+    report = {"machine": machine_info(threads), "matmul": {"size": args.matmul_size}, "rows": []}
     report["matmul"]["gflops_start"] = matmul_gflops(args.matmul_size)
     log(f"matmul {args.matmul_size}x{args.matmul_size} float32: {report['matmul']['gflops_start']:.1f} GFLOP/s")
     networks = _networks(args.presets, args.weights)
@@ -255,7 +260,7 @@ def predictor_bench(args: argparse.Namespace, log=_log) -> dict:
             for backend in args.backends:
                 row = {"method": preset, "backend": backend, "size": [width, height], "weights": weights_label, "random_init": weights_label == RANDOM_INIT}
                 try:
-                    predictor = make_predictor(backend, model, num_threads=args.threads)
+                    predictor = make_predictor(backend, model, num_threads=threads)
                     inf_h, inf_w = predictor.inference_size(height, width)
                     key = (preset, (width, height), (inf_w, inf_h))
                     if key not in gflops_cache:
@@ -357,21 +362,21 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
     from . import node as node_module
 
     base = node_module.EdgeStereoNode
-    for hook in ("_on_image", "_process"):
+    for hook in ("_on_image", "_process", "_publish"):
         if not callable(getattr(base, hook, None)):
             raise RuntimeError(f"edgestereo_ros.node.EdgeStereoNode has no {hook}(): the e2e bench times the node around it")
-    records: dict[str, list] = {"receive": [], "inference": [], "process": []}  # [stamp ns, ms]
+    records: dict[str, list] = {"receive": [], "inference": [], "process": [], "publish": []}  # [stamp ns, ms]
+    pair = threading.local()  # the stamp each inference thread is working on
 
     class TimedNode(base):
         def __init__(self, **kwargs) -> None:
             super().__init__(**kwargs)
-            self._bench_stamp = 0
             predict = self.predictor.predict
 
             def timed_predict(left, right):
                 start = time.perf_counter()
                 result = predict(left, right)
-                records["inference"].append((self._bench_stamp, (time.perf_counter() - start) * 1e3))
+                records["inference"].append((pair.stamp, (time.perf_counter() - start) * 1e3))
                 return result
 
             self.predictor.predict = timed_predict
@@ -381,11 +386,17 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
             super()._on_image(side, msg)
             records["receive"].append((_stamp_ns(msg.header.stamp), (time.perf_counter() - start) * 1e3))
 
-        def _process(self, job) -> None:
-            self._bench_stamp = _stamp_ns(job.header.stamp)
+        def _process(self, job):
+            pair.stamp = _stamp_ns(job.header.stamp)
             start = time.perf_counter()
-            super()._process(job)
-            records["process"].append((self._bench_stamp, (time.perf_counter() - start) * 1e3))
+            inferred = super()._process(job)
+            records["process"].append((pair.stamp, (time.perf_counter() - start) * 1e3))
+            return inferred
+
+        def _publish(self, inferred) -> None:
+            start = time.perf_counter()
+            super()._publish(inferred)
+            records["publish"].append((_stamp_ns(inferred.job.header.stamp), (time.perf_counter() - start) * 1e3))
 
     node_module.EdgeStereoNode = TimedNode
     try:
@@ -551,12 +562,15 @@ def _diagnostic(report: dict, key: str) -> str:
 
 
 def _node_timing(records: dict, in_window) -> Optional[dict]:
-    """Per published pair in the window: receive + conversion, inference, message building + publishing."""
+    """Per published pair in the window: receive + conversion, inference, message building + publishing
+    (the worker's time around inference, and its publishing turn, not the wait for that turn)."""
     receive: dict[int, float] = {}
     for stamp, ms in records["receive"]:
         receive[stamp] = receive.get(stamp, 0.0) + ms
     inference = {stamp: ms for stamp, ms in records["inference"]}
-    rows = [(receive.get(stamp, 0.0), ms - inference[stamp], inference[stamp]) for stamp, ms in records["process"] if in_window(stamp) and stamp in inference]
+    publish = {stamp: ms for stamp, ms in records["publish"]}
+    rows = [(receive.get(stamp, 0.0), ms - inference[stamp] + publish[stamp], inference[stamp])
+            for stamp, ms in records["process"] if in_window(stamp) and stamp in inference and stamp in publish]
     if not rows:
         return None
     received, published, inferred = (np.asarray(column) for column in zip(*rows))
@@ -577,7 +591,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
 
     if args.duration <= 0 or args.rate <= 0 or args.e2e_warmup < 0:
         raise ValueError(f"--duration and --rate must be > 0 and --e2e-warmup >= 0, got {args.duration}, {args.rate}, {args.e2e_warmup}")
-    machine = machine_info(args.threads)
+    machine = machine_info(args.threads or 0)  # 0 until the node's /diagnostics tells its own
     domain = random.SystemRandom().randint(*E2E_DOMAINS)
     profile = fastdds_profile_path()
     dds_env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FASTRTPS_DEFAULT_PROFILES_FILE": str(profile)}
@@ -588,7 +602,8 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         weights, label = _e2e_weights(args.weights, Path(tmp))
         records_path, log_path = Path(tmp) / "node_timing.json", Path(tmp) / "node.log"
         command = [sys.executable, "-m", "edgestereo_ros.benchmark", "node", str(records_path),
-                   "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads}",
+                   "--ros-args", "-p", f"weights:={weights}", "-p", f"num_threads:={args.threads or 0}",
+                   "-p", f"inference_workers:={args.e2e_workers}",
                    "-p", f"backend:={args.e2e_backend}", "-p", f"inference_scale:={float(args.e2e_scale)}"]
         command += ["-p", f"image_transport:={args.e2e_transport}", "-p", f"rectify:={str(args.e2e_rectify).lower()}",
                     "-p", f"camera_refinement:={str(not args.e2e_no_refinement).lower()}"]
@@ -626,11 +641,13 @@ def e2e_bench(args: argparse.Namespace) -> dict:
     sent = [stamp for stamp in peer.sent if in_window(stamp)]
     outputs = [(stamp, received) for stamp, received in peer.outputs if in_window(stamp)]
     first, last = window["first"], window["last"]
+    threads, workers = int(_diagnostic(last, "threads")), int(_diagnostic(last, "inference workers"))
+    machine["torch_threads"] = threads
     return {
         "machine": machine,
         "config": {
             "size": list(args.e2e_size), "encoding": "rgb8" if args.e2e_transport == "raw" else f"jpeg (quality {JPEG_QUALITY})", "rate_hz": args.rate, "duration_s": seconds, "warmup_s": args.e2e_warmup,
-            "weights": label, "random_init": label == RANDOM_INIT, "threads": args.threads, "input_qos": args.input_qos,
+            "weights": label, "random_init": label == RANDOM_INIT, "threads": threads, "inference_workers": workers, "input_qos": args.input_qos,
             "backend": args.e2e_backend, "inference_scale": args.e2e_scale or None, "points2": args.e2e_points, "rectify": args.e2e_rectify,
             "camera_refinement": not args.e2e_no_refinement,
             "ros_domain_id": domain, "fastdds_profile": profile.name, "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
@@ -674,7 +691,8 @@ def e2e_markdown(report: dict) -> str:
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
         f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}"
         f"{'' if config.get('camera_refinement', True) else ', camera refinement off'}; "
-        f"{config['threads']} threads; Fast DDS profile {config['fastdds_profile']}"
+        f"{config['inference_workers']} inference worker{'s' if config['inference_workers'] > 1 else ''} of {config['threads']} "
+        f"thread{'s' if config['threads'] > 1 else ''}; Fast DDS profile {config['fastdds_profile']}"
         f"{points}.", "",
         "| measure | value | target (issue 5) |", "|---|---:|---|",
         *(f"| {name} | {value} | {target} |" for name, value, target in rows),
@@ -687,9 +705,10 @@ def e2e_markdown(report: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     from .model import WeightsError
 
-    for name in ("threads", "repeats", "repeats_paper"):
-        if getattr(args, name) < 1:
-            print(f"edgestereo bench: error: --{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}", file=sys.stderr)
+    for name, low in (("threads", 1), ("repeats", 1), ("repeats_paper", 1), ("e2e_workers", 0)):
+        value = getattr(args, name)
+        if value is not None and value < low:
+            print(f"edgestereo bench: error: --{name.replace('_', '-')} must be >= {low}, got {value}", file=sys.stderr)
             return 2
     try:
         if args.e2e:

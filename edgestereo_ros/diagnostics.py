@@ -32,7 +32,7 @@ class Snapshot(NamedTuple):
 
 
 class NodeStats:
-    """Thread-safe counters fed by the receiving callbacks and the inference thread."""
+    """Thread-safe counters fed by the receiving callbacks and the inference threads."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
@@ -81,11 +81,12 @@ def _ms(values: Sequence[float], percentile: Optional[float] = None) -> str:
 class DiagnosticsReporter:
     """Builds the status ``edgestereo: <node name>``; rates and levels cover the time since the last one."""
 
-    def __init__(self, node_name: str, hardware_id: str, model: str, threads: int) -> None:
+    def __init__(self, node_name: str, hardware_id: str, model: str, threads: int, workers: int = 1) -> None:
         self.name = f"edgestereo: {node_name}"
         self.hardware_id = hardware_id
         self.model = model
         self.threads = threads
+        self.workers = workers
         self._previous: Optional[Snapshot] = None
         self._previous_s = 0.0
 
@@ -126,6 +127,7 @@ class DiagnosticsReporter:
             ("model", self.model),
             ("inference size", size),
             ("threads", str(self.threads)),
+            ("inference workers", str(self.workers)),
             ("left frames", str(snap.left_frames)),
             ("right frames", str(snap.right_frames)),
             ("pairs matched", str(snap.pairs)),

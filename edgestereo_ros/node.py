@@ -2,8 +2,8 @@
 disparity, edge map, depth, point cloud and diagnostics out.
 
 Topics and parameters follow stereo_image_proc's DisparityNode, and for ``points2`` its
-PointCloudNode; the network runs on a worker thread that only ever holds the newest pair
-(docs/NODE.md).
+PointCloudNode. The network runs on inference threads (``inference_workers``) that each take
+the newest pair and publish in the order they took them (docs/NODE.md).
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy._rclpy_pybind11 import InvalidHandle
+from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -47,7 +47,7 @@ from .model import WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
 from .rectification import StereoRectifier
-from .sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
+from .sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
 
 __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 
@@ -62,6 +62,7 @@ OUTPUT_DEPTH = 5
 # 76 -> 174 ms at 5 ms, 77 -> 90 ms at 0.5 ms (eager 83 -> 2102 ms and 82 -> 288 ms).
 GIL_SWITCH_INTERVAL_S = 0.0005
 QOS_REFRESH_S = 0.5
+MAX_AUTO_WORKERS = 4  # inference_workers: 0 stops here: each worker holds its own activations
 
 
 class Spec(NamedTuple):
@@ -75,7 +76,14 @@ class Spec(NamedTuple):
 
 PARAMETERS: dict[str, Spec] = {
     "weights": Spec("", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True),
-    "num_threads": Spec(0, "torch intra-op threads; 0 = one fewer than the usable cores (at least 1), leaving a core to DDS and the executor", 0, 256, read_only=True),
+    "inference_workers": Spec(
+        0, "pairs the network runs on side by side, each on its own thread; outputs keep the order of the pairs; "
+        f"0 = one per usable core, at most {MAX_AUTO_WORKERS}", 0, 64, read_only=True,
+    ),
+    "num_threads": Spec(
+        0, "torch intra-op threads of every inference worker; 0 = the usable cores shared among the workers, at least 1 "
+        "(one fewer than the cores for a single worker, leaving a core to DDS and the executor)", 0, 256, read_only=True,
+    ),
     "backend": Spec(
         "trace", "how torch runs the network: trace = a TorchScript graph per image size, traced on the first pair; eager = plain PyTorch",
         read_only=True, constraints=f"one of {', '.join(NODE_BACKENDS)}",
@@ -134,11 +142,22 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
-def default_threads() -> int:
-    """``num_threads: 0``: one fewer than the usable cores, leaving one to DDS, the executor and the
-    camera driver; when OpenMP threads fill every core, each parallel region waits for whichever
-    thread was preempted (on 2 cores under a 30 Hz feed: 13.0-13.5 Hz with 1 thread, 13.7 with 2)."""
-    return max(1, len(os.sched_getaffinity(0)) - 1)
+def default_workers() -> int:
+    """``inference_workers: 0``: one per usable core, at most ``MAX_AUTO_WORKERS``. The network's
+    hundreds of small ops scale poorly over OpenMP threads and well over pairs: on 2 cores, 640x480,
+    traced, two pairs side by side with one thread each gave 8.7-9.7 pairs/s against 5.6-6.5 for one
+    pair at a time with two threads (docs/NODE.md, "Inference workers")."""
+    return min(MAX_AUTO_WORKERS, len(os.sched_getaffinity(0)))
+
+
+def default_threads(workers: int) -> int:
+    """``num_threads: 0``: the usable cores shared among ``workers``, at least 1. A single worker gets
+    one fewer than the cores, leaving one to DDS, the executor and the camera driver: when OpenMP
+    threads fill every core, each parallel region waits for whichever thread was preempted (on 2
+    cores under a 30 Hz feed: 13.0-13.5 Hz with 1 thread, 13.7 with 2). A worker with one thread
+    has no parallel region to wait on."""
+    cores = len(os.sched_getaffinity(0))
+    return max(1, cores - 1) if workers == 1 else max(1, cores // workers)
 
 
 def _stamp_ns(msg) -> int:
@@ -148,11 +167,23 @@ def _stamp_ns(msg) -> int:
 class Job(NamedTuple):
     """A checked pair waiting for the network: the left header and two numpy views ([H, W] or
     [H, W, 3]), or, with image_transport compressed, the two CompressedImage messages: they are
-    decoded by the inference thread, so pairs dropped for a newer one are never decoded."""
+    decoded by an inference thread, so pairs dropped for a newer one are never decoded."""
 
     header: Header
     left: Any
     right: Any
+
+
+class Inferred(NamedTuple):
+    """A pair through the network, its messages built, waiting for its turn to be published."""
+
+    job: Job
+    infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]
+    disp: np.ndarray
+    invalid: Optional[np.ndarray]
+    disparity: DisparityImage
+    edge: Optional[Image]
+    inference_ms: float
 
 
 class EdgeStereoNode(Node):
@@ -166,8 +197,9 @@ class EdgeStereoNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
 
+        workers = p["inference_workers"] or default_workers()
         self.predictor = load_predictor(
-            p["backend"], p["weights"] or None, num_threads=p["num_threads"] or default_threads(), inference_scale=p["inference_scale"] or None,
+            p["backend"], p["weights"] or None, num_threads=p["num_threads"] or default_threads(workers), inference_scale=p["inference_scale"] or None,
         )
         self.predictor.refines_on_camera_grid = p["camera_refinement"]
         self.publish_edge = p["publish_edge"]
@@ -177,6 +209,7 @@ class EdgeStereoNode(Node):
         self._sync_lock = threading.Lock()
         self.sync = StereoSynchronizer(p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"])
         self.slot: LatestSlot[Job] = LatestSlot()
+        self._order = InOrder()
         self.stats = NodeStats()
         self._throttle = Throttle()
         self._infos: list[Optional[CameraInfo]] = [None, None]
@@ -211,14 +244,16 @@ class EdgeStereoNode(Node):
         if self.input_qos_mode == "auto":
             self.create_timer(QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers, clock=wall)
         model = f"{self.predictor.name} ({Path(self.predictor.source).name})"
-        self._reporter = DiagnosticsReporter(self.get_name(), f"cpu {platform.machine()}", model, torch.get_num_threads())
+        self._reporter = DiagnosticsReporter(self.get_name(), f"cpu {platform.machine()}", model, torch.get_num_threads(), workers)
         self.create_timer(1.0, self._publish_diagnostics, callback_group=timers, clock=wall)
 
-        self._worker = threading.Thread(target=self._run_worker, name="edgestereo-inference", daemon=True)
-        self._worker.start()
+        self._workers = [threading.Thread(target=self._run_worker, name=f"edgestereo-inference-{i}", daemon=True) for i in range(workers)]
+        for worker in self._workers:
+            worker.start()
         self.get_logger().info(
             f"ready: {self.predictor.name} from {self.predictor.source} ({p['backend']} backend), inference at {self.predictor.inference_scale:g} x image size, "
-            f"{torch.get_num_threads()} threads; waiting for {self._names[self.image_topics[0]]} and {self._names[self.image_topics[1]]}"
+            f"{workers} inference worker{'s' if workers > 1 else ''} of {torch.get_num_threads()} thread{'s' if torch.get_num_threads() > 1 else ''}; "
+            f"waiting for {self._names[self.image_topics[0]]} and {self._names[self.image_topics[1]]}"
         )
 
     def _subscribe(self, topic: str, msg_type, callback, qos) -> None:
@@ -298,20 +333,31 @@ class EdgeStereoNode(Node):
             self.get_logger().warning(f"rejected input: {exc}" + (f" ({held} more like it not logged)" if held else ""))
 
     def _run_worker(self) -> None:
-        while (job := self.slot.take()) is not None:
-            try:
-                self._process(job)
-            except ImageError as exc:
-                self._reject(exc)
-            except (RuntimeError, ValueError) as exc:
-                if not self.context.ok():
-                    return  # shutting down: the publishers are gone
-                self.stats.rejected(f"inference failed: {exc}")
+        """One inference thread: takes the newest pair, runs it beside the other workers, then
+        publishes it in its turn, the order the pairs were taken (a failed pair passes its turn)."""
+        while (taken := self.slot.take()) is not None:
+            number, job = taken
+            inferred = self._handled(job, "inference", self._process, job)
+            with self._order.turn(number):
+                if inferred is not None:
+                    self._handled(job, "publishing", self._publish, inferred)
+
+    def _handled(self, job: Job, step_name: str, step, *args):
+        """``step(*args)``, or None where it failed: bad input is rejected, an inference or publishing
+        error counted and logged with the pair's stamp (quietly while shutting down)."""
+        try:
+            return step(*args)
+        except ImageError as exc:
+            self._reject(exc)
+        except (RuntimeError, ValueError) as exc:
+            if self.context.ok():  # else shutting down: the publishers are gone
+                self.stats.rejected(f"{step_name} failed: {exc}")
                 stamp = f"{job.header.stamp.sec}.{job.header.stamp.nanosec:09d}"
-                self.get_logger().error(f"inference failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
+                self.get_logger().error(f"{step_name} failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
+        return None
 
     def _prepare(self, job: Job, infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]) -> Job:
-        """The pair as the network takes it, on the inference thread: compressed images decoded
+        """The pair as the network takes it, on an inference thread: compressed images decoded
         (``_on_image`` checked their headers and sizes), raw camera images (``rectify``) rectified with ``infos``."""
         left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
         if self.compressed:
@@ -325,23 +371,28 @@ class EdgeStereoNode(Node):
             self._rectify_ms.append((time.perf_counter() - start) * 1e3)
         return job
 
-    def _process(self, job: Job) -> None:
+    def _process(self, job: Job) -> Inferred:
+        """The pair prepared, through the network and into messages, beside the other workers."""
         infos = tuple(self._infos)  # one calibration for the whole pair, whatever arrives meanwhile
         job = self._prepare(job, infos)
         start = time.perf_counter()
         disp, edge = self.predictor.predict(job.left, job.right)
         inference_ms = (time.perf_counter() - start) * 1e3
-        header = job.header
         span = search_range(self.predictor.model.config.max_displacement, self.predictor.inference_scale)
         invalid = invalid_pixels(disp, self.max_disparity_spread)
-        disparity, edge_image = output_messages(mark_invalid(disp, invalid), edge if self.publish_edge else None, header, stereo_geometry(*infos), span)
-        self.pub_disparity.publish(disparity)
-        self.pub_disparity_image.publish(disparity.image)
-        if edge_image is not None:
-            self.pub_edge.publish(edge_image)
-        latency_ms = (self.get_clock().now() - Time.from_msg(header.stamp, clock_type=self.get_clock().clock_type)).nanoseconds / 1e6
+        disparity, edge_image = output_messages(mark_invalid(disp, invalid), edge if self.publish_edge else None, job.header, stereo_geometry(*infos), span)
+        return Inferred(job, infos, disp, invalid, disparity, edge_image, inference_ms)
+
+    def _publish(self, inferred: Inferred) -> None:
+        """disparity, disparity_image, edge, and depth and points2 where wanted, in the pair's turn."""
+        job, infos, disp, invalid = inferred.job, inferred.infos, inferred.disp, inferred.invalid
+        self.pub_disparity.publish(inferred.disparity)
+        self.pub_disparity_image.publish(inferred.disparity.image)
+        if inferred.edge is not None:
+            self.pub_edge.publish(inferred.edge)
+        latency_ms = (self.get_clock().now() - Time.from_msg(job.header.stamp, clock_type=self.get_clock().clock_type)).nanoseconds / 1e6
         self._image_size = disp.shape
-        self.stats.published(inference_ms, latency_ms, self.predictor.inference_size(*disp.shape))
+        self.stats.published(inferred.inference_ms, latency_ms, self.predictor.inference_size(*disp.shape))
         depth_wanted = self.outputs_3d["publish_depth"] and self.pub_depth.get_subscription_count() > 0
         points_wanted = self.outputs_3d["publish_points"] and self.pub_points.get_subscription_count() > 0
         if depth_wanted or points_wanted:
@@ -396,16 +447,17 @@ class EdgeStereoNode(Node):
         self.pub_diagnostics.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
     def destroy_node(self) -> None:
-        """Stop the inference thread (it finishes the pair it holds), then the node."""
+        """Stop the inference threads (each finishes the pair it holds), then the node."""
         self.slot.close()
-        self._worker.join()
+        for worker in self._workers:
+            worker.join()
         super().destroy_node()
 
 
 class ResilientExecutor(SingleThreadedExecutor):
     """The node's executor: one thread, which outlives a subscription destroyed under it.
 
-    One thread, because callbacks only convert and hand pairs to the inference thread: the
+    One thread, because callbacks only convert and hand pairs to the inference threads: the
     executor threads of a MultiThreadedExecutor cost more than twice the CPU and compete with
     inference for the GIL (end to end at 30 Hz, 640x480, 4 runs each: 10.6-12.7 vs 13.0-13.5 Hz;
     inference p95 108 vs 80 ms in one same-run comparison). ``input_qos: auto`` replaces a subscription from a timer callback when the
@@ -420,29 +472,42 @@ class ResilientExecutor(SingleThreadedExecutor):
             pass
 
 
+def _shutdown() -> None:
+    """``rclpy.try_shutdown``, where the signal handler's own shutdown may have come first."""
+    try:
+        rclpy.try_shutdown()
+    except RCLError:
+        if rclpy.ok():
+            raise
+
+
 def main(args: Optional[list[str]] = None) -> int:
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     retain_freed_memory()
     rclpy.init(args=args)
+    executor = ResilientExecutor()  # built before the node logs "ready": a signal from then on finds it
     try:
         node = EdgeStereoNode()
     except (WeightsError, ParameterException) as exc:
         rclpy.logging.get_logger("edgestereo").fatal(f"cannot start: {exc}")
-        rclpy.try_shutdown()
+        _shutdown()
         return 1
     except KeyboardInterrupt:
-        rclpy.try_shutdown()
+        _shutdown()
         return 0
-    executor = ResilientExecutor()
-    executor.add_node(node)
     try:
+        executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down before the executor's first wait: a clean stop
     finally:
         executor.shutdown()
         node.destroy_node()
-        rclpy.try_shutdown()
+        _shutdown()
     return 0
 
 

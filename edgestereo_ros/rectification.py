@@ -71,11 +71,14 @@ def _maps(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
 
 
 class Rectifier:
-    """Rectifies one camera's raw images; keeps the maps of the latest calibration."""
+    """Rectifies one camera's raw images; keeps the maps of the latest calibration.
+
+    Safe to call from several inference threads: the calibration and its maps are read and
+    replaced as one tuple.
+    """
 
     def __init__(self) -> None:
-        self._calibration: Optional[Calibration] = None
-        self._maps: Optional[tuple[np.ndarray, np.ndarray]] = None
+        self._cached: Optional[tuple[Calibration, tuple[np.ndarray, np.ndarray]]] = None
 
     def __call__(self, image: np.ndarray, info, image_topic: str, info_topic: str) -> np.ndarray:
         """``image`` (H x W or H x W x 3, as the conversions give it) rectified by ``info``."""
@@ -87,9 +90,10 @@ class Rectifier:
         if cal.is_rectified:
             return image
         try:
-            if cal != self._calibration:
-                self._maps, self._calibration = _maps(cal), cal
-            return cv2.remap(np.ascontiguousarray(image), *self._maps, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+            cached = self._cached
+            if cached is None or cached[0] != cal:
+                cached = self._cached = (cal, _maps(cal))
+            return cv2.remap(np.ascontiguousarray(image), *cached[1], interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         except cv2.error as exc:
             raise ImageError("camera_info", f"{image_topic}: OpenCV cannot rectify with {info_topic}: {exc}") from None
 

@@ -1,4 +1,5 @@
-"""Left/right pairing by header stamp, and the newest-pair handoff to the inference thread.
+"""Left/right pairing by header stamp, the newest-pair handoff to the inference threads, and
+the turns that keep their outputs in the order they took the pairs.
 
 The exact policy behaves like message_filters' ExactTime as stereo_image_proc uses it; the
 approximate one pairs a frame with the nearest partner within a tolerance. Once a pair
@@ -9,9 +10,10 @@ from __future__ import annotations
 
 import bisect
 import threading
-from typing import Any, Generic, NamedTuple, Optional, TypeVar
+from contextlib import contextmanager
+from typing import Any, Generic, Iterator, NamedTuple, Optional, TypeVar
 
-__all__ = ["LEFT", "RIGHT", "StereoPair", "StereoSynchronizer", "LatestSlot"]
+__all__ = ["LEFT", "RIGHT", "StereoPair", "StereoSynchronizer", "LatestSlot", "InOrder"]
 
 LEFT, RIGHT = 0, 1
 T = TypeVar("T")
@@ -108,12 +110,17 @@ class StereoSynchronizer:
 
 
 class LatestSlot(Generic[T]):
-    """A one-item mailbox: ``put`` replaces an item not yet taken (``dropped`` counts those)."""
+    """A one-item mailbox: ``put`` replaces an item not yet taken (``dropped`` counts those).
+
+    Any number of consumers may ``take``; each taken item comes with its number, 0, 1, 2...
+    in the order the items were taken, for ``InOrder``.
+    """
 
     def __init__(self) -> None:
         self._condition = threading.Condition()
         self._item: Optional[T] = None
         self._closed = False
+        self._taken = 0
         self.dropped = 0
 
     def put(self, item: T) -> bool:
@@ -125,16 +132,41 @@ class LatestSlot(Generic[T]):
             self._condition.notify()
             return replaced
 
-    def take(self) -> Optional[T]:
-        """Block until an item is there (returns it) or the slot is closed (returns None)."""
+    def take(self) -> Optional[tuple[int, T]]:
+        """Block until an item is there (returns its number and it) or the slot is closed (returns None)."""
         with self._condition:
             self._condition.wait_for(lambda: self._item is not None or self._closed)
             if self._closed:
                 return None
             item, self._item = self._item, None
-            return item
+            number, self._taken = self._taken, self._taken + 1
+            return number, item
 
     def close(self) -> None:
         with self._condition:
             self._closed = True
             self._condition.notify_all()
+
+
+class InOrder:
+    """Turns by number: ``turn(n)`` waits until the turns 0 .. n - 1 have ended.
+
+    The inference threads run pairs side by side but publish in the order they took them
+    (``LatestSlot`` numbers), so that outputs leave the node in stamp order, as from one
+    thread. Every number taken must have its turn, even when its pair failed.
+    """
+
+    def __init__(self) -> None:
+        self._condition = threading.Condition()
+        self._next = 0
+
+    @contextmanager
+    def turn(self, number: int) -> Iterator[None]:
+        with self._condition:
+            self._condition.wait_for(lambda: self._next == number)
+        try:
+            yield
+        finally:
+            with self._condition:
+                self._next += 1
+                self._condition.notify_all()

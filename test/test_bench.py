@@ -94,11 +94,11 @@ def test_backends_match_eager(backend):
     np.testing.assert_allclose(other[1], eager[1], atol=1e-5)
 
 
-@pytest.mark.parametrize("points, transport, rectify", [(None, "raw", False), ("packed", "raw", False), (None, "compressed", True)])
-def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rectify):
+@pytest.mark.parametrize("points, transport, rectify, workers", [(None, "raw", False, 1), ("packed", "raw", False, 2), (None, "compressed", True, 2)])
+def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rectify, workers):
     out = tmp_path / "e2e"
     assert main(["bench", "--e2e", "--out", str(out), "--weights", str(tiny_weights), "--threads", "1", "--e2e-transport", transport,
-                 *(["--e2e-rectify"] if rectify else []),
+                 "--e2e-workers", str(workers), *(["--e2e-rectify"] if rectify else []),
                  "--duration", "1.5", "--e2e-warmup", "0.5", "--e2e-size", "96x64", *(["--e2e-points", points] if points else [])]) == 0
     report = json.loads((out / "e2e.json").read_text())
     assert report["config"]["encoding"] == ("rgb8" if transport == "raw" else "jpeg (quality 95)")
@@ -107,6 +107,8 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
     assert report["config"]["points2"] == points and (report["points_rate_hz"] > 0 if points else report["points_rate_hz"] is None)
     assert ("| points2 rate Hz |" in (out / "e2e.md").read_text()) is (points is not None)
     assert report["config"]["size"] == [96, 64] and report["config"]["weights"] == "tiny.safetensors"
+    assert (report["config"]["inference_workers"], report["config"]["threads"]) == (workers, 1)  # as the node reports them
+    assert f"{workers} inference worker{'s' if workers > 1 else ''} of 1 thread;" in (out / "e2e.md").read_text()
     assert report["pairs_sent"] > 0 and report["outputs"] > 0
     assert {"input_rate_hz", "output_rate_hz", "latency_ms", "dropped_pairs", "not_published", "node_timing", "diagnostics"} <= set(report)
     assert {"median", "p95"} <= set(report["latency_ms"])

@@ -2,6 +2,8 @@
 import signal
 import subprocess
 import sys
+import threading
+import time
 
 import cv2
 import numpy as np
@@ -20,10 +22,11 @@ from stereo_msgs.msg import DisparityImage
 
 from edgestereo_ros.model import WeightsError
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
-from edgestereo_ros.node import PARAMETERS, EdgeStereoNode
+from edgestereo_ros import node as node_module
+from edgestereo_ros.node import MAX_AUTO_WORKERS, PARAMETERS, EdgeStereoNode, default_threads, default_workers
 
 KEYS = ["input rate Hz", "output rate Hz", "inference ms mean", "inference ms p95", "latency ms p95", "dropped pairs",
-        "unmatched frames", "rejected inputs", "model", "inference size", "threads"]
+        "unmatched frames", "rejected inputs", "model", "inference size", "threads", "inference workers"]
 S = 1_000_000_000
 
 
@@ -254,6 +257,61 @@ def test_invalid_startup_values_name_the_parameter(context, tiny_weights):
         EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("backend", value="compile")])
     with pytest.raises(InvalidParameterValueException, match="num_threads out of range"):
         EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("num_threads", value=-1)])
+    with pytest.raises(InvalidParameterValueException, match="inference_workers out of range"):
+        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("inference_workers", value=-1)])
+
+
+@pytest.mark.parametrize("cores, workers, threads", [(1, 1, 1), (2, 2, 1), (4, 4, 1), (8, MAX_AUTO_WORKERS, 2), (16, MAX_AUTO_WORKERS, 4)])
+def test_auto_workers_and_threads_share_the_usable_cores(monkeypatch, cores, workers, threads):
+    monkeypatch.setattr(node_module.os, "sched_getaffinity", lambda pid: set(range(cores)))
+    assert (default_workers(), default_threads(default_workers())) == (workers, threads)
+    assert default_threads(1) == max(1, cores - 1)  # a single worker leaves a core to DDS and the executor
+
+
+def test_inference_workers_run_pairs_side_by_side_and_publish_in_stamp_order(make_rig, lite_weights):
+    rig = make_rig(weights=lite_weights, inference_workers=2, qos=QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE), queue_size=50)
+    _, values = rig.wait_status(lambda v: "inference workers" in v)
+    assert (values["inference workers"], values["threads"]) == ("2", "1")
+    predict, spans, lock = rig.node.predictor.predict, [], threading.Lock()
+
+    def recorded(left, right):
+        start = time.monotonic()
+        result = predict(left, right)
+        with lock:
+            spans.append((threading.current_thread().name, start, time.monotonic()))
+        return result
+
+    rig.node.predictor.predict = recorded
+    left, right = random_pair()
+    stamps = [40 * S + i * S // 30 for i in range(12)]
+    for stamp in stamps:
+        rig.send_pair(stamp, left, right)
+        time.sleep(0.05)
+    assert rig.wait_for(lambda: any(ns_of(m.header.stamp) == stamps[-1] for m in rig.messages("disparity")))
+    published = [ns_of(m.header.stamp) for m in rig.messages("disparity")]
+    assert published == sorted(set(published)) and len(published) >= 2
+    assert len({name for name, _, _ in spans}) == 2  # both workers ran pairs
+    assert any(a[0] != b[0] and a[1] < b[2] and b[1] < a[2] for a in spans for b in spans)  # ... and at the same time
+
+
+def test_a_pair_that_finishes_first_waits_for_the_earlier_one(make_rig):
+    rig = make_rig(inference_workers=2)
+    predict, calls = rig.node.predictor.predict, []
+
+    def first_is_slow(left, right):
+        calls.append(threading.current_thread().name)
+        if len(calls) == 1:
+            time.sleep(1.0)  # the earlier pair is still in the network when the later one is done
+        return predict(left, right)
+
+    rig.node.predictor.predict = first_is_slow
+    left, right = random_pair()
+    rig.send_pair(50 * S, left, right)
+    assert rig.wait_for(lambda: len(calls) == 1)
+    rig.send_pair(51 * S, left, right)
+    assert _count(rig, "disparity", 2)
+    assert [ns_of(m.header.stamp) for m in rig.messages("disparity")] == [50 * S, 51 * S]
+    assert len(set(calls)) == 2  # the later pair ran on the other worker
 
 
 def test_missing_or_corrupt_weights_name_the_file(context, tmp_path):

@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from edgestereo_ros.sync import LEFT, RIGHT, LatestSlot, StereoSynchronizer
+from edgestereo_ros.sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
 
 MS = 1_000_000
 
@@ -95,8 +95,10 @@ def test_latest_slot_keeps_only_the_newest_item():
     assert slot.put(1) is False
     assert slot.put(2) is True
     assert slot.put(3) is True
-    assert slot.take() == 3
+    assert slot.take() == (0, 3)
     assert slot.dropped == 2
+    slot.put(4)
+    assert slot.take() == (1, 4)  # numbered in the order taken
 
 
 def test_latest_slot_take_blocks_until_put_or_close():
@@ -114,10 +116,53 @@ def test_latest_slot_take_blocks_until_put_or_close():
     while not taken and time.monotonic() < deadline:
         time.sleep(0.01)
     consumer.join(timeout=0.1)
-    assert consumer.is_alive() and taken == ["a"]  # the second take waits
+    assert consumer.is_alive() and taken == [(0, "a")]  # the second take waits
     slot.close()
     consumer.join(timeout=10)
-    assert taken == ["a", None]
+    assert taken == [(0, "a"), None]
+
+
+def test_in_order_turns_follow_the_numbers_whatever_order_the_threads_arrive_in():
+    order = InOrder()
+    ended: list[int] = []
+    started = threading.Barrier(4)
+
+    def worker(number: int, delay_s: float, fail: bool) -> None:
+        started.wait()
+        time.sleep(delay_s)
+        try:
+            with order.turn(number):
+                ended.append(-number if fail else number)
+                if fail:
+                    raise RuntimeError("a failed pair still passes its turn")
+        except RuntimeError:
+            pass
+
+    # number 3 arrives first, 0 last; number 1 fails inside its turn
+    threads = [threading.Thread(target=worker, args=(n, d, n == 1)) for n, d in ((0, 0.3), (1, 0.2), (2, 0.1), (3, 0.0))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=10)
+    assert not any(thread.is_alive() for thread in threads)
+    assert ended == [0, -1, 2, 3]
+
+
+def test_in_order_turn_waits_for_the_earlier_number():
+    order = InOrder()
+    entered = threading.Event()
+
+    def second() -> None:
+        with order.turn(1):
+            entered.set()
+
+    thread = threading.Thread(target=second)
+    thread.start()
+    assert not entered.wait(0.3)  # turn 0 has not ended
+    with order.turn(0):
+        pass
+    assert entered.wait(10)
+    thread.join(timeout=10)
 
 
 def test_sync_does_not_import_ros():
