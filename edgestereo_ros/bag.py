@@ -2,7 +2,8 @@
 
 Bags are read and written with rosbags (sqlite3 or mcap); messages are (de)serialized by
 rclpy and built by the same code as the live node's, so both give the same stamps and maps.
-Offline nothing is dropped: each matched pair is processed.
+Offline nothing is dropped: each matched pair is processed. Pairs run side by side on
+``--workers`` threads, as in the node, and are written in the order they matched.
 """
 from __future__ import annotations
 
@@ -10,8 +11,10 @@ import argparse
 import posixpath
 import sys
 import time
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import Optional
+from typing import NamedTuple, Optional
 
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
@@ -27,8 +30,9 @@ from .model import StereoPredictor, WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, StereoSynchronizer
+from .workers import default_threads, default_workers
 
-__all__ = ["add_arguments", "run", "process_bag", "BagError"]
+__all__ = ["add_arguments", "run", "process_bag", "pair_outputs", "PairOutputs", "BagError"]
 
 IMAGE_TYPE, COMPRESSED_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo"
 IMAGE_CLASSES = {IMAGE_TYPE: Image, COMPRESSED_TYPE: CompressedImage}  # raw, or image_transport compressed (jpeg, png)
@@ -75,7 +79,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--namespace", help="namespace of the output topics; default: two levels above --left, less /compressed (/stereo/left/image_rect -> /stereo)")
     parser.add_argument("--storage", choices=sorted(STORAGES), help="output storage; default: the input's")
     parser.add_argument("--weights", default="", help="weights file; default: the weights shipped in the package")
-    parser.add_argument("--threads", type=_at_least_one, help="torch threads; default: torch's choice")
+    parser.add_argument("--workers", type=_at_least_one,
+                        help="pairs run side by side, each on its own thread, as the node's inference_workers; default: one per usable core, at most 4")
+    parser.add_argument("--threads", type=_at_least_one,
+                        help="torch threads of each worker; default: the usable cores shared among the workers, as the node's num_threads 0")
     parser.add_argument("--backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"how torch runs the network, as the node's 'backend' parameter (default {NODE_BACKENDS[0]})")
     parser.add_argument("--inference-scale", type=_scale, help="network input size / image size, 0.1..1.0; default: the weights' own")
     parser.add_argument("--approximate-sync", type=_non_negative, metavar="SECONDS", help="pair by nearest stamp within SECONDS instead of equal stamps")
@@ -104,8 +111,9 @@ def run(args: argparse.Namespace) -> int:
                                     ("--rectify", args.rectify, "each image is rectified with its camera's calibration")):
             if wanted and not (args.left_info and args.right_info):
                 raise BagError(f"{option} needs --left-info and --right-info: {why}")
-        predictor = load_predictor(args.backend, args.weights or None, num_threads=args.threads, inference_scale=args.inference_scale)
-        summary = process_bag(predictor, args)
+        workers = args.workers or default_workers()
+        predictor = load_predictor(args.backend, args.weights or None, num_threads=args.threads or default_threads(workers), inference_scale=args.inference_scale)
+        summary = process_bag(predictor, args, workers)
     except (WeightsError, BagError, ReaderError, WriterError) as exc:
         print(f"edgestereo bag: {exc}", file=sys.stderr)
         return 1
@@ -135,8 +143,31 @@ def _image(msg, max_pixels: int, topic: str):
     return image_to_array(msg, max_pixels, topic)
 
 
-def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
-    """Run every pair of ``args.input``; returns a one-line summary."""
+class PairOutputs(NamedTuple):
+    """One pair's serialized output messages by output name, or why depth and points2 are missing."""
+
+    messages: list[tuple[str, bytes]]
+    without_3d: bool
+
+
+def pair_outputs(predictor: StereoPredictor, left, right, header, infos, args: argparse.Namespace, span: tuple[float, float]) -> PairOutputs:
+    """The network's outputs for one checked pair, built as the node builds them (run on a worker)."""
+    disp, edge = predictor.predict(left, right)
+    invalid = invalid_pixels(disp, args.max_disparity_spread)
+    disparity, edge_image = output_messages(mark_invalid(disp, invalid), None if args.no_edge else edge, header, stereo_geometry(*infos), span)
+    messages = [("disparity", disparity), ("disparity_image", disparity.image)] + ([("edge", edge_image)] if edge_image is not None else [])
+    camera = stereo_camera(*infos) if args.depth or args.points else None
+    if camera is not None:
+        points = reproject(disp, camera, invalid) if args.points else None
+        if args.depth:
+            messages.append(("depth", float_image(depth(disp, camera, invalid) if points is None else points[..., 2], header)))
+        if points is not None:
+            messages.append(("points2", point_cloud_message(points, None if args.no_color else left, header, args.points == "packed")))
+    return PairOutputs([(name, serialize_message(msg)) for name, msg in messages], bool(args.depth or args.points) and camera is None)
+
+
+def process_bag(predictor: StereoPredictor, args: argparse.Namespace, workers: int = 1) -> str:
+    """Run every pair of ``args.input`` on ``workers`` threads; returns a one-line summary."""
     base = args.left.rstrip("/").removesuffix(COMPRESSED_SUFFIX)
     namespace = args.namespace or posixpath.dirname(posixpath.dirname(base)) or "/"
     typestore = get_typestore(Stores.ROS2_JAZZY)
@@ -146,7 +177,7 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
     rectifier = StereoRectifier() if args.rectify else None
     written = rejected = without_3d = 0
     start = time.monotonic()
-    with Reader(args.input) as reader:
+    with Reader(args.input) as reader, ThreadPoolExecutor(workers, thread_name_prefix="edgestereo-bag") as pool:
         image_connections = [(side, c) for side, topic, option in ((LEFT, args.left, "--left"), (RIGHT, args.right, "--right"))
                              for c in _connections(reader, topic, tuple(IMAGE_CLASSES), option)]
         images = {c.id: side for side, c in image_connections}
@@ -160,6 +191,17 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
             skipped |= {name for name, wanted in (("depth", args.depth), ("points2", args.points)) if not wanted}
             outputs = {name: writer.add_connection(posixpath.join(namespace, name), msgtype, typestore=typestore)
                        for name, msgtype in OUTPUT_TYPES.items() if name not in skipped}
+            in_flight: deque[tuple[int, Future]] = deque()  # (bag time, outputs), in the order the pairs matched
+
+            def write_oldest() -> None:
+                nonlocal written, without_3d
+                stamp, future = in_flight.popleft()
+                result = future.result()
+                for name, data in result.messages:
+                    writer.write(outputs[name], stamp, data)
+                without_3d += result.without_3d
+                written += 1
+
             messages = tqdm(reader.messages(connections=wanted), total=sum(c.msgcount for c in wanted), unit="msg", disable=args.quiet, file=sys.stderr)
             for connection, log_ns, raw in messages:
                 if connection.id in cameras:
@@ -180,26 +222,12 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace) -> str:
                     rejected += 1
                     messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)
                     continue
-                disp, edge = predictor.predict(left, right)
-                invalid = invalid_pixels(disp, args.max_disparity_spread)
-                disparity, edge_image = output_messages(mark_invalid(disp, invalid), None if args.no_edge else edge, left_msg.header, stereo_geometry(*infos), span)
                 stamp = max(left_ns, right_ns)  # when the pair was complete in the recording
-                writer.write(outputs["disparity"], stamp, serialize_message(disparity))
-                writer.write(outputs["disparity_image"], stamp, serialize_message(disparity.image))
-                if edge_image is not None:
-                    writer.write(outputs["edge"], stamp, serialize_message(edge_image))
-                camera = stereo_camera(*infos) if args.depth or args.points else None
-                if (args.depth or args.points) and camera is None:
-                    without_3d += 1
-                elif camera is not None:
-                    points = reproject(disp, camera, invalid) if args.points else None
-                    if args.depth:
-                        z = depth(disp, camera, invalid) if points is None else points[..., 2]
-                        writer.write(outputs["depth"], stamp, serialize_message(float_image(z, left_msg.header)))
-                    if points is not None:
-                        cloud = point_cloud_message(points, None if args.no_color else left, left_msg.header, args.points == "packed")
-                        writer.write(outputs["points2"], stamp, serialize_message(cloud))
-                written += 1
+                in_flight.append((stamp, pool.submit(pair_outputs, predictor, left, right, left_msg.header, tuple(infos), args, span)))
+                if len(in_flight) > workers:  # one pair waits beside each busy worker
+                    write_oldest()
+            while in_flight:
+                write_oldest()
     if written == 0 and rejected == 0:
         raise BagError(f"no stereo pair matched between {args.left} and {args.right} ({sync.unmatched} unmatched frames); try --approximate-sync")
     topics = ", ".join(posixpath.join(namespace, name) for name in outputs)

@@ -7,7 +7,6 @@ the newest pair and publish in the order they took them (docs/NODE.md).
 """
 from __future__ import annotations
 
-import os
 import platform
 import sys
 import threading
@@ -48,6 +47,7 @@ from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
 from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
+from .workers import MAX_AUTO_WORKERS, default_threads, default_workers
 
 __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 
@@ -62,7 +62,6 @@ OUTPUT_DEPTH = 5
 # 76 -> 174 ms at 5 ms, 77 -> 90 ms at 0.5 ms (eager 83 -> 2102 ms and 82 -> 288 ms).
 GIL_SWITCH_INTERVAL_S = 0.0005
 QOS_REFRESH_S = 0.5
-MAX_AUTO_WORKERS = 4  # inference_workers: 0 stops here: each worker holds its own activations
 
 
 class Spec(NamedTuple):
@@ -140,24 +139,6 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
         if parameter.name == "input_qos" and parameter.value not in INPUT_QOS_MODES:
             return SetParametersResult(successful=False, reason=f"input_qos must be one of {', '.join(INPUT_QOS_MODES)}, got '{parameter.value}'")
     return SetParametersResult(successful=True)
-
-
-def default_workers() -> int:
-    """``inference_workers: 0``: one per usable core, at most ``MAX_AUTO_WORKERS``. The network's
-    hundreds of small ops scale poorly over OpenMP threads and well over pairs: on 2 cores, 640x480,
-    traced, two pairs side by side with one thread each gave 8.7-9.7 pairs/s against 5.6-6.5 for one
-    pair at a time with two threads (docs/NODE.md, "Inference workers")."""
-    return min(MAX_AUTO_WORKERS, len(os.sched_getaffinity(0)))
-
-
-def default_threads(workers: int) -> int:
-    """``num_threads: 0``: the usable cores shared among ``workers``, at least 1. A single worker gets
-    one fewer than the cores, leaving one to DDS, the executor and the camera driver: when OpenMP
-    threads fill every core, each parallel region waits for whichever thread was preempted (on 2
-    cores under a 30 Hz feed: 13.0-13.5 Hz with 1 thread, 13.7 with 2). A worker with one thread
-    has no parallel region to wait on."""
-    cores = len(os.sched_getaffinity(0))
-    return max(1, cores - 1) if workers == 1 else max(1, cores // workers)
 
 
 def _stamp_ns(msg) -> int:

@@ -69,11 +69,12 @@ def _floats(image) -> np.ndarray:
     return np.frombuffer(image.data.tobytes(), "<f4" if not image.is_bigendian else ">f4").reshape(image.height, image.width)
 
 
-@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
-def test_round_trip(tmp_path, tiny_weights, storage, capsys):
+@pytest.mark.parametrize("storage, workers", [("sqlite3", 1), ("mcap", 3)])
+def test_round_trip(tmp_path, tiny_weights, storage, workers, capsys):
+    """With 3 workers the three pairs run side by side and are still written in stamp order."""
     source = tmp_path / "in"
     write_input_bag(source, storage)
-    status, output = run_tool(tmp_path, source, tiny_weights)
+    status, output = run_tool(tmp_path, source, tiny_weights, "--workers", str(workers))
     assert status == 0
     assert "3 pairs written" in capsys.readouterr().out
     assert any(p.suffix == (".mcap" if storage == "mcap" else ".db3") for p in output.iterdir())

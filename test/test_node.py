@@ -22,8 +22,9 @@ from stereo_msgs.msg import DisparityImage
 
 from edgestereo_ros.model import WeightsError
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
-from edgestereo_ros import node as node_module
-from edgestereo_ros.node import MAX_AUTO_WORKERS, PARAMETERS, EdgeStereoNode, default_threads, default_workers
+from edgestereo_ros import workers as workers_module
+from edgestereo_ros.node import PARAMETERS, EdgeStereoNode
+from edgestereo_ros.workers import MAX_AUTO_WORKERS, default_threads, default_workers
 
 KEYS = ["input rate Hz", "output rate Hz", "inference ms mean", "inference ms p95", "latency ms p95", "dropped pairs",
         "unmatched frames", "rejected inputs", "model", "inference size", "threads", "inference workers"]
@@ -263,7 +264,7 @@ def test_invalid_startup_values_name_the_parameter(context, tiny_weights):
 
 @pytest.mark.parametrize("cores, workers, threads", [(1, 1, 1), (2, 2, 1), (4, 4, 1), (8, MAX_AUTO_WORKERS, 2), (16, MAX_AUTO_WORKERS, 4)])
 def test_auto_workers_and_threads_share_the_usable_cores(monkeypatch, cores, workers, threads):
-    monkeypatch.setattr(node_module.os, "sched_getaffinity", lambda pid: set(range(cores)))
+    monkeypatch.setattr(workers_module.os, "sched_getaffinity", lambda pid: set(range(cores)))
     assert (default_workers(), default_threads(default_workers())) == (workers, threads)
     assert default_threads(1) == max(1, cores - 1)  # a single worker leaves a core to DDS and the executor
 
