@@ -38,12 +38,18 @@ JPEG_QUALITY = 95  # --e2e-transport compressed: compressed_image_transport's de
 TARGETS = {"sgbm_ratio": 2.0, "matmul_share": 0.60, "rate_hz": 10.0, "latency_p95_ms": 150.0, "overhead_share": 0.10}
 
 
+def parse_by(text: str, what: str) -> tuple[int, int]:
+    """``AxB`` -> (A, B) for an argparse type; ``what`` says in the error what was expected."""
+    try:
+        first, second = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    return first, second
+
+
 def parse_size(text: str) -> tuple[int, int]:
     """``WIDTHxHEIGHT`` -> (width, height), as an argparse type."""
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a size WIDTHxHEIGHT such as 640x480, got {text!r}") from None
+    width, height = parse_by(text, "a size WIDTHxHEIGHT such as 640x480")
     if width < 16 or height < 16:
         raise argparse.ArgumentTypeError(f"sizes must be at least 16x16, got {text!r}")
     return width, height

@@ -1,9 +1,9 @@
 """How many pairs run through the network side by side, and on how many torch threads each.
 
 The network is hundreds of small ops, which scale poorly over OpenMP threads and well over
-pairs: on 2 cores, 640x480, traced, two pairs side by side with one thread each gave 8.7-9.7
-pairs/s against 5.6-6.5 for one pair at a time with two threads (docs/NODE.md, "Inference
-workers"). The node's ``inference_workers`` and ``num_threads`` and ``edgestereo bag
+pairs: on 2 cores, 640x480, traced, two pairs side by side with one thread each gave 7.2-8.4
+pairs/s against 2.5-5.0 for one pair at a time with two threads (``bench/workers.py``,
+docs/NODE.md, "Inference workers"). The node's ``inference_workers`` and ``num_threads`` and ``edgestereo bag
 --workers`` and ``--threads`` use these defaults. Nothing here imports ROS.
 """
 from __future__ import annotations

@@ -162,3 +162,20 @@ def test_sparse_accuracy_script_scores_density_against_the_evaluator():
     torch.set_num_threads(1)
     table = evaluate_pairs(StereoPredictor.from_pretrained().predict, open_pairs("synthetic", synthetic_count=2), sgbm=False)
     assert float(dense[1]) == pytest.approx(table.rows[0].metrics.epe, abs=1e-3)
+
+
+def test_workers_script_runs_each_configuration_side_by_side_and_sgbm_in_the_same_rounds(tiny_weights):
+    script = Path(__file__).resolve().parent.parent / "bench" / "workers.py"
+    cmd = [sys.executable, str(script), "--weights", str(tiny_weights), "--size", "96x64", "--configs", "1x1,2x1",
+           "--rounds", "2", "--seconds", "0.3", "--warmup", "1"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in result.stdout.splitlines()
+            if line.startswith("| EdgeStereo") or line.startswith("| StereoSGBM")]
+    assert [(r[0].split(",")[0], r[1]) for r in rows] == [("EdgeStereo lite", "1x1"), ("EdgeStereo lite", "2x1"), ("StereoSGBM_3WAY", "1x1"), ("StereoSGBM_3WAY", "2x1")]
+    for row in rows:
+        per_round = [float(rate) for rate in row[2].split(", ")]
+        assert len(per_round) == 2 and all(rate > 0 for rate in per_round) and float(row[5]) > 0
+    assert float(rows[0][4]) == float(rows[2][4]) == 1.0
+    bad = subprocess.run([sys.executable, str(script), "--configs", "2x0"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "2x0" in bad.stderr
