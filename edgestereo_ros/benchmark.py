@@ -567,6 +567,13 @@ def _diagnostic(report: dict, key: str) -> str:
     return report[key]
 
 
+def _interval_stats(stamps_ns: list[int]) -> dict:
+    """Statistics of the gaps between consecutive output stamps, with their coefficient of
+    variation (std / mean: 0 for evenly spread outputs)."""
+    gaps = np.diff(np.asarray(stamps_ns, dtype=np.int64)) / 1e6
+    return {**_stats(list(gaps)), "cv": float(gaps.std() / gaps.mean())}
+
+
 def _node_timing(records: dict, in_window) -> Optional[dict]:
     """Per published pair in the window: receive + conversion, inference, message building + publishing
     (the worker's time around inference, and its publishing turn, not the wait for that turn)."""
@@ -662,6 +669,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         "input_rate_hz": len(sent) / seconds, "output_rate_hz": len(outputs) / seconds,
         "points_rate_hz": sum(1 for stamp in peer.points if in_window(stamp)) / seconds if args.e2e_points else None,
         "latency_ms": _stats([(received - stamp) / 1e6 for stamp, received in outputs]) if outputs else None,
+        "output_interval_ms": _interval_stats([stamp for stamp, _ in outputs]) if len(outputs) > 2 else None,
         "dropped_pairs": int(_diagnostic(last, "dropped pairs")) - int(_diagnostic(first, "dropped pairs")),
         "node_timing": _node_timing(records, in_window),
         "diagnostics": last,
@@ -673,7 +681,7 @@ def _cell(value: Optional[float], fmt: str) -> str:
 
 
 def e2e_markdown(report: dict) -> str:
-    config, latency, timing = report["config"], report["latency_ms"] or {}, report["node_timing"] or {}
+    config, latency, timing, interval = report["config"], report["latency_ms"] or {}, report["node_timing"] or {}, report["output_interval_ms"] or {}
     rate, p95, share = report["output_rate_hz"], latency.get("p95"), timing.get("overhead_share")
     rows = [
         ("input rate Hz", _cell(report["input_rate_hz"], ".1f"), ""),
@@ -681,6 +689,8 @@ def e2e_markdown(report: dict) -> str:
         *([("points2 rate Hz", _cell(report["points_rate_hz"], ".1f"), "")] if config.get("points2") else []),
         ("latency p50 ms (receipt - stamp)", _cell(latency.get("median"), ".1f"), ""),
         ("latency p95 ms", _cell(p95, ".1f"), f"<= {TARGETS['latency_p95_ms']:g}: {_met(p95 is not None and p95 <= TARGETS['latency_p95_ms'])}"),
+        ("stamp interval between outputs ms, min / p50 / p95 (cv)",
+         " / ".join(_cell(interval.get(k), ".0f") for k in ("min", "median", "p95")) + f" ({_cell(interval.get('cv'), '.2f')})", ""),
         ("dropped pairs (node /diagnostics)", str(report["dropped_pairs"]), ""),
         ("pairs sent but not published", f"{report['not_published']} of {report['pairs_sent']}", ""),
         ("inference ms mean / p95", f"{_cell(timing.get('inference_ms', {}).get('mean'), '.1f')} / {_cell(timing.get('inference_ms', {}).get('p95'), '.1f')}", ""),

@@ -112,9 +112,10 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
     assert report["pairs_sent"] > 0 and report["outputs"] > 0
     assert {"input_rate_hz", "output_rate_hz", "latency_ms", "dropped_pairs", "not_published", "node_timing", "diagnostics"} <= set(report)
     assert {"median", "p95"} <= set(report["latency_ms"])
+    assert report["output_interval_ms"]["min"] > 0  # outputs leave in stamp order, whatever the workers
     assert {"receive_ms_mean", "publish_ms_mean", "inference_ms", "overhead_share"} <= set(report["node_timing"])
     markdown = (out / "e2e.md").read_text()
-    assert "| output rate Hz |" in markdown and "| node overhead / inference |" in markdown
+    assert "| output rate Hz |" in markdown and "| node overhead / inference |" in markdown and "| stamp interval between outputs ms, min / p50 / p95 (cv) |" in markdown
     assert report["config"]["camera_refinement"] is True and report["diagnostics"]["camera refinement"] == "not in the weights"
 
 
