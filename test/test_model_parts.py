@@ -3,7 +3,8 @@ import pytest
 import torch
 
 from edgestereo_ros.model.context_pyramid import ContextPyramid, parse_context_pyramid
-from edgestereo_ros.model.correlation import correlation_1d, local_correlation, soft_argmin
+from edgestereo_ros.model import correlation
+from edgestereo_ros.model.correlation import correlation_1d, gathered_features_only, local_correlation, soft_argmin
 from edgestereo_ros.model.layers import resize_disparity
 from edgestereo_ros.model.residual_pyramid import warp_right_to_left
 
@@ -96,7 +97,12 @@ def naive_local_correlation(fl, fr, disp, radius):
     return out
 
 
-def test_local_correlation_matches_the_formula_across_both_image_borders():
+BOTH_PATHS = pytest.mark.parametrize("ratio", [0, 10**6], ids=["gathered features", "row products"])
+
+
+@BOTH_PATHS
+def test_local_correlation_matches_the_formula_across_both_image_borders(monkeypatch, ratio):
+    monkeypatch.setattr(correlation, "ROW_PRODUCTS_MAX_RATIO", ratio)
     torch.manual_seed(6)
     fl, fr = torch.randn(2, 4, 3, 13, dtype=torch.float64), torch.randn(2, 4, 3, 13, dtype=torch.float64)
     disp = torch.rand(2, 1, 3, 13, dtype=torch.float64) * 20.0 - 4.0  # reaches past the left edge and, negative, past the right
@@ -104,7 +110,9 @@ def test_local_correlation_matches_the_formula_across_both_image_borders():
     torch.testing.assert_close(local_correlation(fl, fr, disp, 2), naive_local_correlation(fl, fr, disp, 2))
 
 
-def test_local_correlation_gradcheck_in_features_and_estimate():
+@BOTH_PATHS
+def test_local_correlation_gradcheck_in_features_and_estimate(monkeypatch, ratio):
+    monkeypatch.setattr(correlation, "ROW_PRODUCTS_MAX_RATIO", ratio)
     torch.manual_seed(5)
     fl = torch.randn(1, 3, 2, 9, dtype=torch.float64, requires_grad=True)
     fr = torch.randn(1, 3, 2, 9, dtype=torch.float64, requires_grad=True)
@@ -179,3 +187,15 @@ def test_residual_pyramid_sums_upsampled_disparity_and_residual():
         torch.testing.assert_close(ds[s], expected)
     up = resize_disparity(torch.ones(1, 1, 2, 3), (4, 6))
     assert torch.allclose(up, torch.full_like(up, 2.0))  # u() doubles the values
+
+
+def test_local_correlation_takes_either_path_at_the_camera_shapes_it_meets():
+    """The shipped lite model meets both: 1/4 of a 640x480 camera (160 wide, 10 shifts) and 1/2 (320 wide, 4)."""
+    torch.manual_seed(7)
+    for c, h, w, radius in ((16, 6, 160, 4), (8, 6, 320, 1)):
+        fl, fr = torch.randn(1, c, h, w, dtype=torch.float64), torch.randn(1, c, h, w, dtype=torch.float64)
+        disp = torch.rand(1, 1, h, w, dtype=torch.float64) * 60.0 - 2.0
+        expected = naive_local_correlation(fl, fr, disp, radius)
+        torch.testing.assert_close(local_correlation(fl, fr, disp, radius), expected)
+        with gathered_features_only():  # what the FLOP count runs
+            torch.testing.assert_close(local_correlation(fl, fr, disp, radius), expected)

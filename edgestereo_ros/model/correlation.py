@@ -10,12 +10,35 @@ of D + 1 elementwise passes over the features.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+from contextvars import ContextVar
+from typing import Iterator
+
 import torch
 import torch.nn.functional as F
 
-__all__ = ["correlation_1d", "local_correlation", "soft_argmin", "unit_features"]
+__all__ = ["correlation_1d", "local_correlation", "soft_argmin", "unit_features", "gathered_features_only"]
 
 TILE = 64  # left pixels per batched matmul; each computes TILE x (TILE + D) products per row
+# local_correlation computes whole rows of products (W + 2 per pixel) instead of gathering its
+# 2r + 2 right features per pixel while W + 2 <= this many times 2r + 2: a row of products
+# costs less than the gather at the network's 1/8..1/2 and at 1/4 of a 640x480 camera
+# (1.3-1.6x faster alone there; the lite predictor at 640x480 1-3 % faster, traced or eager,
+# in-process A/B against the gather alone), and far more at 1/2 of the camera (3 shifts, 9x
+# slower) or 1/4 of a 1280x720 one (1.6x slower).
+ROW_PRODUCTS_MAX_RATIO = 20
+_ROW_PRODUCTS: ContextVar[bool] = ContextVar("row_products", default=True)
+
+
+@contextmanager
+def gathered_features_only() -> Iterator[None]:
+    """Within it (this thread only), ``local_correlation`` always gathers the right features: the
+    arithmetic the formula needs, which ``flops.py`` counts; the row products compute more to run faster."""
+    token = _ROW_PRODUCTS.set(False)
+    try:
+        yield
+    finally:
+        _ROW_PRODUCTS.reset(token)
 
 
 def unit_features(features: torch.Tensor) -> torch.Tensor:
@@ -72,7 +95,9 @@ def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: t
     gathered once and each output blends two neighbours by the fractional part, which equals
     sampling the features (the cost is linear in them) at a fraction of grid_sample's time.
     Each row is padded with one zero pixel on either side and every shift outside the image
-    reads one of them, so no mask is needed.
+    reads one of them, so no mask is needed. Narrow rows gather the costs from every left
+    pixel's products with its whole right row, one batched matmul; wide ones gather the right
+    features first (``ROW_PRODUCTS_MAX_RATIO``).
     Shapes: [B, C, H, W] x2 and disparity [B, 1, H, W] -> [B, 2r + 1, H, W].
     """
     b, c, h, w = feat_left.shape
@@ -80,11 +105,16 @@ def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: t
     frac = disp - whole
     shifts = torch.arange(-radius, radius + 2, dtype=disp.dtype, device=disp.device)
     xs = torch.arange(w, dtype=disp.dtype, device=disp.device).view(1, 1, w, 1)
-    x_src = (xs - whole.view(b, h, w, 1) - shifts).clamp_(-1, w)  # [B, H, W, 2r+2], -1 and w: the zero pixels
-    rows = torch.arange(b * h, device=disp.device).view(b, h, 1, 1) * (w + 2) + 1
-    index = (rows + x_src.long()).view(-1)
-    right = F.pad(feat_right, (1, 1)).permute(0, 2, 3, 1).reshape(b * h * (w + 2), c)  # pixel-major: each gather copies C values
-    gathered = right.index_select(0, index).view(b * h * w, 2 * radius + 2, c)
-    left = feat_left.permute(0, 2, 3, 1).reshape(b * h * w, c, 1)
-    costs = torch.bmm(gathered, left).view(b, h, w, -1).permute(0, 3, 1, 2)  # [B, 2r+2, H, W]
+    x_src = (xs - whole.view(b, h, w, 1) - shifts).clamp_(-1, w).long() + 1  # [B, H, W, 2r+2] in the padded row
+    left = feat_left.permute(0, 2, 3, 1).reshape(b * h, w, c)
+    padded = F.pad(feat_right, (1, 1))  # the zero pixels at -1 and w
+    if _ROW_PRODUCTS.get() and w + 2 <= ROW_PRODUCTS_MAX_RATIO * (2 * radius + 2):
+        products = torch.bmm(left, padded.permute(0, 2, 1, 3).reshape(b * h, c, w + 2))  # [B*H, W, W+2]: each pixel with its whole row
+        costs = products.gather(2, x_src.view(b * h, w, -1))
+    else:
+        rows = torch.arange(b * h, device=disp.device).view(b, h, 1, 1) * (w + 2)
+        right = padded.permute(0, 2, 3, 1).reshape(b * h * (w + 2), c)  # pixel-major: each gather copies C values
+        gathered = right.index_select(0, (rows + x_src).view(-1)).view(b * h * w, 2 * radius + 2, c)
+        costs = torch.bmm(gathered, left.view(b * h * w, c, 1))
+    costs = costs.view(b, h, w, -1).permute(0, 3, 1, 2)  # [B, 2r+2, H, W]
     return torch.lerp(costs[:, :-1], costs[:, 1:], frac) / c

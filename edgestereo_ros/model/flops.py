@@ -1,9 +1,15 @@
-"""Analytic cost of a network: parameters and GFLOP per pair (2 FLOP per multiply-add)."""
+"""Analytic cost of a network: parameters and GFLOP per pair (2 FLOP per multiply-add).
+
+The local matching costs are counted as the formula needs them (2r + 2 products per pixel),
+not as the whole rows of products that ``local_correlation`` computes on narrow rows to run faster.
+"""
 from __future__ import annotations
 
 import torch
 from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
+
+from .correlation import gathered_features_only
 
 __all__ = ["count_gflops", "count_parameters", "gflops_by_op"]
 
@@ -21,7 +27,7 @@ def gflops_by_op(model: nn.Module, height: int, width: int, inference_size: tupl
     size = inference_size or (height, width)
     camera = [torch.zeros(1, 3, height, width)] * 2 if tuple(size) != (height, width) else []
     left = torch.zeros(1, 3, *size)
-    with FlopCounterMode(display=False) as counter, torch.no_grad():
+    with FlopCounterMode(display=False) as counter, torch.no_grad(), gathered_features_only():
         model(left, left, *camera)
     model.train(was_training)
     return {str(op).split(".")[1]: flops / 1e9 for op, flops in counter.get_flop_counts()["Global"].items()}
