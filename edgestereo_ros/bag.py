@@ -32,7 +32,7 @@ from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, StereoSynchronizer
 from .workers import default_threads, default_workers
 
-__all__ = ["add_arguments", "run", "process_bag", "pair_outputs", "PairOutputs", "BagError"]
+__all__ = ["add_arguments", "run", "process_bag", "BagError"]
 
 IMAGE_TYPE, COMPRESSED_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo"
 IMAGE_CLASSES = {IMAGE_TYPE: Image, COMPRESSED_TYPE: CompressedImage}  # raw, or image_transport compressed (jpeg, png)

@@ -24,6 +24,8 @@ from typing import Optional
 
 import numpy as np
 
+from .workers import describe_workers
+
 __all__ = ["add_arguments", "run", "machine_info", "matmul_gflops", "predictor_bench", "e2e_bench"]
 
 SIZES = "640x480,1242x375,1280x720"
@@ -707,8 +709,7 @@ def e2e_markdown(report: dict) -> str:
         f"at {config['rate_hz']:g} Hz ({config['input_qos']}), {config['duration_s']:.1f} s measured after {config['warmup_s']:g} s of warm-up; "
         f"weights {config['weights']}; {config['backend']} backend, inference scale {config['inference_scale'] or 'of the weights'}"
         f"{'' if config.get('camera_refinement', True) else ', camera refinement off'}; "
-        f"{config['inference_workers']} inference worker{'s' if config['inference_workers'] > 1 else ''} of {config['threads']} "
-        f"thread{'s' if config['threads'] > 1 else ''}; Fast DDS profile {config['fastdds_profile']}"
+        f"{describe_workers(config['inference_workers'], config['threads'])}; Fast DDS profile {config['fastdds_profile']}"
         f"{points}.", "",
         "| measure | value | target (issue 5) |", "|---|---:|---|",
         *(f"| {name} | {value} | {target} |" for name, value, target in rows),

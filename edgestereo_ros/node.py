@@ -47,7 +47,7 @@ from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
 from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
-from .workers import MAX_AUTO_WORKERS, default_threads, default_workers
+from .workers import MAX_AUTO_WORKERS, default_threads, default_workers, describe_workers
 
 __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 
@@ -233,7 +233,7 @@ class EdgeStereoNode(Node):
             worker.start()
         self.get_logger().info(
             f"ready: {self.predictor.name} from {self.predictor.source} ({p['backend']} backend), inference at {self.predictor.inference_scale:g} x image size, "
-            f"{workers} inference worker{'s' if workers > 1 else ''} of {torch.get_num_threads()} thread{'s' if torch.get_num_threads() > 1 else ''}; "
+            f"{describe_workers(workers, torch.get_num_threads())}; "
             f"waiting for {self._names[self.image_topics[0]]} and {self._names[self.image_topics[1]]}"
         )
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["MAX_AUTO_WORKERS", "usable_cores", "default_workers", "default_threads"]
+__all__ = ["MAX_AUTO_WORKERS", "usable_cores", "default_workers", "default_threads", "describe_workers"]
 
 MAX_AUTO_WORKERS = 4  # where the automatic choice stops: each worker holds its own activations
 
@@ -32,3 +32,8 @@ def default_threads(workers: int) -> int:
     parallel region to wait on."""
     cores = usable_cores()
     return max(1, cores - 1) if workers == 1 else max(1, cores // workers)
+
+
+def describe_workers(workers: int, threads: int) -> str:
+    """``2 inference workers of 1 thread``: the node's startup line and the e2e report."""
+    return f"{workers} inference worker{'s' if workers > 1 else ''} of {threads} thread{'s' if threads > 1 else ''}"
