@@ -6,6 +6,12 @@ OpenCV's ``initUndistortRectifyMap`` for the ``plumb_bob`` and ``rational_polyno
 computed once per calibration. As in image_geometry, a CameraInfo whose D is empty or all zero
 leaves the image untouched (whatever R and P say); unlike it, an all-zero R (an uncalibrated
 driver's placeholder) is taken as the identity rather than handed to OpenCV.
+
+Binned and ROI cameras rectify as image_geometry rectifies them: the maps are made for the
+whole sensor at the binned resolution (the first rows of K and P divided by binning_x, the
+second by binning_y), then cut to the ROI (given in unbinned sensor pixels, so divided by the
+binning too) and shifted by its offset. A pixel of the ROI's rectified image whose source lies
+outside the ROI is black.
 """
 from __future__ import annotations
 
@@ -24,7 +30,8 @@ DISTORTION_MODELS = {"plumb_bob": (0, 4, 5, 8, 12, 14), "rational_polynomial": (
 
 
 class Calibration(NamedTuple):
-    """What the maps depend on; equal calibrations share maps."""
+    """What the maps depend on; equal calibrations share maps. ``width`` and ``height`` are the
+    sensor's; ``roi`` (x, y, width, height) in its unbinned pixels, the whole sensor if none."""
 
     model: str
     width: int
@@ -33,6 +40,24 @@ class Calibration(NamedTuple):
     d: tuple[float, ...]
     r: tuple[float, ...]
     p: tuple[float, ...]
+    binning: tuple[int, int] = (1, 1)
+    roi: tuple[int, int, int, int] = (0, 0, 0, 0)
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        """(width, height) of the images this describes: the ROI, binned."""
+        (bx, by), (_, _, w, h) = self.binning, self.roi
+        return w // bx, h // by
+
+    def describe(self) -> str:
+        """The size in words, with the ROI and binning that make it."""
+        (bx, by), (x, y, w, h) = self.binning, self.roi
+        size = "{}x{}".format(*self.image_size)
+        if (x, y, w, h) != (0, 0, self.width, self.height):
+            size += f" (ROI {w}x{h}+{x}+{y}" + (f", binning {bx}x{by})" if (bx, by) != (1, 1) else ")")
+        elif (bx, by) != (1, 1):
+            size += f" ({self.width}x{self.height} binned {bx}x{by})"
+        return size
 
     @property
     def is_rectified(self) -> bool:
@@ -51,23 +76,44 @@ def calibration(info, topic: str) -> Calibration:
     k, p = tuple(float(v) for v in info.k), tuple(float(v) for v in info.p)
     if k[0] == 0.0 or p[0] == 0.0 or info.width == 0 or info.height == 0:
         raise ImageError("camera_info", f"{topic}: rectify needs K, P and the image size; K[0] = {k[0]}, P[0] = {p[0]}, size {info.width}x{info.height}")
-    roi = info.roi
-    if max(info.binning_x, 1) != 1 or max(info.binning_y, 1) != 1 or roi.x_offset or roi.y_offset or roi.width or roi.height:
-        raise ImageError("camera_info", f"{topic}: rectify handles full-size, unbinned images only (binning {info.binning_x}x{info.binning_y}, "
-                                        f"ROI {roi.width}x{roi.height}+{roi.x_offset}+{roi.y_offset}); rectify such a camera upstream with image_proc")
-    return Calibration(model, int(info.width), int(info.height), k, d, tuple(float(v) for v in info.r), p)
+    width, height = int(info.width), int(info.height)
+    binning = (max(int(info.binning_x), 1), max(int(info.binning_y), 1))
+    roi = (int(info.roi.x_offset), int(info.roi.y_offset), int(info.roi.width), int(info.roi.height))
+    if roi == (0, 0, 0, 0):
+        roi = (0, 0, width, height)
+    x, y, w, h = roi
+    if w == 0 or h == 0 or x + w > width or y + h > height:
+        raise ImageError("camera_info", f"{topic}: the ROI {w}x{h}+{x}+{y} does not lie within the {width}x{height} sensor")
+    if w < binning[0] or h < binning[1]:
+        raise ImageError("camera_info", f"{topic}: the ROI {w}x{h} is smaller than one {binning[0]}x{binning[1]} bin")
+    return Calibration(model, width, height, k, d, tuple(float(v) for v in info.r), p, binning, roi)
+
+
+def _binned(matrix: np.ndarray, binning: tuple[int, int]) -> np.ndarray:
+    """K or P for the binned sensor: the first row divided by binning_x, the second by binning_y."""
+    return matrix / np.array([[binning[0]], [binning[1]], [1.0]])
 
 
 def _maps(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
-    k = np.reshape(cal.k, (3, 3))
+    """Fixed-point maps (integer source pixels, interpolation table index) for the ROI, binned."""
+    bx, by = cal.binning
+    k = _binned(np.reshape(cal.k, (3, 3)), cal.binning)
     r = np.reshape(cal.r, (3, 3))
     r = r if r.any() else np.eye(3)
-    p = np.reshape(cal.p, (3, 4))[:, :3]
-    size = (cal.width, cal.height)
+    p = _binned(np.reshape(cal.p, (3, 4))[:, :3], cal.binning)
+    size = (cal.width // bx, cal.height // by)
     if cal.model == "equidistant":
         d = np.asarray(cal.d or (0.0,) * 4, np.float64).reshape(4, 1)
-        return cv2.fisheye.initUndistortRectifyMap(k, d, r, p, size, cv2.CV_16SC2)
-    return cv2.initUndistortRectifyMap(k, np.asarray(cal.d, np.float64), r, p, size, cv2.CV_16SC2)
+        pixels, fractions = cv2.fisheye.initUndistortRectifyMap(k, d, r, p, size, cv2.CV_16SC2)
+    else:
+        pixels, fractions = cv2.initUndistortRectifyMap(k, np.asarray(cal.d, np.float64), r, p, size, cv2.CV_16SC2)
+    x, y = cal.roi[0] // bx, cal.roi[1] // by
+    w, h = cal.image_size
+    if (x, y, w, h) == (0, 0) + size:
+        return pixels, fractions
+    window = (slice(y, y + h), slice(x, x + w))
+    shifted = (pixels[window].astype(np.int32) - (x, y)).clip(-(2 ** 15), 2 ** 15 - 1)  # OpenCV saturates far sources to the int16 range
+    return shifted.astype(np.int16), np.ascontiguousarray(fractions[window])
 
 
 class Rectifier:
@@ -85,8 +131,8 @@ class Rectifier:
         if info is None:
             raise ImageError("camera_info", f"{image_topic}: rectify needs {info_topic}, and none has arrived yet")
         cal = calibration(info, info_topic)
-        if (image.shape[1], image.shape[0]) != (cal.width, cal.height):
-            raise ImageError("camera_info", f"{image_topic} is {image.shape[1]}x{image.shape[0]} but {info_topic} describes {cal.width}x{cal.height}")
+        if (image.shape[1], image.shape[0]) != cal.image_size:
+            raise ImageError("camera_info", f"{image_topic} is {image.shape[1]}x{image.shape[0]} but {info_topic} describes {cal.describe()}")
         if cal.is_rectified:
             return image
         try:

@@ -14,7 +14,7 @@ from skimage.data import stereo_motorcycle
 from test_bag import TYPESTORE, _floats, read_output
 
 from edgestereo_ros import bag
-from edgestereo_ros.conversions import ImageError
+from edgestereo_ros.conversions import ImageError, projection
 from edgestereo_ros.model import StereoPredictor
 from edgestereo_ros.rectification import Rectifier, calibration
 
@@ -26,8 +26,23 @@ MODELS = {"plumb_bob": (-0.25, 0.08, 0.001, -0.0005, 0.0), "rational_polynomial"
           "equidistant": (-0.05, 0.01, 0.0, 0.0)}
 
 
-def _info(model: str, d, k=K, r=R, p=P) -> CameraInfo:
-    return CameraInfo(width=W, height=H, distortion_model=model, d=list(d), k=k.ravel().tolist(), r=r.ravel().tolist(), p=p.ravel().tolist())
+def _info(model: str, d, k=K, r=R, p=P, binning=(0, 0), roi=(0, 0, 0, 0)) -> CameraInfo:
+    info = CameraInfo(width=W, height=H, distortion_model=model, d=list(d), k=k.ravel().tolist(), r=r.ravel().tolist(), p=p.ravel().tolist(),
+                      binning_x=binning[0], binning_y=binning[1])
+    info.roi.x_offset, info.roi.y_offset, info.roi.width, info.roi.height = roi
+    return info
+
+
+def _bin(image: np.ndarray, bx: int, by: int) -> np.ndarray:
+    """What a camera binning bx x by pixels sends: each bin's mean."""
+    h, w = image.shape[0] // by, image.shape[1] // bx
+    return cv2.resize(image[: h * by, : w * bx], (w, h), interpolation=cv2.INTER_AREA)
+
+
+def _inside(rectify: Rectifier, info: CameraInfo, size: tuple[int, int]) -> np.ndarray:
+    """Pixels of the rectified image whose whole bilinear neighbourhood lies inside the raw image."""
+    covered = rectify(np.full(size[::-1], 255, np.uint8), info, "/l", "/i") == 255
+    return cv2.erode(covered.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
 
 
 @pytest.fixture(scope="module")
@@ -85,10 +100,12 @@ def test_every_coefficient_count_opencv_takes_rectifies_as_the_same_lens(rectifi
     ({"d": [0.1, 0.2, 0.3]}, "plumb_bob takes 0 or 4 or 5 or 8 or 12 or 14 coefficients in D, got 3"),
     ({"distortion_model": "equidistant", "d": [0.1] * 5}, "equidistant takes 0 or 4 coefficients in D, got 5"),
     ({"k": [0.0] * 9}, "rectify needs K, P and the image size"),
-    ({"binning_x": 2}, "full-size, unbinned images only"),
+    ({"roi": (500, 0, 300, 200)}, "the ROI 300x200\\+500\\+0 does not lie within the 741x500 sensor"),
+    ({"roi": (0, 0, 1, 100), "binning": (2, 1)}, "the ROI 1x100 is smaller than one 2x1 bin"),
 ])
 def test_unusable_camera_info_is_refused_naming_the_topic(change, words):
-    info = _info("plumb_bob", MODELS["plumb_bob"])
+    framing = {name: change.pop(name) for name in ("roi", "binning") if name in change}
+    info = _info("plumb_bob", MODELS["plumb_bob"], **framing)
     for name, value in change.items():
         setattr(info, name, value)
     with pytest.raises(ImageError, match=words) as caught:
@@ -104,21 +121,60 @@ def test_missing_info_and_size_mismatch_are_refused():
         rectify(np.zeros((480, 640), np.uint8), _info("plumb_bob", MODELS["plumb_bob"]), "/left/image_raw", "/left/camera_info")
 
 
-def _pair_infos(model: str = "plumb_bob"):
+def test_an_roi_camera_rectifies_to_the_window_of_the_whole_sensor(rectified):
+    """image_geometry's rule: the ROI's rectified image is that window of the sensor's, pixel for
+    pixel, wherever its source lies inside the ROI."""
+    raw = _raw_from_rectified(rectified, "plumb_bob", MODELS["plumb_bob"])
+    x, y, w, h = 120, 64, 480, 360
+    info = _info("plumb_bob", MODELS["plumb_bob"], roi=(x, y, w, h))
+    rectify = Rectifier()
+    window = rectify(np.ascontiguousarray(raw[y:y + h, x:x + w]), info, "/l", "/i")
+    whole = Rectifier()(raw, _info("plumb_bob", MODELS["plumb_bob"]), "/l", "/i")[y:y + h, x:x + w]
+    inside = _inside(rectify, info, (w, h))
+    assert window.shape == whole.shape == (h, w, 3) and inside.mean() > 0.8
+    np.testing.assert_array_equal(window[inside], whole[inside])
+    assert (window[~inside] < whole[~inside]).any()  # the sources outside the ROI are black, not guessed
+    assert projection(info)[5:] == calibration(info, "/i").image_size == (w, h)
+
+
+@pytest.mark.parametrize("binning, roi", [((2, 2), (0, 0, 0, 0)), ((2, 1), (0, 0, 0, 0)), ((2, 2), (100, 50, 500, 400))])
+def test_a_binned_camera_rectifies_to_the_binned_rectified_view(rectified, binning, roi):
+    raw = _raw_from_rectified(rectified, "plumb_bob", MODELS["plumb_bob"])
+    x, y, w, h = roi if any(roi) else (0, 0, W, H)
+    info = _info("plumb_bob", MODELS["plumb_bob"], binning=binning, roi=roi)
+    sent = _bin(raw[y:y + h, x:x + w], *binning)
+    rectify = Rectifier()
+    back = rectify(sent, info, "/l", "/i")
+    expected = _bin(rectified[y:y + h, x:x + w], *binning)
+    inside = _inside(rectify, info, sent.shape[1::-1])
+    assert back.shape == expected.shape and inside.mean() > 0.8
+    error = np.abs(back.astype(int) - expected)[inside].mean()
+    assert error < 1.5  # 0.85-1.1 grey levels: two resamplings of a view with half the full-size blur
+    assert np.abs(sent.astype(int) - expected)[inside].mean() > 20 * error
+    with pytest.raises(ImageError, match=rf"/l is {w}x{h} but /i describes {w // binning[0]}x{h // binning[1]} \((ROI {w}x{h}\+{x}\+{y}, )?binning|"
+                                         rf"/l is {w}x{h} but /i describes {w // binning[0]}x{h // binning[1]} \({W}x{H} binned"):
+        rectify(np.ascontiguousarray(raw[y:y + h, x:x + w]), info, "/l", "/i")
+
+
+def _pair_infos(model: str = "plumb_bob", **framing):
     """Left and right raw-camera infos of one pair: the right P carries -f * baseline."""
     right_p = P.copy()
     right_p[0, 3] = -P[0, 0] * 0.12
-    return _info(model, MODELS[model]), _info(model, MODELS[model], p=right_p)
+    return _info(model, MODELS[model], **framing), _info(model, MODELS[model], p=right_p, **framing)
 
 
-def test_node_rectifies_raw_images_before_matching(make_rig, tiny_weights, rectified):
+@pytest.mark.parametrize("framing", [{}, {"binning": (2, 2), "roi": (100, 50, 512, 384)}], ids=["whole sensor", "binned ROI"])
+def test_node_rectifies_raw_images_before_matching(make_rig, tiny_weights, rectified, framing):
     rig = make_rig(rectify=True)
     raw = _raw_from_rectified(rectified, "plumb_bob", MODELS["plumb_bob"])
+    if framing:
+        x, y, w, h = framing["roi"]
+        raw = _bin(raw[y:y + h, x:x + w], *framing["binning"])
     shifted = np.ascontiguousarray(np.roll(raw, -6, axis=1))
     rig.send_pair(1_000_000_000, raw, shifted)  # before any camera_info: refused, not guessed
     status, _ = rig.wait_status(lambda v: v.get("rejected inputs") == "1")
     assert "/right/image_raw: rectify needs /right/camera_info" in status.message or "/left/image_raw: rectify needs /left/camera_info" in status.message
-    left_info, right_info = _pair_infos()
+    left_info, right_info = _pair_infos(**framing)
     rig.pub_left_info.publish(left_info)
     rig.pub_right_info.publish(right_info)
     assert rig.wait_for(lambda: rig.node._infos[1] is not None and rig.node._infos[0] is not None)
@@ -126,10 +182,11 @@ def test_node_rectifies_raw_images_before_matching(make_rig, tiny_weights, recti
     assert rig.wait_for(lambda: len(rig.messages("disparity")) >= 1)
     msg = rig.messages("disparity")[0]
     assert ns_of(msg.header.stamp) == 2_000_000_000 and msg.t == pytest.approx(0.12)
+    assert msg.f == pytest.approx(P[0, 0] / framing.get("binning", (1, 1))[0])
     rectify_left, rectify_right = Rectifier(), Rectifier()
     expected, _ = StereoPredictor.from_pretrained(tiny_weights, num_threads=1).predict(
         rectify_left(raw, left_info, "l", "li"), rectify_right(shifted, right_info, "r", "ri"))
-    np.testing.assert_allclose(np.frombuffer(bytes(msg.image.data), np.float32).reshape(H, W), expected, atol=1e-4)
+    np.testing.assert_allclose(np.frombuffer(bytes(msg.image.data), np.float32).reshape(raw.shape[:2]), expected, atol=1e-4)
     _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
     assert float(values["rectify ms mean"]) > 0
 
