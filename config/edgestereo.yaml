@@ -16,9 +16,9 @@
     backend: trace
     # Network input size / image size: 0.0 = the weights' own default, else 0.1..1.0.
     inference_scale: 0.0
-    # Run the weights' camera refinement below inference_scale 1.0 (lite: two residual scales
-    # on the image's own grid; Motorcycle EPE 1.81 instead of 2.23 px for about 1.5x the
-    # inference time). false = the network's estimate upsampled.
+    # Run the weights' camera refinement where it has work (lite: two residual scales on the
+    # image's own grid, at every inference_scale; Motorcycle EPE 1.85 instead of 2.47 px for
+    # about 1.5x the inference time). false = the network's estimate upsampled.
     camera_refinement: true
     # Publish the edge probability map on 'edge'.
     publish_edge: true

@@ -87,10 +87,10 @@ PARAMETERS: dict[str, Spec] = {
         "trace", "how torch runs the network: trace = a TorchScript graph per image size, traced on the first pair; eager = plain PyTorch",
         read_only=True, constraints=f"one of {', '.join(NODE_BACKENDS)}",
     ),
-    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default; below 1.0 a camera refinement, if the weights have one, reads the image at its own size", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
+    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default; a camera refinement, if the weights have one, reads the image at its own size while the network's estimate is coarser than half of it", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
     "camera_refinement": Spec(
-        True, "run the weights' camera refinement below inference_scale 1.0 (lite: two residual scales on the image's own grid; "
-        "Motorcycle EPE 1.81 instead of 2.23 px for about 1.5x the inference time); false = the network's estimate upsampled",
+        True, "run the weights' camera refinement where it has work (the shipped lite: at every inference_scale; two residual scales on the image's own grid; "
+        "Motorcycle EPE 1.85 instead of 2.47 px for about 1.5x the inference time); false = the network's estimate upsampled",
     ),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(

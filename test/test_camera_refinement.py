@@ -12,7 +12,7 @@ from edgestereo_ros.training import train as train_module
 from edgestereo_ros.training.data import synthetic_pairs
 from edgestereo_ros.training.train import phase_loss, set_trainable
 
-from model_fixtures import REFINED, tiny_model, with_random_outputs
+from model_fixtures import HALF, REFINED, tiny_model, with_random_outputs
 
 torch.set_num_threads(1)
 
@@ -56,7 +56,7 @@ def test_training_mode_returns_the_two_refinement_estimates():
     left, right = torch.rand(2, 1, 3, 96, 160)
     out = model(left[..., ::2, ::2], right[..., ::2, ::2], left, right)
     assert [tuple(d.shape[-2:]) for d in out.refinements] == [(24, 40), (48, 80)]
-    assert out.disparities[-1].shape[-2:] == (32, 64)  # the network's own 1/2 estimate, on its 64 x 128 padded grid
+    assert out.disparities[-1].shape[-2:] == (16, 32)  # the network's own 1/4 estimate, on its 64 x 128 padded grid
 
 
 def test_traced_backend_matches_eager_with_a_refinement():
@@ -123,7 +123,7 @@ def test_phase_5_supervises_the_network_and_the_refinement_at_the_camera_size():
     expected = train_module.network_loss(out, batch, 0.0, 0.5) + train_module.refinement_loss(out.refinements, batch["disparity"])
     loss, _ = phase_loss(model, model, batch, 5, smoothness_weight=0.0, edge_weight=0.5)
     torch.testing.assert_close(loss, expected)
-    assert out.disparities[-1].shape[-2:] == (32, 64) and out.edge_logits[0].shape[-2:] == (64, 128)  # the network at half the crop
+    assert out.disparities[-1].shape[-2:] == (16, 32) and out.edge_logits[0].shape[-2:] == (64, 128)  # the network at half the crop, to its 1/4
 
 
 def test_phase_5_refuses_a_crop_the_shrunk_network_input_would_pad(tmp_path):
@@ -167,15 +167,31 @@ def test_bad_refinement_configs_are_refused(bad, match):
         preset_config("lite", **bad)
 
 
-def test_at_full_scale_the_refinement_is_skipped():
-    base = with_random_outputs(tiny_model())
-    refined = with_random_outputs(tiny_model(**REFINED))
+def test_where_the_network_reaches_half_the_camera_the_refinement_is_skipped():
+    """A network to 1/2 (stage Q's) at full scale: its estimate already lies on 1/2 of the camera."""
+    base = with_random_outputs(tiny_model(**HALF))
+    refined = with_random_outputs(tiny_model(**HALF, **REFINED))
     refined.load_state_dict(base.state_dict(), strict=False)
     left, right, _ = scene()
-    np.testing.assert_array_equal(StereoPredictor(refined, inference_scale=1.0).predict(left, right)[0], StereoPredictor(base, inference_scale=1.0).predict(left, right)[0])
+    predictor = StereoPredictor(refined, inference_scale=1.0)
+    np.testing.assert_array_equal(predictor.predict(left, right)[0], StereoPredictor(base, inference_scale=1.0).predict(left, right)[0])
+    assert predictor.camera_refinement_state == "skipped (inference_scale 1.0)"
     assert count_gflops(refined, 96, 160) == count_gflops(base, 96, 160)
-    with pytest.raises(ValueError, match="runs only below inference_scale 1.0"):
-        set_trainable(tiny_model(inference_scale=1.0, **REFINED), 4, freeze_backbone=False)
+    with pytest.raises(ValueError, match="no work at this network's inference_scale 1.0: its 1/2 estimate already lies on 1/2 of the camera"):
+        set_trainable(tiny_model(inference_scale=1.0, **HALF, **REFINED), 4, freeze_backbone=False)
+
+
+def test_a_network_to_one_quarter_is_refined_at_every_scale():
+    """lite's network stops at 1/4 of its input, so at full scale too the refinement takes it to 1/2 of the camera."""
+    refined = with_random_outputs(tiny_model(**REFINED))
+    left, right, _ = scene()
+    predictor = StereoPredictor(refined, inference_scale=1.0)
+    assert predictor.camera_refinement_state == "on"
+    on = predictor.predict(left, right)[0]
+    predictor.refines_on_camera_grid = False
+    assert np.abs(on - predictor.predict(left, right)[0]).max() > 1e-3
+    assert count_gflops(refined, 96, 160) > count_gflops(tiny_model(), 96, 160)
+    set_trainable(tiny_model(inference_scale=1.0, **REFINED), 4, freeze_backbone=False)
 
 
 def test_the_node_can_switch_the_refinement_off_and_on(make_rig, tmp_path):

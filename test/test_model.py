@@ -14,7 +14,7 @@ from edgestereo_ros.model.correlation import local_correlation
 from edgestereo_ros.model.edgestereo import IMAGE_MEAN, IMAGE_STD
 from edgestereo_ros.model.weights import CONFIG_KEY
 
-from model_fixtures import FULL_SIZE, tiny_model
+from model_fixtures import FULL_SIZE, HALF, tiny_model
 
 torch.set_num_threads(1)
 
@@ -31,36 +31,37 @@ def test_odd_sizes_give_input_sized_outputs(height, width):
     assert out.disparities is None
 
 
-@pytest.mark.parametrize("finest", [1, 2])
+@pytest.mark.parametrize("finest", [1, 2, 4])
 def test_training_mode_returns_the_refined_scales_coarsest_first(finest):
-    model = tiny_model(**FULL_SIZE if finest == 1 else {}).train()
+    model = tiny_model(**{1: FULL_SIZE, 2: HALF, 4: {}}[finest]).train()
     assert model.config.finest_scale == finest
     out = model(torch.rand(2, 3, 100, 150), torch.rand(2, 3, 100, 150))
     sizes = [tuple(d.shape[-2:]) for d in out.disparities]
-    assert sizes == [(128 // 2 ** s, 192 // 2 ** s) for s in range(6, finest - 2, -1)]  # padded to 128 x 192
+    assert sizes == [(128 // 2 ** s, 192 // 2 ** s) for s in range(6, finest.bit_length() - 2, -1)]  # padded to 128 x 192
     assert out.disparity.shape[-2:] == (100, 150)
     assert len(out.edge_logits) == 6 and out.cost_prior.shape[-2:] == (32, 48)
 
 
-def test_a_pyramid_that_stops_at_one_half_outputs_its_estimate_upsampled():
+@pytest.mark.parametrize("finest", [2, 4])
+def test_a_pyramid_that_stops_short_of_full_size_outputs_its_estimate_upsampled(finest):
     torch.manual_seed(0)
-    model = tiny_model().train()
+    model = tiny_model(**HALF if finest == 2 else {}).train()
     for block in model.residual_pyramid.blocks:
         torch.nn.init.normal_(block.out.weight, std=0.5)
     left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
     with torch.no_grad():
         out = model(left, right)
-    half = out.disparities[-1]
-    assert half.shape[-2:] == (32, 64) and half.std() > 0.1
-    expected = torch.nn.functional.interpolate(half, size=(64, 128), mode="bilinear", align_corners=False) * 2.0
+    finest_map = out.disparities[-1]
+    assert finest_map.shape[-2:] == (64 // finest, 128 // finest) and finest_map.std() > 0.1
+    expected = torch.nn.functional.interpolate(finest_map, size=(64, 128), mode="bilinear", align_corners=False) * finest
     torch.testing.assert_close(out.disparity, expected.clamp(min=0.0))
-    assert len(model.residual_pyramid.blocks) == 6 and len(tiny_model(**FULL_SIZE).residual_pyramid.blocks) == 7
+    assert len(model.residual_pyramid.blocks) == 8 - finest.bit_length() and len(tiny_model(**FULL_SIZE).residual_pyramid.blocks) == 7
 
 
 def test_finest_scale_and_decoder_widths_must_agree():
     with pytest.raises(ValueError, match="finest_scale must be 1"):
-        build_model("lite", finest_scale=4)
-    with pytest.raises(ValueError, match="6 decoder widths"):
+        build_model("lite", finest_scale=8)
+    with pytest.raises(ValueError, match="5 decoder widths"):
         build_model("lite", decoder=(8, 8, 8, 8, 8, 4, 4))
     with pytest.raises(ValueError, match="7 decoder widths"):
         build_model("paper", decoder=(8, 8, 8, 8, 8, 4))
@@ -91,11 +92,11 @@ def test_lite_costs_at_most_6_gflop_at_its_default_inference_size():
     assert count_gflops(build_model("paper"), 480, 640) > 20 * gflop  # same topology, VGG-16 widths
 
 
-def test_presets_share_topology_up_to_the_full_size_block():
+def test_presets_share_topology_up_to_the_one_quarter_block():
     lite, paper = build_model("lite"), build_model("paper")
-    full_size_block = "residual_pyramid.blocks.6"
+    finer_blocks = ("residual_pyramid.blocks.5", "residual_pyramid.blocks.6")  # 1/2 and full size: lite stops at 1/4
     assert [n for n, _ in lite.named_modules() if n != "prior_logits" and not n.startswith("camera_refinement")] == [
-        n for n, _ in paper.named_modules() if not n.startswith(full_size_block)
+        n for n, _ in paper.named_modules() if not n.startswith(finer_blocks)
     ]
     assert set(PRESETS) == {"lite", "paper"}
 
@@ -204,13 +205,15 @@ def test_a_weights_file_keeps_its_activation(tmp_path):
     assert not any(isinstance(m, torch.nn.LeakyReLU) for m in model.modules())
 
 
-def test_lite_reads_a_local_cost_at_one_eighth_one_quarter_and_one_half_and_paper_does_not():
+def test_lite_reads_a_local_cost_at_one_eighth_and_one_quarter_and_paper_does_not():
     def block_inputs(model):
         return [block.body[0][0].in_channels for block in model.residual_pyramid.blocks]
 
     without = block_inputs(tiny_model(local_cost_radius=0))
     with_cost = block_inputs(tiny_model())
-    assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9, 9]  # 2r + 1 shifts, r = 4
+    assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9]  # 2r + 1 shifts, r = 4
+    without = block_inputs(tiny_model(local_cost_radius=0, **HALF))
+    assert [a - b for a, b in zip(block_inputs(tiny_model(**HALF)), without)] == [0, 0, 0, 9, 9, 9]  # stage Q's, with the 1/2 cost
     without = block_inputs(tiny_model(local_cost_radius=0, **FULL_SIZE))
     older = block_inputs(tiny_model(local_cost_scales=(8, 4), **FULL_SIZE))  # files written before the 1/2 cost
     assert [a - b for a, b in zip(older, without)] == [0, 0, 0, 9, 9, 0, 0]
@@ -220,11 +223,13 @@ def test_lite_reads_a_local_cost_at_one_eighth_one_quarter_and_one_half_and_pape
     for scales in ((16,), (4, 4), (1,)):
         with pytest.raises(ValueError, match="local_cost_scales"):
             build_model("lite", local_cost_scales=scales)
+    with pytest.raises(ValueError, match=r"local_cost_scales \(8, 4, 2\) reach below the pyramid's finest scale, 1/4"):
+        build_model("lite", local_cost_scales=(8, 4, 2))
 
 
 def test_the_half_scale_cost_is_the_local_correlation_of_conv2_2_around_the_estimate():
     torch.manual_seed(0)
-    model = tiny_model(local_cost_scales=(2,)).eval()
+    model = tiny_model(**{**HALF, "local_cost_scales": (2,)}).eval()
     for block in model.residual_pyramid.blocks:  # non-zero residuals, so the estimate is not flat
         torch.nn.init.normal_(block.out.weight, std=0.5)
     seen = {}

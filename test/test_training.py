@@ -15,7 +15,7 @@ from edgestereo_ros.training.data import synthetic_pairs
 from edgestereo_ros.training.schedules import RECIPES, learning_rate
 from edgestereo_ros.training.train import phase_loss, set_trainable
 
-from model_fixtures import tiny_model
+from model_fixtures import HALF, tiny_model
 
 torch.set_num_threads(1)
 
@@ -120,10 +120,22 @@ def test_torchrun_two_cpu_processes_with_gloo(tmp_path):
     assert meta["iterations"] == "3"
 
 
+def test_warm_start_from_a_pyramid_to_one_half_drops_its_half_scale_block_and_keeps_every_other_tensor(tmp_path):
+    """Stage R's start: Q's network (to 1/2, a local cost there) into lite's (to 1/4)."""
+    torch.manual_seed(0)
+    source = save_weights(tiny_model(**HALF), tmp_path / "half.safetensors")
+    quarter = tiny_model()
+    assert train_module.warm_start(quarter, source) == []
+    kept = load_weights(source)[0].state_dict()
+    assert sorted(set(kept) - set(quarter.state_dict())) == sorted(n for n in kept if n.startswith("residual_pyramid.blocks.5."))
+    for name, tensor in quarter.state_dict().items():
+        torch.testing.assert_close(tensor, kept[name])
+
+
 def test_warm_start_copies_matching_tensors_and_keeps_the_rest(tmp_path):
     torch.manual_seed(0)
     source = save_weights(tiny_model(), tmp_path / "narrow.safetensors")
-    wider = tiny_model(decoder=(8, 8, 8, 8, 16, 4))
+    wider = tiny_model(decoder=(8, 8, 8, 8, 16))
     before = {k: v.clone() for k, v in wider.state_dict().items()}
     fresh = train_module.warm_start(wider, source)
     assert fresh and all(name.startswith("residual_pyramid.blocks.4.body") for name in fresh)

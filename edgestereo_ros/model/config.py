@@ -20,7 +20,8 @@ class EdgeStereoConfig:
     the HED_beta edge branch). ``encoder`` holds the widths at 1/4, 1/8, 1/16, 1/32 and 1/64;
     ``decoder`` the estimation-block widths of the residual pyramid from the coarsest scale
     (1/64) to its finest, 1/``finest_scale``: 7 widths to full size (S = 7 scales, as in the
-    paper) or 6 to 1/2, whose estimate is then upsampled bilinearly.
+    paper), 6 to 1/2 or 5 to 1/4, whose estimate is then upsampled bilinearly (or refined on the
+    camera's grid, ``camera_refinement``).
     """
 
     preset: str = "lite"
@@ -37,15 +38,15 @@ class EdgeStereoConfig:
     cost_prior: bool = True
     local_cost_radius: int = 0  # > 0: local correlation around u(d_{s+1}) at 2r+1 shifts
     local_cost_scales: tuple[int, ...] = (8, 4)  # where it is read: 1/8, 1/4 (conv3_3), 1/2 (conv2_2)
-    finest_scale: int = 1  # 1 = the pyramid refines up to full size (paper); 2 = it stops at 1/2
+    finest_scale: int = 1  # 1 = the pyramid refines up to full size (paper); 2 or 4 = it stops at 1/2 or 1/4
     leaky_relu_slope: float = 0.0  # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
     camera_refinement: tuple[int, ...] = ()  # () = none; (f_2, f_4, r_4 block, r_2 block) widths of CameraRefinement
     camera_refinement_radii: tuple[int, int] = (4, 1)  # local-cost radii at 1/4 and 1/2 of the camera
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
-        if self.finest_scale not in (1, 2):
-            raise ValueError(f"finest_scale must be 1 (refine up to full size) or 2 (stop at 1/2), got {self.finest_scale}")
+        if self.finest_scale not in (1, 2, 4):
+            raise ValueError(f"finest_scale must be 1 (refine up to full size), 2 or 4 (stop at 1/2 or 1/4), got {self.finest_scale}")
         scales = self.refined_scales
         if len(self.backbone) != 5 or len(self.encoder) != 5 or len(self.decoder) != scales:
             raise ValueError(
@@ -57,6 +58,8 @@ class EdgeStereoConfig:
             raise ValueError(f"local_cost_radius must lie in [0, max_displacement = {self.max_displacement}], got {self.local_cost_radius}")
         if not set(self.local_cost_scales) <= set(LOCAL_COST_SCALES) or len(set(self.local_cost_scales)) != len(self.local_cost_scales):
             raise ValueError(f"local_cost_scales must hold distinct values from {LOCAL_COST_SCALES} (1/8, 1/4, 1/2), got {self.local_cost_scales}")
+        if self.local_cost_radius and min(self.local_cost_scales, default=self.finest_scale) < self.finest_scale:
+            raise ValueError(f"local_cost_scales {self.local_cost_scales} reach below the pyramid's finest scale, 1/{self.finest_scale}")
         if len(self.camera_refinement) not in (0, 4) or any(w < 1 for w in self.camera_refinement):
             raise ValueError(f"camera_refinement must be () or 4 positive widths (f_2, f_4, r_4 block, r_2 block), got {self.camera_refinement}")
         if len(self.camera_refinement_radii) != 2 or any(r < 0 for r in self.camera_refinement_radii):
@@ -68,8 +71,14 @@ class EdgeStereoConfig:
 
     @property
     def refined_scales(self) -> int:
-        """Residual-pyramid scales from 1/64 to 1/finest_scale: 7 (full size) or 6 (1/2)."""
+        """Residual-pyramid scales from 1/64 to 1/finest_scale: 7 (full size), 6 (1/2) or 5 (1/4)."""
         return 8 - self.finest_scale.bit_length()
+
+    def refines_camera_grid_at(self, scale: float) -> bool:
+        """Whether the camera refinement has work at ``inference_scale`` ``scale``: while the
+        network's finest estimate, 1/``finest_scale`` of its input, is coarser than 1/2 of the
+        camera (a network to 1/2 below scale 1.0, one to 1/4 at every scale)."""
+        return bool(self.camera_refinement) and scale < self.finest_scale / 2
 
     def replace(self, **changes) -> "EdgeStereoConfig":
         return dataclasses.replace(self, **changes)
@@ -104,19 +113,20 @@ PRESETS: dict[str, EdgeStereoConfig] = {
     # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size).
     # Inference at half size: on Motorcycle 0.39 px more EPE than at 0.75, at 2.2x the speed.
     # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most.
-    # It stops at 1/2: a full-size block (4 channels, trained) gained 0.016 px on Motorcycle
-    # at 20 % of the network's time (finest_scale, a deviation described in model/edgestereo.py).
-    # The 1/8, 1/4 and 1/2 blocks also see the features' matching cost at 9 shifts around the
+    # It stops at 1/4 (finest_scale, a deviation described in model/edgestereo.py): at half
+    # size its 1/2 lies on the grid of the camera refinement's 1/4, which matches on the camera's
+    # own pixels, so that block cost 16 % of the predictor for what the refinement redoes.
+    # The 1/8 and 1/4 blocks also see the features' matching cost at 9 shifts around the
     # upsampled estimate (local_cost_radius, a deviation described in model/edgestereo.py).
     # Two residual scales at 1/4 and 1/2 of the camera read the camera's own pixels, which the
     # network at half size never sees (camera_refinement, model/camera_refinement.py).
     "lite": EdgeStereoConfig(
-        decoder=(64, 48, 32, 24, 32, 12),
-        finest_scale=2,
+        decoder=(64, 48, 32, 24, 32),
+        finest_scale=4,
         leaky_relu_slope=0.1,
         inference_scale=0.5,
         local_cost_radius=4,
-        local_cost_scales=(8, 4, 2),
+        local_cost_scales=(8, 4),
         camera_refinement=(8, 16, 24, 8),
     ),
 }

@@ -15,20 +15,23 @@ finest estimation blocks learned to output nothing.
 
 Deviation (``local_cost_radius``, 4 in the ``lite`` preset, read at ``local_cost_scales``): the
 estimation blocks at 1/8 and 1/4 also see the matching cost of the normalised conv3_3 features
-(average-pooled to 1/8) at 2r + 1 shifts around the upsampled estimate u(d_{s+1}), and the
-1/2 block that of the normalised conv2_2 features. Sec. 3.3 refines with photometric warping
+(average-pooled to 1/8) at 2r + 1 shifts around the upsampled estimate u(d_{s+1}), and a 1/2
+block, where the pyramid has one, that of the normalised conv2_2 features. Sec. 3.3 refines with photometric warping
 errors only; trained here, the refinement of the 1/8 estimate by the finer scales was small
 (Motorcycle EPE 3.17 -> 2.88 px) while the features' own cue is what a residual needs.
 
-Deviation (``finest_scale``, 2 in the ``lite`` preset): the residual pyramid stops at 1/2 and
-its estimate is upsampled bilinearly (values doubled) to full size. Trained at the CPU widths,
-the full-size block (4 channels) improved Motorcycle EPE by 0.016 px at the default scale and
-0.003 px at full scale while taking a fifth of the network's time.
+Deviation (``finest_scale``, 4 in the ``lite`` preset): the residual pyramid stops at 1/4 and
+its estimate is upsampled bilinearly (values scaled alike) to full size, or refined on the
+camera's grid (below). Trained at the CPU widths, a full-size block (4 channels) improved
+Motorcycle EPE by 0.016 px at the default scale while taking a fifth of the network's time; at
+the default scale the 1/2 block lay on the grid of the camera refinement's 1/4 scale and took
+16 % of the predictor's time for what the refinement, matching on the camera's pixels, redoes.
 
 Deviation (``camera_refinement``, on in the ``lite`` preset): two more residual scales at 1/4
 and 1/2 of the camera image, with their own features of it (model/camera_refinement.py), run
-when the network itself runs on the image shrunk by ``inference_scale``; at 1.0 the network sees
-the camera's pixels itself and the refinement is skipped.
+while the network's finest estimate is coarser than 1/2 of the camera
+(``EdgeStereoConfig.refines_camera_grid_at``): for ``lite``, whose network stops at 1/4, at every
+``inference_scale``; for a network to 1/2 (stage Q and before) only below 1.0.
 
 Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
 holds cosine similarities. Without pretrained features, raw products of ReLU features track

@@ -20,12 +20,13 @@ def count_parameters(model: nn.Module) -> int:
 
 def gflops_by_op(model: nn.Module, height: int, width: int, inference_size: tuple[int, int] | None = None) -> dict[str, float]:
     """GFLOP of one inference on an ``height`` x ``width`` pair, per counted op ("convolution", "bmm", ...),
-    the network run at ``inference_size`` (default: the pair's) and, when that is smaller, a camera
-    refinement at the pair's size (as ``StereoPredictor`` runs them)."""
+    the network run at ``inference_size`` (default: the pair's) and a camera refinement at the
+    pair's size where it has work at that scale (as ``StereoPredictor`` runs them)."""
     was_training = model.training
     model.eval()
     size = inference_size or (height, width)
-    camera = [torch.zeros(1, 3, height, width)] * 2 if tuple(size) != (height, width) else []
+    refine = model.config.refines_camera_grid_at(size[1] / width)
+    camera = [torch.zeros(1, 3, height, width)] * 2 if refine else []
     left = torch.zeros(1, 3, *size)
     with FlopCounterMode(display=False) as counter, torch.no_grad(), gathered_features_only():
         model(left, left, *camera)

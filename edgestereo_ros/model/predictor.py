@@ -97,7 +97,7 @@ class StereoPredictor:
 
     @property
     def refines_on_camera_grid(self) -> bool:
-        """Whether the camera refinement runs below ``inference_scale`` 1.0 (never for weights without one)."""
+        """Whether the camera refinement runs where it has work (``EdgeStereoConfig.refines_camera_grid_at``; never for weights without one)."""
         return self._refines
 
     @refines_on_camera_grid.setter
@@ -107,11 +107,12 @@ class StereoPredictor:
     @property
     def camera_refinement_state(self) -> str:
         """Whether the camera refinement runs, and if not, why: ``on``, ``off`` (switched off),
-        ``skipped (inference_scale 1.0)`` or ``not in the weights``."""
+        ``skipped (inference_scale S)`` (the network's own estimate already lies on 1/2 of the
+        camera) or ``not in the weights``."""
         if not self.model.config.camera_refinement:
             return "not in the weights"
-        if self.inference_scale >= 1.0:
-            return "skipped (inference_scale 1.0)"
+        if not self.model.config.refines_camera_grid_at(self.inference_scale):
+            return f"skipped (inference_scale {self.inference_scale})"
         return "on" if self._refines else "off"
 
     def inference_size(self, height: int, width: int) -> tuple[int, int]:
@@ -125,10 +126,10 @@ class StereoPredictor:
             raise ValueError(f"left and right images differ in size: {tuple(left.shape[-2:])} vs {tuple(right.shape[-2:])}")
         h, w = left.shape[-2:]
         size = self.inference_size(h, w)
-        inputs = [left, right]
-        if size != (h, w):
-            inputs = [resize_image(image, size) for image in inputs] + (inputs if self._refines else [])
-        out = self.model(*(_network_input(image) for image in inputs))
+        refine = self._refines and self.model.config.refines_camera_grid_at(self.inference_scale)
+        camera = [_network_input(image) for image in (left, right)] if refine or size == (h, w) else []
+        network = camera if size == (h, w) else [_network_input(resize_image(image, size)) for image in (left, right)]
+        out = self.model(*network, *(camera if refine else []))
         disp, edge = out.disparity, out.edge
         if disp.shape[-2:] != (h, w):
             disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (w / disp.shape[-1])

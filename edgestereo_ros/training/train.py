@@ -105,8 +105,9 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
             f"--phase {phase} trains the camera refinement, and this network has none (camera_refinement = ()): "
             "start from a network that has one (--warm-start FILE --preset lite)"
         )
-    if phase in CAMERA_PHASES and model.config.inference_scale >= 1.0:
-        raise ValueError(f"--phase {phase} trains the camera refinement, which runs only below inference_scale 1.0; this network's is {model.config.inference_scale}")
+    if phase in CAMERA_PHASES and not model.config.refines_camera_grid_at(model.config.inference_scale):
+        raise ValueError(f"--phase {phase} trains the camera refinement, which has no work at this network's inference_scale "
+                         f"{model.config.inference_scale}: its 1/{model.config.finest_scale} estimate already lies on 1/2 of the camera")
     for name, param in model.named_parameters():
         in_backbone = name.startswith("backbone.")
         in_edge = name.startswith("edge_branch.")
@@ -129,12 +130,12 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
 
 def forward_at_scale(model: torch.nn.Module, left: torch.Tensor, right: torch.Tensor, scale: float):
     """The network on the pair shrunk by ``scale`` (as ``StereoPredictor`` runs it), its camera
-    refinement on the pair itself."""
+    refinement, where it has work at that scale, on the pair itself."""
     h, w = left.shape[-2:]
     size = scaled_size(h, w, scale)
-    if size == (h, w):
-        return model(left, right)
-    return model(resize_image(left, size), resize_image(right, size), left, right)
+    network = (left, right) if size == (h, w) else (resize_image(left, size), resize_image(right, size))
+    camera = (left, right) if getattr(model, "module", model).config.refines_camera_grid_at(scale) else ()
+    return model(*network, *camera)
 
 
 def refinement_loss(refinements: list[torch.Tensor], gt: torch.Tensor) -> torch.Tensor:
