@@ -19,7 +19,7 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 __all__ = [
-    "MAX_IMAGE_PIXELS", "ImageError", "ImageLayout", "ENCODINGS", "DELTA_D", "StereoGeometry", "Projection", "projection", "validate_image",
+    "MAX_IMAGE_PIXELS", "ImageError", "ImageLayout", "ENCODINGS", "DELTA_D", "StereoGeometry", "Framing", "framing", "Projection", "projection", "validate_image",
     "image_to_array", "validate_pair", "validate_sizes", "stereo_geometry", "search_range", "float_image", "disparity_message",
     "output_messages",
 ]
@@ -137,17 +137,28 @@ class Projection(NamedTuple):
     height: int
 
 
+class Framing(NamedTuple):
+    """What part of the sensor a CameraInfo's images show: ``binning`` (x, y) and ``roi``
+    (x, y, width, height) in unbinned sensor pixels."""
+
+    binning: tuple[int, int]
+    roi: tuple[int, int, int, int]
+
+
+def framing(info: CameraInfo) -> Framing:
+    """The ROI and binning of ``info`` as image_geometry reads them: binning 0 means 1, an
+    all-zero ROI the whole sensor."""
+    roi = (int(info.roi.x_offset), int(info.roi.y_offset), int(info.roi.width), int(info.roi.height))
+    return Framing((max(int(info.binning_x), 1), max(int(info.binning_y), 1)), (0, 0, int(info.width), int(info.height)) if roi == (0, 0, 0, 0) else roi)
+
+
 def projection(info: CameraInfo) -> Projection:
     """P of ``info`` for images cropped to its ROI and binned by binning_x/y, as image_geometry's
     PinholeCameraModel does: the principal point moves by the ROI offset, then the first row
-    divides by binning_x and the second by binning_y. Binning 0 means 1; an all-zero ROI the full image."""
+    divides by binning_x and the second by binning_y (``framing``)."""
     p = [float(v) for v in info.p]
-    bx, by = max(int(info.binning_x), 1), max(int(info.binning_y), 1)
-    roi = info.roi
-    full = roi.x_offset == 0 and roi.y_offset == 0 and roi.width == 0 and roi.height == 0
-    width, height = (info.width, info.height) if full else (roi.width, roi.height)
-    cx, cy = p[2] - (0 if full else roi.x_offset), p[6] - (0 if full else roi.y_offset)
-    return Projection(p[0] / bx, p[5] / by, cx / bx, cy / by, p[3] / bx, int(width) // bx, int(height) // by)
+    (bx, by), (x, y, width, height) = framing(info)
+    return Projection(p[0] / bx, p[5] / by, (p[2] - x) / bx, (p[6] - y) / by, p[3] / bx, width // bx, height // by)
 
 
 def stereo_geometry(left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]) -> StereoGeometry:

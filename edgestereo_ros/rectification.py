@@ -20,7 +20,7 @@ from typing import NamedTuple, Optional
 import cv2
 import numpy as np
 
-from .conversions import ImageError
+from .conversions import ImageError, framing
 
 __all__ = ["DISTORTION_MODELS", "Calibration", "calibration", "Rectifier", "StereoRectifier"]
 
@@ -77,10 +77,7 @@ def calibration(info, topic: str) -> Calibration:
     if k[0] == 0.0 or p[0] == 0.0 or info.width == 0 or info.height == 0:
         raise ImageError("camera_info", f"{topic}: rectify needs K, P and the image size; K[0] = {k[0]}, P[0] = {p[0]}, size {info.width}x{info.height}")
     width, height = int(info.width), int(info.height)
-    binning = (max(int(info.binning_x), 1), max(int(info.binning_y), 1))
-    roi = (int(info.roi.x_offset), int(info.roi.y_offset), int(info.roi.width), int(info.roi.height))
-    if roi == (0, 0, 0, 0):
-        roi = (0, 0, width, height)
+    binning, roi = framing(info)
     x, y, w, h = roi
     if w == 0 or h == 0 or x + w > width or y + h > height:
         raise ImageError("camera_info", f"{topic}: the ROI {w}x{h}+{x}+{y} does not lie within the {width}x{height} sensor")
