@@ -370,10 +370,11 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
     from . import node as node_module
 
     base = node_module.EdgeStereoNode
-    for hook in ("_on_image", "_process", "_publish"):
+    for hook in ("_on_image", "_process", "_publish", "_run_worker"):
         if not callable(getattr(base, hook, None)):
             raise RuntimeError(f"edgestereo_ros.node.EdgeStereoNode has no {hook}(): the e2e bench times the node around it")
     records: dict[str, list] = {"receive": [], "inference": [], "process": [], "publish": []}  # [stamp ns, ms]
+    records["threads"] = {"executor": [threading.get_native_id()], "inference workers": []}  # the executor spins on this thread
     pair = threading.local()  # the stamp each inference thread is working on
 
     class TimedNode(base):
@@ -388,6 +389,10 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
                 return result
 
             self.predictor.predict = timed_predict
+
+        def _run_worker(self) -> None:
+            records["threads"]["inference workers"].append(threading.get_native_id())
+            super()._run_worker()
 
         def _on_image(self, side, msg) -> None:
             start = time.perf_counter()
@@ -523,6 +528,41 @@ def _e2e_weights(weights: Optional[Path], tmp: Path) -> tuple[str, str]:
     return str(save_weights(build_model("lite"), tmp / "lite_random_init.safetensors")), RANDOM_INIT
 
 
+def thread_cpu_seconds(pid: int) -> dict[int, float]:
+    """CPU seconds (user + system) each thread of process ``pid`` has used so far, from /proc; {} where there is none."""
+    ticks = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    seconds = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return {}
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat", encoding="ascii") as f:
+                fields = f.read().rsplit(")", 1)[1].split()  # after the name, which may hold spaces
+        except OSError:
+            continue  # the thread ended meanwhile
+        seconds[int(tid)] = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime (fields 14 and 15 of stat)
+    return seconds
+
+
+def _cpu_shares(start: dict, end: dict, seconds: float, roles: dict[str, list[int]]) -> Optional[dict]:
+    """Share of one core each role's threads used in the window: the node's ``roles`` (thread
+    ids), its other threads (DDS, logging), and the bench process feeding it."""
+    if not start["node"] or not end["node"]:
+        return None
+
+    def used(process: str, tids) -> float:
+        return sum(end[process].get(tid, 0.0) - start[process].get(tid, 0.0) for tid in tids) / seconds
+
+    named = {tid for tids in roles.values() for tid in tids}
+    shares = {role: used("node", tids) for role, tids in roles.items()}
+    shares["other node threads"] = used("node", set(end["node"]) - named)
+    shares["bench process (feeder)"] = used("bench", end["bench"])
+    shares["per inference worker"] = [used("node", [tid]) for tid in roles.get("inference workers", [])]
+    return shares
+
+
 def _measure(args: argparse.Namespace, peer: _Peer, child: subprocess.Popen, log_path: Path) -> dict:
     """Warm up, then measure between two diagnostics reports; returns the window and both reports."""
 
@@ -546,11 +586,13 @@ def _measure(args: argparse.Namespace, peer: _Peer, child: subprocess.Popen, log
     wait(lambda: peer.outputs, 120.0, "waiting for the first disparity")
     first = next_report()
     start_ns = time.time_ns()
+    cpu_start = {"node": thread_cpu_seconds(child.pid), "bench": thread_cpu_seconds(os.getpid())}
     time.sleep(args.duration)
     end_ns = time.time_ns()
+    cpu_end = {"node": thread_cpu_seconds(child.pid), "bench": thread_cpu_seconds(os.getpid())}
     peer.stop()
     time.sleep(2.0)  # the pair in flight finishes; no new input, so no new drops
-    return {"start_ns": start_ns, "end_ns": end_ns, "first": first, "last": next_report()}
+    return {"start_ns": start_ns, "end_ns": end_ns, "first": first, "last": next_report(), "cpu": (cpu_start, cpu_end)}
 
 
 def _stop_child(child: subprocess.Popen) -> None:
@@ -674,12 +716,20 @@ def e2e_bench(args: argparse.Namespace) -> dict:
         "output_interval_ms": _interval_stats([stamp for stamp, _ in outputs]) if len(outputs) > 2 else None,
         "dropped_pairs": int(_diagnostic(last, "dropped pairs")) - int(_diagnostic(first, "dropped pairs")),
         "node_timing": _node_timing(records, in_window),
+        "cpu_share": _cpu_shares(*window["cpu"], seconds, records["threads"]),
         "diagnostics": last,
     }
 
 
 def _cell(value: Optional[float], fmt: str) -> str:
     return "n/a" if value is None else format(value, fmt)
+
+
+def _cpu_cell(shares: Optional[dict]) -> str:
+    if not shares:
+        return "n/a"
+    workers = " + ".join(f"{share:.0%}" for share in shares["per inference worker"])
+    return " / ".join([f"{shares['inference workers']:.0%} ({workers})", *(f"{shares[role]:.0%}" for role in ("executor", "other node threads", "bench process (feeder)"))])
 
 
 def e2e_markdown(report: dict) -> str:
@@ -699,6 +749,7 @@ def e2e_markdown(report: dict) -> str:
         ("receive + conversion ms per pair", _cell(timing.get("receive_ms_mean"), ".2f"), ""),
         ("message building + publishing ms per pair", _cell(timing.get("publish_ms_mean"), ".2f"), ""),
         ("node overhead / inference", _cell(share, ".1%"), f"<= {TARGETS['overhead_share']:.0%}: {_met(share is not None and share <= TARGETS['overhead_share'])}"),
+        ("CPU, % of one core: inference workers (each) / executor thread / other node threads / the bench's feeder process", _cpu_cell(report.get("cpu_share")), ""),
     ]
     points = f"; points2 ({config['points2']} points) published (max_disparity_spread 2) and received" if config.get("points2") else ""
     lines = [

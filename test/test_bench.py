@@ -1,7 +1,10 @@
 """``edgestereo bench``: the harness runs on tiny inputs and writes its reports (no timing assertions)."""
 import json
+import os
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +12,7 @@ import pytest
 import torch
 
 from edgestereo_ros.backends import BACKENDS, make_predictor
+from edgestereo_ros.benchmark import thread_cpu_seconds
 from edgestereo_ros.cli import main
 from edgestereo_ros.model import build_model, save_weights
 
@@ -114,6 +118,9 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
     assert {"median", "p95"} <= set(report["latency_ms"])
     assert report["output_interval_ms"]["min"] > 0  # outputs leave in stamp order, whatever the workers
     assert {"receive_ms_mean", "publish_ms_mean", "inference_ms", "overhead_share"} <= set(report["node_timing"])
+    cpu = report["cpu_share"]
+    assert len(cpu["per inference worker"]) == workers and cpu["inference workers"] > 0 and cpu["executor"] > 0
+    assert min(cpu["per inference worker"]) >= 0 and cpu["inference workers"] + cpu["executor"] + cpu["other node threads"] <= os.cpu_count() + 0.05
     markdown = (out / "e2e.md").read_text()
     assert "| output rate Hz |" in markdown and "| node overhead / inference |" in markdown and "| stamp interval between outputs ms, min / p50 / p95 (cv) |" in markdown
     assert report["config"]["camera_refinement"] is True and report["diagnostics"]["camera refinement"] == "not in the weights"
@@ -180,3 +187,26 @@ def test_workers_script_runs_each_configuration_side_by_side_and_sgbm_in_the_sam
     assert float(rows[0][4]) == float(rows[2][4]) == 1.0
     bad = subprocess.run([sys.executable, str(script), "--configs", "2x0"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "2x0" in bad.stderr
+
+
+def test_thread_cpu_seconds_reads_each_threads_own_cpu_time():
+    ids, used, stop = [], [], threading.Event()
+
+    def spin() -> None:
+        ids.append(threading.get_native_id())
+        while time.thread_time() < 0.3:  # this thread's own CPU clock, whatever else runs
+            pass
+        used.append(time.thread_time())
+        stop.wait()  # alive until read
+
+    thread = threading.Thread(target=spin)
+    before = thread_cpu_seconds(os.getpid())
+    thread.start()
+    while not used:
+        time.sleep(0.01)
+    after = thread_cpu_seconds(os.getpid())
+    stop.set()
+    thread.join()
+    assert ids[0] not in before and abs(after[ids[0]] - used[0]) <= 0.05  # clock ticks of 10 ms
+    assert after[threading.get_native_id()] - before[threading.get_native_id()] < 0.2  # this thread mostly slept meanwhile
+    assert thread_cpu_seconds(2**22 + 1) == {}  # above the kernel's largest pid: no such process
