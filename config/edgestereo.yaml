@@ -17,8 +17,8 @@
     # Network input size / image size: 0.0 = the weights' own default, else 0.1..1.0.
     inference_scale: 0.0
     # Run the weights' camera refinement where it has work (lite: two residual scales on the
-    # image's own grid, at every inference_scale; Motorcycle EPE 1.85 instead of 2.47 px for
-    # about 1.5x the inference time). false = the network's estimate upsampled.
+    # image's own grid, at every inference_scale; Motorcycle EPE 1.83 instead of 2.44 px for
+    # about 1.6x the inference time). false = the network's estimate upsampled.
     camera_refinement: true
     # Publish the edge probability map on 'edge'.
     publish_edge: true

@@ -90,7 +90,7 @@ PARAMETERS: dict[str, Spec] = {
     "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default; a camera refinement, if the weights have one, reads the image at its own size while the network's estimate is coarser than half of it", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
     "camera_refinement": Spec(
         True, "run the weights' camera refinement where it has work (the shipped lite: at every inference_scale; two residual scales on the image's own grid; "
-        "Motorcycle EPE 1.85 instead of 2.47 px for about 1.5x the inference time); false = the network's estimate upsampled",
+        "Motorcycle EPE 1.83 instead of 2.44 px for about 1.6x the inference time); false = the network's estimate upsampled",
     ),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(

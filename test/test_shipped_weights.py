@@ -4,7 +4,7 @@ Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never t
 At the default inference scale (0.5): a baseline computed from the pair itself, the best
 constant disparity (the median of the ground truth), a floor (stage N: EPE 1.862 px, bad-3
 11.80 %) that every default since has stayed within (a retrained default ships by its EPE on
-held-out synthetic scenes, docs/MODEL.md; stage R2 did, 0.035 px behind stage Q here), and the
+held-out synthetic scenes, docs/MODEL.md; stage R2 did, 0.035 px behind stage Q here, and S 0.02 px ahead of R2), and the
 project's target (EPE <= 2.0 px, bad-3 <= 12 %), met since stage M's camera refinement. The
 target is also asserted at inference_scale 1.0, where the network runs on the camera's pixels
 itself. docs/MODEL.md records the full numbers beside StereoSGBM.

@@ -3,11 +3,11 @@
 Song et al., EdgeStereo, Sec. 3.3 refines the disparity with residuals (Eq. 1) up to the full
 input size. The ``lite`` preset runs the network on the camera image shrunk by
 ``inference_scale`` (0.5), so its finest estimate lies on a grid of 1/4 (stage Q) or 1/8 (the
-shipped stage R2, whose pyramid stops at 1/4) of the camera, and its features never see the
+shipped stages R2 and S, whose pyramid stops at 1/4) of the camera, and its features never see the
 camera's own pixels: on Motorcycle stage K's network alone scored 2.28 px EPE at half size and
 1.54 px at full size, for four times the cost. This module adds two residual scales that do
 see them, for 0.4x the network's FLOPs (1.86 px at half size trained alone on K's frozen
-network, 1.81 px trained with it, 1.85 px for R2's lighter network):
+network, 1.81 px trained with it, 1.83 px for S's lighter network):
 
     d_4 = u(d) + r_4(f_4^l, c_4, u(d), E),     d_2 = u(d_4) + r_2(f_2^l, c_2, u(d_4))
 
