@@ -530,7 +530,7 @@ def _e2e_weights(weights: Optional[Path], tmp: Path) -> tuple[str, str]:
 
 def thread_cpu_seconds(pid: int) -> dict[int, float]:
     """CPU seconds (user + system) each thread of process ``pid`` has used so far, from /proc; {} where there is none."""
-    ticks = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    ticks = os.sysconf("SC_CLK_TCK")
     seconds = {}
     try:
         tids = os.listdir(f"/proc/{pid}/task")
@@ -584,12 +584,15 @@ def _measure(args: argparse.Namespace, peer: _Peer, child: subprocess.Popen, log
     peer.start()
     time.sleep(args.e2e_warmup)
     wait(lambda: peer.outputs, 120.0, "waiting for the first disparity")
+    def cpu() -> dict:
+        return {"node": thread_cpu_seconds(child.pid), "bench": thread_cpu_seconds(os.getpid())}
+
     first = next_report()
     start_ns = time.time_ns()
-    cpu_start = {"node": thread_cpu_seconds(child.pid), "bench": thread_cpu_seconds(os.getpid())}
+    cpu_start = cpu()
     time.sleep(args.duration)
     end_ns = time.time_ns()
-    cpu_end = {"node": thread_cpu_seconds(child.pid), "bench": thread_cpu_seconds(os.getpid())}
+    cpu_end = cpu()
     peer.stop()
     time.sleep(2.0)  # the pair in flight finishes; no new input, so no new drops
     return {"start_ns": start_ns, "end_ns": end_ns, "first": first, "last": next_report(), "cpu": (cpu_start, cpu_end)}

@@ -28,7 +28,8 @@ def average_weights(paths: list[Path], out: Path) -> Path:
     model, first_meta = loaded[0]
     for path, (other, _) in zip(paths[1:], loaded[1:]):
         if other.config != model.config:
-            differs = sorted(k for k, v in model.config.to_dict().items() if other.config.to_dict().get(k) != v)
+            mine, theirs = model.config.to_dict(), other.config.to_dict()
+            differs = sorted(k for k, v in mine.items() if theirs.get(k) != v)
             raise WeightsError(f"{path} holds another network than {paths[0]} (differs in {', '.join(differs)}): only one network's weights can be averaged")
     states = [m.state_dict() for m, _ in loaded]
     mean = {name: torch.stack([s[name] for s in states]).mean(dim=0) if tensor.is_floating_point() else tensor
