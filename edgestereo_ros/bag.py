@@ -14,12 +14,15 @@ import time
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import NamedTuple, Optional
+from typing import Iterator, NamedTuple, Optional
+
+import numpy as np
 
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+from std_msgs.msg import Header
 from tqdm import tqdm
 
 from .backends import NODE_BACKENDS, load_predictor
@@ -32,7 +35,7 @@ from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, StereoSynchronizer
 from .workers import default_threads, default_workers
 
-__all__ = ["add_arguments", "run", "process_bag", "BagError"]
+__all__ = ["add_arguments", "run", "process_bag", "BagError", "BagTopics", "BagPair", "PairReader"]
 
 IMAGE_TYPE, COMPRESSED_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo"
 IMAGE_CLASSES = {IMAGE_TYPE: Image, COMPRESSED_TYPE: CompressedImage}  # raw, or image_transport compressed (jpeg, png)
@@ -166,25 +169,84 @@ def pair_outputs(predictor: StereoPredictor, left, right, header, infos, args: a
     return PairOutputs([(name, serialize_message(msg)) for name, msg in messages], bool(args.depth or args.points) and camera is None)
 
 
+class BagTopics(NamedTuple):
+    """The stereo topics of a bag: images (raw or compressed) and, optionally, camera_infos."""
+
+    left: str
+    right: str
+    left_info: Optional[str] = None
+    right_info: Optional[str] = None
+
+
+class BagPair(NamedTuple):
+    """One matched pair, decoded (and rectified where asked); ``stamp_ns`` is the bag time at
+    which the pair was complete, ``infos`` the latest camera_infos then."""
+
+    stamp_ns: int
+    header: Header
+    left: np.ndarray
+    right: np.ndarray
+    infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]
+
+
+class PairReader:
+    """The matched stereo pairs of an open bag, in recording order. Pairs that cannot be read
+    are skipped, counted in ``rejected`` and reported on stderr with their stamp and reason."""
+
+    def __init__(self, reader: Reader, topics: BagTopics, *, rectify: bool = False, queue_size: int = 100,
+                 approximate_sync: Optional[float] = None, max_image_pixels: int = MAX_IMAGE_PIXELS,
+                 progress: bool = False) -> None:
+        self.reader, self.topics, self.max_image_pixels, self.progress = reader, topics, max_image_pixels, progress
+        image_connections = [(side, c) for side, topic, option in ((LEFT, topics.left, "--left"), (RIGHT, topics.right, "--right"))
+                             for c in _connections(reader, topic, tuple(IMAGE_CLASSES), option)]
+        self.images = {c.id: side for side, c in image_connections}
+        self.image_classes = {c.id: IMAGE_CLASSES[c.msgtype] for _, c in image_connections}
+        self.cameras = {c.id: side for side, topic, option in ((LEFT, topics.left_info, "--left-info"), (RIGHT, topics.right_info, "--right-info"))
+                        for c in _connections(reader, topic, (INFO_TYPE,), option)}
+        self.sync = StereoSynchronizer(queue_size, approximate_sync is not None, approximate_sync or 0.0)
+        self.rectifier = StereoRectifier() if rectify else None
+        self.rejected = 0
+
+    def __iter__(self) -> Iterator[BagPair]:
+        topics = self.topics
+        infos: list[Optional[CameraInfo]] = [None, None]
+        wanted = [c for c in self.reader.connections if c.id in self.images or c.id in self.cameras]
+        messages = tqdm(self.reader.messages(connections=wanted), total=sum(c.msgcount for c in wanted), unit="msg",
+                        disable=not self.progress, file=sys.stderr)
+        for connection, log_ns, raw in messages:
+            if connection.id in self.cameras:
+                infos[self.cameras[connection.id]] = deserialize_message(bytes(raw), CameraInfo)
+                continue
+            msg = deserialize_message(bytes(raw), self.image_classes[connection.id])
+            pair = self.sync.add(self.images[connection.id], msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, (log_ns, msg))
+            if pair is None:
+                continue
+            (left_ns, left_msg), (right_ns, right_msg) = pair.left, pair.right
+            try:
+                left = _image(left_msg, self.max_image_pixels, topics.left)
+                right = _image(right_msg, self.max_image_pixels, topics.right)
+                validate_pair(left, right, topics.left, topics.right)
+                if self.rectifier is not None:
+                    left, right = self.rectifier(left, right, infos, (topics.left, topics.right), (topics.left_info, topics.right_info))
+            except ImageError as exc:
+                self.rejected += 1
+                messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)
+                continue
+            yield BagPair(max(left_ns, right_ns), left_msg.header, left, right, (infos[LEFT], infos[RIGHT]))
+
+
 def process_bag(predictor: StereoPredictor, args: argparse.Namespace, workers: int = 1) -> str:
     """Run every pair of ``args.input`` on ``workers`` threads; returns a one-line summary."""
     base = args.left.rstrip("/").removesuffix(COMPRESSED_SUFFIX)
     namespace = args.namespace or posixpath.dirname(posixpath.dirname(base)) or "/"
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    sync = StereoSynchronizer(args.queue_size, args.approximate_sync is not None, args.approximate_sync or 0.0)
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
-    infos: list[Optional[CameraInfo]] = [None, None]
-    rectifier = StereoRectifier() if args.rectify else None
-    written = rejected = without_3d = 0
+    written = without_3d = 0
     start = time.monotonic()
     with Reader(args.input) as reader, ThreadPoolExecutor(workers, thread_name_prefix="edgestereo-bag") as pool:
-        image_connections = [(side, c) for side, topic, option in ((LEFT, args.left, "--left"), (RIGHT, args.right, "--right"))
-                             for c in _connections(reader, topic, tuple(IMAGE_CLASSES), option)]
-        images = {c.id: side for side, c in image_connections}
-        image_classes = {c.id: IMAGE_CLASSES[c.msgtype] for _, c in image_connections}
-        cameras = {c.id: side for side, topic, option in ((LEFT, args.left_info, "--left-info"), (RIGHT, args.right_info, "--right-info"))
-                   for c in _connections(reader, topic, (INFO_TYPE,), option)}
-        wanted = [c for c in reader.connections if c.id in images or c.id in cameras]
+        pairs = PairReader(reader, BagTopics(args.left, args.right, args.left_info, args.right_info), rectify=args.rectify,
+                           queue_size=args.queue_size, approximate_sync=args.approximate_sync,
+                           max_image_pixels=args.max_image_pixels, progress=not args.quiet)
         storage = args.storage or _input_storage(args.input)
         with Writer(args.output, version=9, storage_plugin=STORAGES[storage]) as writer:
             skipped = {"edge"} if args.no_edge else set()
@@ -202,35 +264,16 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace, workers: i
                 without_3d += result.without_3d
                 written += 1
 
-            messages = tqdm(reader.messages(connections=wanted), total=sum(c.msgcount for c in wanted), unit="msg", disable=args.quiet, file=sys.stderr)
-            for connection, log_ns, raw in messages:
-                if connection.id in cameras:
-                    infos[cameras[connection.id]] = deserialize_message(bytes(raw), CameraInfo)
-                    continue
-                msg = deserialize_message(bytes(raw), image_classes[connection.id])
-                pair = sync.add(images[connection.id], msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, (log_ns, msg))
-                if pair is None:
-                    continue
-                (left_ns, left_msg), (right_ns, right_msg) = pair.left, pair.right
-                try:
-                    left = _image(left_msg, args.max_image_pixels, args.left)
-                    right = _image(right_msg, args.max_image_pixels, args.right)
-                    validate_pair(left, right, args.left, args.right)
-                    if rectifier is not None:
-                        left, right = rectifier(left, right, infos, (args.left, args.right), (args.left_info, args.right_info))
-                except ImageError as exc:
-                    rejected += 1
-                    messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)
-                    continue
-                stamp = max(left_ns, right_ns)  # when the pair was complete in the recording
-                in_flight.append((stamp, pool.submit(pair_outputs, predictor, left, right, left_msg.header, tuple(infos), args, span)))
+            for pair in pairs:
+                in_flight.append((pair.stamp_ns, pool.submit(pair_outputs, predictor, pair.left, pair.right, pair.header, pair.infos, args, span)))
                 if len(in_flight) > workers:  # one pair waits beside each busy worker
                     write_oldest()
             while in_flight:
                 write_oldest()
+    rejected, unmatched = pairs.rejected, pairs.sync.unmatched
     if written == 0 and rejected == 0:
-        raise BagError(f"no stereo pair matched between {args.left} and {args.right} ({sync.unmatched} unmatched frames); try --approximate-sync")
+        raise BagError(f"no stereo pair matched between {args.left} and {args.right} ({unmatched} unmatched frames); try --approximate-sync")
     topics = ", ".join(posixpath.join(namespace, name) for name in outputs)
     return (f"{written} pairs written to {args.output} ({storage}: {topics}) in {time.monotonic() - start:.1f} s; "
-            f"{sync.unmatched} unmatched frames, {rejected} rejected pairs"
+            f"{unmatched} unmatched frames, {rejected} rejected pairs"
             + (f"; {without_3d} pairs without depth or points2 (no camera_info with P yet)" if args.depth or args.points else ""))

@@ -1,4 +1,4 @@
-"""``edgestereo`` command line: infer | eval | train | bag | bench | average.
+"""``edgestereo`` command line: infer | eval | train | adapt | bag | bench | average.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only wires them together.
@@ -19,6 +19,7 @@ SUBCOMMANDS = {
     "train": ("edgestereo_ros.training.train", "train EdgeStereo (paper Sec. 3.5, phases 1-3; phase 4 the camera refinement)"),
     "bag": ("edgestereo_ros.bag", "run every stereo pair of a rosbag2 and write the outputs to a new bag"),
     "bench": ("edgestereo_ros.benchmark", "latency and throughput against StereoSGBM, measured in one run"),
+    "adapt": ("edgestereo_ros.training.adapt", "adapt the network to your camera from unlabeled pairs or a rosbag (self-supervised)"),
     "average": ("edgestereo_ros.training.average", "the mean of several weights files of one network (a model soup of fine-tuned runs)"),
 }
 
