@@ -1,4 +1,5 @@
-"""Weights files and backends timed pair by pair in one process: ``python bench/ab_weights.py A B ...``.
+"""Weights files and backends timed pair by pair in one process: \
+``python bench/ab_weights.py A B ...``.
 
 On shared cores a benchmark run's absolute times drift with the load; alternating the
 networks call by call gives each the same moments, so their ratio is what to quote. Prints a
@@ -6,6 +7,7 @@ markdown table: median ``predict`` ms per backend and file, the ratio to the fir
 backend) and to the first backend (same file), and StereoSGBM_3WAY timed in the same rounds.
 See bench/README.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,7 +20,14 @@ import torch
 
 from edgestereo_ros.allocator import retain_freed_memory
 from edgestereo_ros.backends import make_predictor
-from edgestereo_ros.benchmark import SGBM_BLOCK_SIZE, machine_info, machine_line, motorcycle_pair, parse_size, sgbm_disparities_for
+from edgestereo_ros.benchmark import (
+    SGBM_BLOCK_SIZE,
+    machine_info,
+    machine_line,
+    motorcycle_pair,
+    parse_size,
+    sgbm_disparities_for,
+)
 from edgestereo_ros.evaluation.sgbm import SGBM
 from edgestereo_ros.model import load_weights
 
@@ -29,12 +38,23 @@ def _ms(fn) -> float:
     return (time.perf_counter() - start) * 1e3
 
 
-def compare(files: list[Path], size: tuple[int, int], backends: list[str], rounds: int, warmup: int, threads: int) -> str:
+def compare(
+    files: list[Path],
+    size: tuple[int, int],
+    backends: list[str],
+    rounds: int,
+    warmup: int,
+    threads: int,
+) -> str:
     """Every (backend, file) network timed once per round, all in the same rounds."""
     torch.set_num_threads(threads)
     left, right = motorcycle_pair(*size)
     sgbm = SGBM(sgbm_disparities_for(size[0]), SGBM_BLOCK_SIZE, fill=False)  # as edgestereo bench
-    networks = [(backend, path, make_predictor(backend, load_weights(path)[0])) for backend in backends for path in files]
+    networks = [
+        (backend, path, make_predictor(backend, load_weights(path)[0]))
+        for backend in backends
+        for path in files
+    ]
     for _, _, predictor in networks:
         for _ in range(warmup):
             predictor.predict(left, right)
@@ -44,28 +64,53 @@ def compare(files: list[Path], size: tuple[int, int], backends: list[str], round
         for i, (_, _, predictor) in enumerate(networks):
             times[i].append(_ms(lambda: predictor.predict(left, right)))
         sgbm_ms.append(_ms(lambda: sgbm(left, right)))
-    medians = {(backend, path): statistics.median(t) for (backend, path, _), t in zip(networks, times)}
+    medians = {
+        (backend, path): statistics.median(t) for (backend, path, _), t in zip(networks, times)
+    }
     lines = [
         f"Machine: {machine_line(machine_info(threads))}.",
-        f"Input: Motorcycle resized to {size[0]}x{size[1]}; {rounds} rounds, each timing every network once, after {warmup} warm-up runs each.",
+        f"Input: Motorcycle resized to {size[0]}x{size[1]}; {rounds} rounds, each timing every "
+        f"network once, after {warmup} warm-up runs each.",
         "",
-        "| backend | weights | median ms | x first file | x first backend | StereoSGBM_3WAY ms, same rounds |",
+        "| backend | weights | median ms | x first file | x first backend | StereoSGBM_3WAY ms, "
+        "same rounds |",
         "|---|---|---:|---:|---:|---:|",
     ]
     for (backend, path), median in medians.items():
-        by_file, by_backend = median / medians[backend, files[0]], median / medians[backends[0], path]
-        lines.append(f"| {backend} | {path.name} | {median:.1f} | {by_file:.3f} | {by_backend:.3f} | {statistics.median(sgbm_ms):.1f} |")
+        by_file, by_backend = (
+            median / medians[backend, files[0]],
+            median / medians[backends[0], path],
+        )
+        lines.append(
+            f"| {backend} | {path.name} | {median:.1f} | {by_file:.3f} | {by_backend:.3f} | "
+            f"{statistics.median(sgbm_ms):.1f} |"
+        )
     return "\n".join(lines)
 
 
 def main(argv: list[str]) -> int:
     retain_freed_memory()  # as the node and the edgestereo CLI do
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("weights", nargs="+", type=Path, help="weights files (.safetensors); ratios are to the first")
-    parser.add_argument("--size", type=parse_size, default=(640, 480), metavar="WxH", help="input size (default 640x480)")
-    parser.add_argument("--backends", default="eager,trace", help="comma-separated backends (default eager,trace)")
+    parser.add_argument(
+        "weights",
+        nargs="+",
+        type=Path,
+        help="weights files (.safetensors); ratios are to the first",
+    )
+    parser.add_argument(
+        "--size",
+        type=parse_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="input size (default 640x480)",
+    )
+    parser.add_argument(
+        "--backends", default="eager,trace", help="comma-separated backends (default eager,trace)"
+    )
     parser.add_argument("--rounds", type=int, default=25, help="alternated rounds (default 25)")
-    parser.add_argument("--warmup", type=int, default=3, help="untimed runs per network (default 3)")
+    parser.add_argument(
+        "--warmup", type=int, default=3, help="untimed runs per network (default 3)"
+    )
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     args = parser.parse_args(argv)
     if args.rounds < 1:
@@ -73,7 +118,16 @@ def main(argv: list[str]) -> int:
     missing = [str(path) for path in args.weights if not path.is_file()]
     if missing:
         parser.error(f"weights file(s) not found: {', '.join(missing)}")
-    print(compare(args.weights, args.size, args.backends.split(","), args.rounds, args.warmup, args.threads))
+    print(
+        compare(
+            args.weights,
+            args.size,
+            args.backends.split(","),
+            args.rounds,
+            args.warmup,
+            args.threads,
+        )
+    )
     return 0
 
 

@@ -2,6 +2,7 @@
 
 Takes the options of ``edgestereo bench`` (``--help`` lists them); see bench/README.md.
 """
+
 import sys
 
 from edgestereo_ros.cli import main

@@ -7,6 +7,7 @@ anew for every pair. Measured on the shipped `lite` weights, 640x480, 2 threads,
 process that ran only them took 54-69 ms a pair at the defaults and 53 ms with the
 thresholds below. Nothing computed changes; the process keeps its peak heap.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -28,4 +29,6 @@ def retain_freed_memory() -> bool:
     except (OSError, AttributeError):
         return False
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
-    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(
+        mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD)
+    )

@@ -3,6 +3,7 @@
 Every backend computes what the eager network computes (within float tolerance); they
 differ only in how torch executes it. ``make_predictor(name, model, ...)`` is the one entry.
 """
+
 from __future__ import annotations
 
 import threading
@@ -14,7 +15,15 @@ from torch import nn
 
 from .model import EdgeStereo, StereoOutput, StereoPredictor
 
-__all__ = ["Backend", "BACKENDS", "NODE_BACKENDS", "TracedEdgeStereo", "CompiledEdgeStereo", "make_predictor", "load_predictor"]
+__all__ = [
+    "Backend",
+    "BACKENDS",
+    "NODE_BACKENDS",
+    "TracedEdgeStereo",
+    "CompiledEdgeStereo",
+    "make_predictor",
+    "load_predictor",
+]
 
 PROFILING_RUNS = 2  # TorchScript optimises a graph after it has seen it run
 
@@ -26,7 +35,9 @@ class _TensorOutputs(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    def forward(
+        self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor
+    ) -> tuple[torch.Tensor, ...]:
         out = self.model(left, right, *camera)
         return (out.disparity,) if out.edge is None else (out.disparity, out.edge)
 
@@ -57,17 +68,24 @@ class TracedEdgeStereo(nn.Module):
     def _trace(self, inputs: tuple[torch.Tensor, ...]) -> torch.jit.ScriptModule:
         with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
-            warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates TorchScript; it still runs
-            example = tuple(t.clone() for t in inputs)  # normal tensors: tracing rejects inference tensors
+            # torch 2.13 deprecates TorchScript; it still runs
+            warnings.simplefilter("ignore", DeprecationWarning)
+            # normal tensors: tracing rejects inference tensors
+            example = tuple(t.clone() for t in inputs)
             graph = torch.jit.freeze(torch.jit.trace(self.net, example, check_trace=False).eval())
             for _ in range(PROFILING_RUNS):
                 graph(*example)
         return graph
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor) -> StereoOutput:
+    def forward(
+        self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor
+    ) -> StereoOutput:
         """As ``EdgeStereo.forward``; ``camera`` = (camera_left, camera_right) or nothing."""
         if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:
-            raise ValueError(f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and {tuple(right.shape)}")
+            raise ValueError(
+                f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and "
+                f"{tuple(right.shape)}"
+            )
         outputs = self._graph(left, right, *camera)(left, right, *camera)
         return StereoOutput(outputs[0], outputs[1] if len(outputs) > 1 else None)
 
@@ -85,7 +103,9 @@ class CompiledEdgeStereo(nn.Module):
         self.config = model.config
         self._forward = torch.compile(self.net.forward, dynamic=False)
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor) -> StereoOutput:
+    def forward(
+        self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor
+    ) -> StereoOutput:
         return self._forward(left, right, *camera)
 
 
@@ -95,23 +115,52 @@ class Backend(NamedTuple):
 
 
 BACKENDS: dict[str, Backend] = {
-    "eager": Backend("StereoPredictor as is: eager PyTorch, channels_last, inference_mode", lambda model: model),
-    "trace": Backend("torch.jit.trace + freeze, one graph per input size (traced on first use)", TracedEdgeStereo),
-    "compile": Backend("torch.compile (inductor), one compilation per input size (minutes on first use)", CompiledEdgeStereo),
+    "eager": Backend(
+        "StereoPredictor as is: eager PyTorch, channels_last, inference_mode", lambda model: model
+    ),
+    "trace": Backend(
+        "torch.jit.trace + freeze, one graph per input size (traced on first use)", TracedEdgeStereo
+    ),
+    "compile": Backend(
+        "torch.compile (inductor), one compilation per input size (minutes on first use)",
+        CompiledEdgeStereo,
+    ),
 }
 
 
-def make_predictor(backend: str, model: EdgeStereo, num_threads: Optional[int] = None, inference_scale: Optional[float] = None, source: str = "") -> StereoPredictor:
+def make_predictor(
+    backend: str,
+    model: EdgeStereo,
+    num_threads: Optional[int] = None,
+    inference_scale: Optional[float] = None,
+    source: str = "",
+) -> StereoPredictor:
     """A StereoPredictor running ``model`` through the named backend."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
-    return StereoPredictor(BACKENDS[backend].wrap(model.eval()), num_threads=num_threads, inference_scale=inference_scale, source=source)
+    return StereoPredictor(
+        BACKENDS[backend].wrap(model.eval()),
+        num_threads=num_threads,
+        inference_scale=inference_scale,
+        source=source,
+    )
 
 
-NODE_BACKENDS = ("trace", "eager")  # what the node offers: torch.compile needs minutes and a C++ compiler per size
+# what the node offers: torch.compile needs minutes and a C++ compiler per size
+NODE_BACKENDS = ("trace", "eager")
 
 
-def load_predictor(backend: str, weights: Optional[str] = None, num_threads: Optional[int] = None, inference_scale: Optional[float] = None) -> StereoPredictor:
-    """``StereoPredictor.from_pretrained`` (``weights`` None = the shipped default) run through ``backend``."""
-    loaded = StereoPredictor.from_pretrained(weights, num_threads=num_threads, inference_scale=inference_scale)
-    return make_predictor(backend, loaded.model, inference_scale=loaded.inference_scale, source=loaded.source)
+def load_predictor(
+    backend: str,
+    weights: Optional[str] = None,
+    num_threads: Optional[int] = None,
+    inference_scale: Optional[float] = None,
+) -> StereoPredictor:
+    """``StereoPredictor.from_pretrained`` (``weights`` None = the shipped default)
+    run through ``backend``."""
+    loaded = StereoPredictor.from_pretrained(
+        weights, num_threads=num_threads, inference_scale=inference_scale
+    )
+    return make_predictor(
+        backend, loaded.model, inference_scale=loaded.inference_scale, source=loaded.source
+    )

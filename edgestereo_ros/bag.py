@@ -5,6 +5,7 @@ rclpy and built by the same code as the live node's, so both give the same stamp
 Offline nothing is dropped: each matched pair is processed. Pairs run side by side on
 ``--workers`` threads, as in the node, and are written in the order they matched.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,7 +28,16 @@ from tqdm import tqdm
 
 from .backends import NODE_BACKENDS, load_predictor
 from .compressed import COMPRESSED_SUFFIX, compressed_to_array
-from .conversions import MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, search_range, stereo_geometry, validate_pair
+from .conversions import (
+    MAX_IMAGE_PIXELS,
+    ImageError,
+    float_image,
+    image_to_array,
+    output_messages,
+    search_range,
+    stereo_geometry,
+    validate_pair,
+)
 from .invalidation import WINDOW, invalid_pixels, mark_invalid
 from .model import StereoPredictor, WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
@@ -37,10 +47,20 @@ from .workers import default_threads, default_workers
 
 __all__ = ["add_arguments", "run", "process_bag", "BagError", "BagTopics", "BagPair", "PairReader"]
 
-IMAGE_TYPE, COMPRESSED_TYPE, INFO_TYPE = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo"
-IMAGE_CLASSES = {IMAGE_TYPE: Image, COMPRESSED_TYPE: CompressedImage}  # raw, or image_transport compressed (jpeg, png)
-OUTPUT_TYPES = {"disparity": "stereo_msgs/msg/DisparityImage", "disparity_image": IMAGE_TYPE, "edge": IMAGE_TYPE, "depth": IMAGE_TYPE,
-                "points2": "sensor_msgs/msg/PointCloud2"}
+IMAGE_TYPE, COMPRESSED_TYPE, INFO_TYPE = (
+    "sensor_msgs/msg/Image",
+    "sensor_msgs/msg/CompressedImage",
+    "sensor_msgs/msg/CameraInfo",
+)
+# raw, or image_transport compressed (jpeg, png)
+IMAGE_CLASSES = {IMAGE_TYPE: Image, COMPRESSED_TYPE: CompressedImage}
+OUTPUT_TYPES = {
+    "disparity": "stereo_msgs/msg/DisparityImage",
+    "disparity_image": IMAGE_TYPE,
+    "edge": IMAGE_TYPE,
+    "depth": IMAGE_TYPE,
+    "points2": "sensor_msgs/msg/PointCloud2",
+}
 STORAGES = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}
 
 
@@ -70,36 +90,111 @@ def _non_negative(text: str) -> float:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("input", type=Path, help="rosbag2 directory (sqlite3 or mcap), or a .db3 / .mcap file")
+    parser.add_argument(
+        "input", type=Path, help="rosbag2 directory (sqlite3 or mcap), or a .db3 / .mcap file"
+    )
     parser.add_argument("output", type=Path, help="rosbag2 directory to create (must not exist)")
-    parser.add_argument("--left", required=True, help="left rectified image topic (raw with --rectify): sensor_msgs/Image, or CompressedImage (.../compressed)")
-    parser.add_argument("--right", required=True, help="right rectified image topic (raw with --rectify): sensor_msgs/Image, or CompressedImage")
-    parser.add_argument("--rectify", action="store_true",
-                        help="the image topics hold unrectified camera images (image_raw): rectify each with its camera_info (D, K, R, P) "
-                             "as image_proc does; needs --left-info and --right-info")
+    parser.add_argument(
+        "--left",
+        required=True,
+        help="left rectified image topic (raw with --rectify): sensor_msgs/Image, or "
+        "CompressedImage (.../compressed)",
+    )
+    parser.add_argument(
+        "--right",
+        required=True,
+        help="right rectified image topic (raw with --rectify): sensor_msgs/Image, or "
+        "CompressedImage",
+    )
+    parser.add_argument(
+        "--rectify",
+        action="store_true",
+        help="the image topics hold unrectified camera images (image_raw): rectify each with its "
+        "camera_info (D, K, R, P) as image_proc does; needs --left-info and --right-info",
+    )
     parser.add_argument("--left-info", help="left camera_info topic")
-    parser.add_argument("--right-info", help="right camera_info topic (gives DisparityImage f and t)")
-    parser.add_argument("--namespace", help="namespace of the output topics; default: two levels above --left, less /compressed (/stereo/left/image_rect -> /stereo)")
-    parser.add_argument("--storage", choices=sorted(STORAGES), help="output storage; default: the input's")
-    parser.add_argument("--weights", default="", help="weights file; default: the weights shipped in the package")
-    parser.add_argument("--workers", type=_at_least_one,
-                        help="pairs run side by side, each on its own thread, as the node's inference_workers; default: one per usable core, at most 4")
-    parser.add_argument("--threads", type=_at_least_one,
-                        help="torch threads of each worker; default: the usable cores shared among the workers, as the node's num_threads 0")
-    parser.add_argument("--backend", choices=NODE_BACKENDS, default=NODE_BACKENDS[0], help=f"how torch runs the network, as the node's 'backend' parameter (default {NODE_BACKENDS[0]})")
-    parser.add_argument("--inference-scale", type=_scale, help="network input size / image size, 0.1..1.0; default: the weights' own")
-    parser.add_argument("--approximate-sync", type=_non_negative, metavar="SECONDS", help="pair by nearest stamp within SECONDS instead of equal stamps")
-    parser.add_argument("--queue-size", type=_at_least_one, default=100, help="frames per side waiting for a partner (default 100)")
-    parser.add_argument("--max-image-pixels", type=_at_least_one, default=MAX_IMAGE_PIXELS, help=f"larger images are skipped (default {MAX_IMAGE_PIXELS})")
+    parser.add_argument(
+        "--right-info", help="right camera_info topic (gives DisparityImage f and t)"
+    )
+    parser.add_argument(
+        "--namespace",
+        help="namespace of the output topics; default: two levels above --left, less /compressed "
+        "(/stereo/left/image_rect -> /stereo)",
+    )
+    parser.add_argument(
+        "--storage", choices=sorted(STORAGES), help="output storage; default: the input's"
+    )
+    parser.add_argument(
+        "--weights", default="", help="weights file; default: the weights shipped in the package"
+    )
+    parser.add_argument(
+        "--workers",
+        type=_at_least_one,
+        help="pairs run side by side, each on its own thread, as the node's inference_workers; "
+        "default: one per usable core, at most 4",
+    )
+    parser.add_argument(
+        "--threads",
+        type=_at_least_one,
+        help="torch threads of each worker; default: the usable cores shared among the workers, "
+        "as the node's num_threads 0",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=NODE_BACKENDS,
+        default=NODE_BACKENDS[0],
+        help="how torch runs the network, as the node's 'backend' parameter (default "
+        f"{NODE_BACKENDS[0]})",
+    )
+    parser.add_argument(
+        "--inference-scale",
+        type=_scale,
+        help="network input size / image size, 0.1..1.0; default: the weights' own",
+    )
+    parser.add_argument(
+        "--approximate-sync",
+        type=_non_negative,
+        metavar="SECONDS",
+        help="pair by nearest stamp within SECONDS instead of equal stamps",
+    )
+    parser.add_argument(
+        "--queue-size",
+        type=_at_least_one,
+        default=100,
+        help="frames per side waiting for a partner (default 100)",
+    )
+    parser.add_argument(
+        "--max-image-pixels",
+        type=_at_least_one,
+        default=MAX_IMAGE_PIXELS,
+        help=f"larger images are skipped (default {MAX_IMAGE_PIXELS})",
+    )
     parser.add_argument("--no-edge", action="store_true", help="do not write the edge topic")
-    parser.add_argument("--depth", action="store_true", help="also write depth (32FC1 metres, NaN where invalid; needs --left-info and --right-info)")
-    parser.add_argument("--points", choices=("padded", "packed"),
-                        help="also write points2 (needs --left-info and --right-info), 32-byte padded or 16-byte packed points, as the node's "
-                             "publish_points and avoid_point_cloud_padding")
-    parser.add_argument("--no-color", action="store_true", help="points2 without the rgb field (the node's use_color false)")
-    parser.add_argument("--max-disparity-spread", type=_non_negative, default=0.0, metavar="PX",
-                        help=f"mark pixels whose disparity spans more than PX in their {WINDOW}x{WINDOW} neighbourhood invalid, as the node's "
-                             "parameter (default 0: every pixel valid)")
+    parser.add_argument(
+        "--depth",
+        action="store_true",
+        help="also write depth (32FC1 metres, NaN where invalid; needs --left-info and "
+        "--right-info)",
+    )
+    parser.add_argument(
+        "--points",
+        choices=("padded", "packed"),
+        help="also write points2 (needs --left-info and --right-info), 32-byte padded or 16-byte "
+        "packed points, as the node's publish_points and avoid_point_cloud_padding",
+    )
+    parser.add_argument(
+        "--no-color",
+        action="store_true",
+        help="points2 without the rgb field (the node's use_color false)",
+    )
+    parser.add_argument(
+        "--max-disparity-spread",
+        type=_non_negative,
+        default=0.0,
+        metavar="PX",
+        help=f"mark pixels whose disparity spans more than PX in their {WINDOW}x{WINDOW} "
+        "neighbourhood invalid, as the node's parameter (default 0: every pixel valid)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -109,13 +204,20 @@ def run(args: argparse.Namespace) -> int:
             raise BagError(f"input {args.input} does not exist")
         if args.output.exists():
             raise BagError(f"output {args.output} already exists; choose a new directory")
-        for option, wanted, why in (("--depth", args.depth, "depth is reprojected with both projection matrices"),
-                                    ("--points", args.points, "depth is reprojected with both projection matrices"),
-                                    ("--rectify", args.rectify, "each image is rectified with its camera's calibration")):
+        for option, wanted, why in (
+            ("--depth", args.depth, "depth is reprojected with both projection matrices"),
+            ("--points", args.points, "depth is reprojected with both projection matrices"),
+            ("--rectify", args.rectify, "each image is rectified with its camera's calibration"),
+        ):
             if wanted and not (args.left_info and args.right_info):
                 raise BagError(f"{option} needs --left-info and --right-info: {why}")
         workers = args.workers or default_workers()
-        predictor = load_predictor(args.backend, args.weights or None, num_threads=args.threads or default_threads(workers), inference_scale=args.inference_scale)
+        predictor = load_predictor(
+            args.backend,
+            args.weights or None,
+            num_threads=args.threads or default_threads(workers),
+            inference_scale=args.inference_scale,
+        )
         summary = process_bag(predictor, args, workers)
     except (WeightsError, BagError, ReaderError, WriterError) as exc:
         print(f"edgestereo bag: {exc}", file=sys.stderr)
@@ -129,13 +231,18 @@ def _input_storage(path: Path) -> str:
     return "mcap" if any(f.suffix == ".mcap" for f in files) else "sqlite3"
 
 
-def _connections(reader: Reader, topic: Optional[str], msgtypes: tuple[str, ...], option: str) -> list:
+def _connections(
+    reader: Reader, topic: Optional[str], msgtypes: tuple[str, ...], option: str
+) -> list:
     if topic is None:
         return []
     found = [c for c in reader.connections if c.topic == topic]
     if not found or any(c.msgtype not in msgtypes for c in found):
         offered = sorted({c.topic for c in reader.connections if c.msgtype in msgtypes})
-        raise BagError(f"{option} {topic}: no {' or '.join(msgtypes)} topic of that name in the bag; it has {', '.join(offered) or 'none'}")
+        raise BagError(
+            f"{option} {topic}: no {' or '.join(msgtypes)} topic of that name in the bag; it has "
+            f"{', '.join(offered) or 'none'}"
+        )
     return found
 
 
@@ -147,26 +254,61 @@ def _image(msg, max_pixels: int, topic: str):
 
 
 class PairOutputs(NamedTuple):
-    """One pair's serialized output messages by output name, or why depth and points2 are missing."""
+    """One pair's serialized output messages by output name, or why depth
+    and points2 are missing."""
 
     messages: list[tuple[str, bytes]]
     without_3d: bool
 
 
-def pair_outputs(predictor: StereoPredictor, left, right, header, infos, args: argparse.Namespace, span: tuple[float, float]) -> PairOutputs:
-    """The network's outputs for one checked pair, built as the node builds them (run on a worker)."""
+def pair_outputs(
+    predictor: StereoPredictor,
+    left,
+    right,
+    header,
+    infos,
+    args: argparse.Namespace,
+    span: tuple[float, float],
+) -> PairOutputs:
+    """The network's outputs for one checked pair, built as the node builds
+    them (run on a worker)."""
     disp, edge = predictor.predict(left, right)
     invalid = invalid_pixels(disp, args.max_disparity_spread)
-    disparity, edge_image = output_messages(mark_invalid(disp, invalid), None if args.no_edge else edge, header, stereo_geometry(*infos), span)
-    messages = [("disparity", disparity), ("disparity_image", disparity.image)] + ([("edge", edge_image)] if edge_image is not None else [])
+    disparity, edge_image = output_messages(
+        mark_invalid(disp, invalid),
+        None if args.no_edge else edge,
+        header,
+        stereo_geometry(*infos),
+        span,
+    )
+    messages = [("disparity", disparity), ("disparity_image", disparity.image)] + (
+        [("edge", edge_image)] if edge_image is not None else []
+    )
     camera = stereo_camera(*infos) if args.depth or args.points else None
     if camera is not None:
         points = reproject(disp, camera, invalid) if args.points else None
         if args.depth:
-            messages.append(("depth", float_image(depth(disp, camera, invalid) if points is None else points[..., 2], header)))
+            messages.append(
+                (
+                    "depth",
+                    float_image(
+                        depth(disp, camera, invalid) if points is None else points[..., 2], header
+                    ),
+                )
+            )
         if points is not None:
-            messages.append(("points2", point_cloud_message(points, None if args.no_color else left, header, args.points == "packed")))
-    return PairOutputs([(name, serialize_message(msg)) for name, msg in messages], bool(args.depth or args.points) and camera is None)
+            messages.append(
+                (
+                    "points2",
+                    point_cloud_message(
+                        points, None if args.no_color else left, header, args.points == "packed"
+                    ),
+                )
+            )
+    return PairOutputs(
+        [(name, serialize_message(msg)) for name, msg in messages],
+        bool(args.depth or args.points) and camera is None,
+    )
 
 
 class BagTopics(NamedTuple):
@@ -193,17 +335,44 @@ class PairReader:
     """The matched stereo pairs of an open bag, in recording order. Pairs that cannot be read
     are skipped, counted in ``rejected`` and reported on stderr with their stamp and reason."""
 
-    def __init__(self, reader: Reader, topics: BagTopics, *, rectify: bool = False, queue_size: int = 100,
-                 approximate_sync: Optional[float] = None, max_image_pixels: int = MAX_IMAGE_PIXELS,
-                 progress: bool = False) -> None:
-        self.reader, self.topics, self.max_image_pixels, self.progress = reader, topics, max_image_pixels, progress
-        image_connections = [(side, c) for side, topic, option in ((LEFT, topics.left, "--left"), (RIGHT, topics.right, "--right"))
-                             for c in _connections(reader, topic, tuple(IMAGE_CLASSES), option)]
+    def __init__(
+        self,
+        reader: Reader,
+        topics: BagTopics,
+        *,
+        rectify: bool = False,
+        queue_size: int = 100,
+        approximate_sync: Optional[float] = None,
+        max_image_pixels: int = MAX_IMAGE_PIXELS,
+        progress: bool = False,
+    ) -> None:
+        self.reader, self.topics, self.max_image_pixels, self.progress = (
+            reader,
+            topics,
+            max_image_pixels,
+            progress,
+        )
+        image_connections = [
+            (side, c)
+            for side, topic, option in (
+                (LEFT, topics.left, "--left"),
+                (RIGHT, topics.right, "--right"),
+            )
+            for c in _connections(reader, topic, tuple(IMAGE_CLASSES), option)
+        ]
         self.images = {c.id: side for side, c in image_connections}
         self.image_classes = {c.id: IMAGE_CLASSES[c.msgtype] for _, c in image_connections}
-        self.cameras = {c.id: side for side, topic, option in ((LEFT, topics.left_info, "--left-info"), (RIGHT, topics.right_info, "--right-info"))
-                        for c in _connections(reader, topic, (INFO_TYPE,), option)}
-        self.sync = StereoSynchronizer(queue_size, approximate_sync is not None, approximate_sync or 0.0)
+        self.cameras = {
+            c.id: side
+            for side, topic, option in (
+                (LEFT, topics.left_info, "--left-info"),
+                (RIGHT, topics.right_info, "--right-info"),
+            )
+            for c in _connections(reader, topic, (INFO_TYPE,), option)
+        }
+        self.sync = StereoSynchronizer(
+            queue_size, approximate_sync is not None, approximate_sync or 0.0
+        )
         self.rectifier = StereoRectifier() if rectify else None
         self.rejected = 0
 
@@ -211,14 +380,23 @@ class PairReader:
         topics = self.topics
         infos: list[Optional[CameraInfo]] = [None, None]
         wanted = [c for c in self.reader.connections if c.id in self.images or c.id in self.cameras]
-        messages = tqdm(self.reader.messages(connections=wanted), total=sum(c.msgcount for c in wanted), unit="msg",
-                        disable=not self.progress, file=sys.stderr)
+        messages = tqdm(
+            self.reader.messages(connections=wanted),
+            total=sum(c.msgcount for c in wanted),
+            unit="msg",
+            disable=not self.progress,
+            file=sys.stderr,
+        )
         for connection, log_ns, raw in messages:
             if connection.id in self.cameras:
                 infos[self.cameras[connection.id]] = deserialize_message(bytes(raw), CameraInfo)
                 continue
             msg = deserialize_message(bytes(raw), self.image_classes[connection.id])
-            pair = self.sync.add(self.images[connection.id], msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, (log_ns, msg))
+            pair = self.sync.add(
+                self.images[connection.id],
+                msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                (log_ns, msg),
+            )
             if pair is None:
                 continue
             (left_ns, left_msg), (right_ns, right_msg) = pair.left, pair.right
@@ -227,12 +405,22 @@ class PairReader:
                 right = _image(right_msg, self.max_image_pixels, topics.right)
                 validate_pair(left, right, topics.left, topics.right)
                 if self.rectifier is not None:
-                    left, right = self.rectifier(left, right, infos, (topics.left, topics.right), (topics.left_info, topics.right_info))
+                    left, right = self.rectifier(
+                        left,
+                        right,
+                        infos,
+                        (topics.left, topics.right),
+                        (topics.left_info, topics.right_info),
+                    )
             except ImageError as exc:
                 self.rejected += 1
-                messages.write(f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr)
+                messages.write(
+                    f"skipped the pair stamped {pair.stamp_ns} ns: {exc}", file=sys.stderr
+                )
                 continue
-            yield BagPair(max(left_ns, right_ns), left_msg.header, left, right, (infos[LEFT], infos[RIGHT]))
+            yield BagPair(
+                max(left_ns, right_ns), left_msg.header, left, right, (infos[LEFT], infos[RIGHT])
+            )
 
 
 def process_bag(predictor: StereoPredictor, args: argparse.Namespace, workers: int = 1) -> str:
@@ -243,17 +431,36 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace, workers: i
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
     written = without_3d = 0
     start = time.monotonic()
-    with Reader(args.input) as reader, ThreadPoolExecutor(workers, thread_name_prefix="edgestereo-bag") as pool:
-        pairs = PairReader(reader, BagTopics(args.left, args.right, args.left_info, args.right_info), rectify=args.rectify,
-                           queue_size=args.queue_size, approximate_sync=args.approximate_sync,
-                           max_image_pixels=args.max_image_pixels, progress=not args.quiet)
+    with (
+        Reader(args.input) as reader,
+        ThreadPoolExecutor(workers, thread_name_prefix="edgestereo-bag") as pool,
+    ):
+        pairs = PairReader(
+            reader,
+            BagTopics(args.left, args.right, args.left_info, args.right_info),
+            rectify=args.rectify,
+            queue_size=args.queue_size,
+            approximate_sync=args.approximate_sync,
+            max_image_pixels=args.max_image_pixels,
+            progress=not args.quiet,
+        )
         storage = args.storage or _input_storage(args.input)
         with Writer(args.output, version=9, storage_plugin=STORAGES[storage]) as writer:
             skipped = {"edge"} if args.no_edge else set()
-            skipped |= {name for name, wanted in (("depth", args.depth), ("points2", args.points)) if not wanted}
-            outputs = {name: writer.add_connection(posixpath.join(namespace, name), msgtype, typestore=typestore)
-                       for name, msgtype in OUTPUT_TYPES.items() if name not in skipped}
-            in_flight: deque[tuple[int, Future]] = deque()  # (bag time, outputs), in the order the pairs matched
+            skipped |= {
+                name
+                for name, wanted in (("depth", args.depth), ("points2", args.points))
+                if not wanted
+            }
+            outputs = {
+                name: writer.add_connection(
+                    posixpath.join(namespace, name), msgtype, typestore=typestore
+                )
+                for name, msgtype in OUTPUT_TYPES.items()
+                if name not in skipped
+            }
+            # (bag time, outputs), in the order the pairs matched
+            in_flight: deque[tuple[int, Future]] = deque()
 
             def write_oldest() -> None:
                 nonlocal written, without_3d
@@ -265,15 +472,39 @@ def process_bag(predictor: StereoPredictor, args: argparse.Namespace, workers: i
                 written += 1
 
             for pair in pairs:
-                in_flight.append((pair.stamp_ns, pool.submit(pair_outputs, predictor, pair.left, pair.right, pair.header, pair.infos, args, span)))
+                in_flight.append(
+                    (
+                        pair.stamp_ns,
+                        pool.submit(
+                            pair_outputs,
+                            predictor,
+                            pair.left,
+                            pair.right,
+                            pair.header,
+                            pair.infos,
+                            args,
+                            span,
+                        ),
+                    )
+                )
                 if len(in_flight) > workers:  # one pair waits beside each busy worker
                     write_oldest()
             while in_flight:
                 write_oldest()
     rejected, unmatched = pairs.rejected, pairs.sync.unmatched
     if written == 0 and rejected == 0:
-        raise BagError(f"no stereo pair matched between {args.left} and {args.right} ({unmatched} unmatched frames); try --approximate-sync")
+        raise BagError(
+            f"no stereo pair matched between {args.left} and {args.right} ({unmatched} unmatched "
+            "frames); try --approximate-sync"
+        )
     topics = ", ".join(posixpath.join(namespace, name) for name in outputs)
-    return (f"{written} pairs written to {args.output} ({storage}: {topics}) in {time.monotonic() - start:.1f} s; "
-            f"{unmatched} unmatched frames, {rejected} rejected pairs"
-            + (f"; {without_3d} pairs without depth or points2 (no camera_info with P yet)" if args.depth or args.points else ""))
+    return (
+        f"{written} pairs written to {args.output} ({storage}: {topics}) in "
+        f"{time.monotonic() - start:.1f} s; {unmatched} unmatched frames, {rejected} rejected "
+        "pairs"
+        + (
+            f"; {without_3d} pairs without depth or points2 (no camera_info with P yet)"
+            if args.depth or args.points
+            else ""
+        )
+    )

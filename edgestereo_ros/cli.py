@@ -3,6 +3,7 @@
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only wires them together.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -15,12 +16,30 @@ __all__ = ["main"]
 
 SUBCOMMANDS = {
     "infer": ("edgestereo_ros.infer", "run the network on one rectified pair and write maps"),
-    "eval": ("edgestereo_ros.evaluation.evaluate", "accuracy against ground truth, side by side with StereoSGBM"),
-    "train": ("edgestereo_ros.training.train", "train EdgeStereo (paper Sec. 3.5, phases 1-3; phase 4 the camera refinement)"),
-    "bag": ("edgestereo_ros.bag", "run every stereo pair of a rosbag2 and write the outputs to a new bag"),
-    "bench": ("edgestereo_ros.benchmark", "latency and throughput against StereoSGBM, measured in one run"),
-    "adapt": ("edgestereo_ros.training.adapt", "adapt the network to your camera from unlabeled pairs or a rosbag (self-supervised)"),
-    "average": ("edgestereo_ros.training.average", "the mean of several weights files of one network (a model soup of fine-tuned runs)"),
+    "eval": (
+        "edgestereo_ros.evaluation.evaluate",
+        "accuracy against ground truth, side by side with StereoSGBM",
+    ),
+    "train": (
+        "edgestereo_ros.training.train",
+        "train EdgeStereo (paper Sec. 3.5, phases 1-3; phase 4 the camera refinement)",
+    ),
+    "bag": (
+        "edgestereo_ros.bag",
+        "run every stereo pair of a rosbag2 and write the outputs to a new bag",
+    ),
+    "bench": (
+        "edgestereo_ros.benchmark",
+        "latency and throughput against StereoSGBM, measured in one run",
+    ),
+    "adapt": (
+        "edgestereo_ros.training.adapt",
+        "adapt the network to your camera from unlabeled pairs or a rosbag (self-supervised)",
+    ),
+    "average": (
+        "edgestereo_ros.training.average",
+        "the mean of several weights files of one network (a model soup of fine-tuned runs)",
+    ),
 }
 
 

@@ -6,6 +6,7 @@ order or a native-endian 16-bit image); Bayer mosaics are demosaiced to RGB, as 
 (OpenCV's bilinear demosaicing). DisparityImage fields follow stereo_image_proc's
 DisparityNode: ``Z = f * T / d``, ``d`` corrected for the principal-point offset of the pair.
 """
+
 from __future__ import annotations
 
 import array
@@ -19,8 +20,24 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 __all__ = [
-    "MAX_IMAGE_PIXELS", "ImageError", "ImageLayout", "ENCODINGS", "DELTA_D", "StereoGeometry", "Framing", "framing", "Projection", "projection", "validate_image",
-    "image_to_array", "validate_pair", "validate_sizes", "stereo_geometry", "search_range", "float_image", "disparity_message",
+    "MAX_IMAGE_PIXELS",
+    "ImageError",
+    "ImageLayout",
+    "ENCODINGS",
+    "DELTA_D",
+    "StereoGeometry",
+    "Framing",
+    "framing",
+    "Projection",
+    "projection",
+    "validate_image",
+    "image_to_array",
+    "validate_pair",
+    "validate_sizes",
+    "stereo_geometry",
+    "search_range",
+    "float_image",
+    "disparity_message",
     "output_messages",
 ]
 
@@ -39,7 +56,12 @@ class Encoding(NamedTuple):
 
 # ROS names a mosaic by its first row and column (rggb: R at (0, 0)); OpenCV by the second row's
 # second and third pixels, so ROS rggb is OpenCV's BG (as cv_bridge maps them).
-_BAYER = {"rggb": cv2.COLOR_BayerBG2RGB, "bggr": cv2.COLOR_BayerRG2RGB, "gbrg": cv2.COLOR_BayerGR2RGB, "grbg": cv2.COLOR_BayerGB2RGB}
+_BAYER = {
+    "rggb": cv2.COLOR_BayerBG2RGB,
+    "bggr": cv2.COLOR_BayerRG2RGB,
+    "gbrg": cv2.COLOR_BayerGR2RGB,
+    "grbg": cv2.COLOR_BayerGB2RGB,
+}
 
 ENCODINGS: dict[str, Encoding] = {
     "mono8": Encoding(1, "u1", None),
@@ -51,7 +73,11 @@ ENCODINGS: dict[str, Encoding] = {
     "8UC3": Encoding(3, "u1", (2, 1, 0)),  # OpenCV channel order, as cv_bridge assumes
     "rgba8": Encoding(4, "u1", (0, 1, 2)),
     "bgra8": Encoding(4, "u1", (2, 1, 0)),
-    **{f"bayer_{pattern}{bits}": Encoding(1, dtype, None, code) for pattern, code in _BAYER.items() for bits, dtype in ((8, "u1"), (16, "u2"))},
+    **{
+        f"bayer_{pattern}{bits}": Encoding(1, dtype, None, code)
+        for pattern, code in _BAYER.items()
+        for bits, dtype in ((8, "u1"), (16, "u2"))
+    },
 }
 
 
@@ -83,16 +109,31 @@ def validate_image(msg, max_pixels: int, topic: str) -> ImageLayout:
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
     encoding = ENCODINGS.get(msg.encoding)
     if encoding is None:
-        raise ImageError("encoding", f"{topic}: unsupported encoding '{msg.encoding}'; expected one of {', '.join(ENCODINGS)}")
+        raise ImageError(
+            "encoding",
+            f"{topic}: unsupported encoding '{msg.encoding}'; expected one of "
+            f"{', '.join(ENCODINGS)}",
+        )
     if height == 0 or width == 0:
         raise ImageError("empty", f"{topic}: empty image ({width}x{height})")
     if height * width > max_pixels:
-        raise ImageError("too large", f"{topic}: {width}x{height} = {width * height} pixels exceeds max_image_pixels = {max_pixels}")
+        raise ImageError(
+            "too large",
+            f"{topic}: {width}x{height} = {width * height} pixels exceeds max_image_pixels = "
+            f"{max_pixels}",
+        )
     row_bytes = width * encoding.channels * np.dtype(encoding.dtype).itemsize
     if step < row_bytes:
-        raise ImageError("step", f"{topic}: step {step} is smaller than width x bytes per pixel = {row_bytes} ({msg.encoding})")
+        raise ImageError(
+            "step",
+            f"{topic}: step {step} is smaller than width x bytes per pixel = {row_bytes} "
+            f"({msg.encoding})",
+        )
     if len(msg.data) != step * height:
-        raise ImageError("data length", f"{topic}: data holds {len(msg.data)} bytes, expected step x height = {step * height}")
+        raise ImageError(
+            "data length",
+            f"{topic}: data holds {len(msg.data)} bytes, expected step x height = {step * height}",
+        )
     return ImageLayout(height, width, step, encoding)
 
 
@@ -100,7 +141,9 @@ def image_to_array(msg, max_pixels: int, topic: str) -> np.ndarray:
     """An Image as H x W (mono) or H x W x 3 RGB numpy array; a view of ``msg.data`` if possible."""
     height, width, step, encoding = validate_image(msg, max_pixels, topic)
     itemsize = np.dtype(encoding.dtype).itemsize
-    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(height, step)[:, : width * encoding.channels * itemsize]
+    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(height, step)[
+        :, : width * encoding.channels * itemsize
+    ]
     if itemsize > 1:
         rows = rows.view(np.dtype(encoding.dtype).newbyteorder(">" if msg.is_bigendian else "<"))
         if not rows.dtype.isnative:
@@ -116,17 +159,26 @@ def image_to_array(msg, max_pixels: int, topic: str) -> np.ndarray:
 
 
 def validate_pair(left: np.ndarray, right: np.ndarray, left_topic: str, right_topic: str) -> None:
-    validate_sizes((left.shape[1], left.shape[0]), (right.shape[1], right.shape[0]), left_topic, right_topic)
+    validate_sizes(
+        (left.shape[1], left.shape[0]), (right.shape[1], right.shape[0]), left_topic, right_topic
+    )
 
 
-def validate_sizes(left: tuple[int, int], right: tuple[int, int], left_topic: str, right_topic: str) -> None:
+def validate_sizes(
+    left: tuple[int, int], right: tuple[int, int], left_topic: str, right_topic: str
+) -> None:
     """(width, height) of the two images of a pair: a stereo pair has one size."""
     if left != right:
-        raise ImageError("size mismatch", f"{left_topic} is {left[0]}x{left[1]} but {right_topic} is {right[0]}x{right[1]}: a stereo pair has one size")
+        raise ImageError(
+            "size mismatch",
+            f"{left_topic} is {left[0]}x{left[1]} but {right_topic} is {right[0]}x{right[1]}: a "
+            "stereo pair has one size",
+        )
 
 
 class Projection(NamedTuple):
-    """The rectified projection of the images as they arrive: P of a CameraInfo with its ROI and binning applied."""
+    """The rectified projection of the images as they arrive: P of a CameraInfo with its
+    ROI and binning applied."""
 
     fx: float
     fy: float
@@ -148,8 +200,16 @@ class Framing(NamedTuple):
 def framing(info: CameraInfo) -> Framing:
     """The ROI and binning of ``info`` as image_geometry reads them: binning 0 means 1, an
     all-zero ROI the whole sensor."""
-    roi = (int(info.roi.x_offset), int(info.roi.y_offset), int(info.roi.width), int(info.roi.height))
-    return Framing((max(int(info.binning_x), 1), max(int(info.binning_y), 1)), (0, 0, int(info.width), int(info.height)) if roi == (0, 0, 0, 0) else roi)
+    roi = (
+        int(info.roi.x_offset),
+        int(info.roi.y_offset),
+        int(info.roi.width),
+        int(info.roi.height),
+    )
+    return Framing(
+        (max(int(info.binning_x), 1), max(int(info.binning_y), 1)),
+        (0, 0, int(info.width), int(info.height)) if roi == (0, 0, 0, 0) else roi,
+    )
 
 
 def projection(info: CameraInfo) -> Projection:
@@ -158,15 +218,24 @@ def projection(info: CameraInfo) -> Projection:
     divides by binning_x and the second by binning_y (``framing``)."""
     p = [float(v) for v in info.p]
     (bx, by), (x, y, width, height) = framing(info)
-    return Projection(p[0] / bx, p[5] / by, (p[2] - x) / bx, (p[6] - y) / by, p[3] / bx, width // bx, height // by)
+    return Projection(
+        p[0] / bx, p[5] / by, (p[2] - x) / bx, (p[6] - y) / by, p[3] / bx, width // bx, height // by
+    )
 
 
-def stereo_geometry(left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]) -> StereoGeometry:
-    """f = P_right[0], t = -P_right[3] / P_right[0] (ROI and binning applied); zeros for what has not arrived."""
+def stereo_geometry(
+    left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]
+) -> StereoGeometry:
+    """f = P_right[0], t = -P_right[3] / P_right[0] (ROI and binning applied); zeros for
+    what has not arrived."""
     if right_info is None or right_info.p[0] == 0.0:
         return StereoGeometry()
     right = projection(right_info)
-    cx_offset = projection(left_info).cx - right.cx if left_info is not None and left_info.p[0] != 0.0 else 0.0
+    cx_offset = (
+        projection(left_info).cx - right.cx
+        if left_info is not None and left_info.p[0] != 0.0
+        else 0.0
+    )
     return StereoGeometry(right.fx, -right.tx / right.fx, float(cx_offset))
 
 
@@ -180,13 +249,23 @@ def float_image(values: np.ndarray, header: Header) -> Image:
     values = np.ascontiguousarray(values, dtype=np.float32)
     data = array.array("B")
     data.frombytes(values.data.cast("B"))
-    msg = Image(header=header, height=values.shape[0], width=values.shape[1], encoding="32FC1", is_bigendian=sys.byteorder == "big", step=values.shape[1] * 4)
+    msg = Image(
+        header=header,
+        height=values.shape[0],
+        width=values.shape[1],
+        encoding="32FC1",
+        is_bigendian=sys.byteorder == "big",
+        step=values.shape[1] * 4,
+    )
     msg.data = data
     return msg
 
 
-def disparity_message(disp: np.ndarray, header: Header, geometry: StereoGeometry, search_range: float) -> DisparityImage:
-    """DisparityImage for a network map in pixels (x_left - x_right), searched over [0, search_range].
+def disparity_message(
+    disp: np.ndarray, header: Header, geometry: StereoGeometry, search_range: float
+) -> DisparityImage:
+    """DisparityImage for a network map in pixels (x_left - x_right),
+    searched over [0, search_range].
 
     Like stereo_image_proc, ``d' = d - (cx_l - cx_r)`` so that ``Z = f * T / d'`` holds; the
     network gives a finite value at every pixel, so the valid window is the whole image.
@@ -199,7 +278,9 @@ def disparity_message(disp: np.ndarray, header: Header, geometry: StereoGeometry
         image=float_image(disp, header),
         f=geometry.f,
         t=geometry.t,
-        valid_window=RegionOfInterest(x_offset=0, y_offset=0, height=height, width=width, do_rectify=False),
+        valid_window=RegionOfInterest(
+            x_offset=0, y_offset=0, height=height, width=width, do_rectify=False
+        ),
         min_disparity=float(-geometry.cx_offset),
         max_disparity=float(search_range - geometry.cx_offset),
         delta_d=DELTA_D,
@@ -207,7 +288,14 @@ def disparity_message(disp: np.ndarray, header: Header, geometry: StereoGeometry
 
 
 def output_messages(
-    disp: np.ndarray, edge: Optional[np.ndarray], header: Header, geometry: StereoGeometry, search_range: float,
+    disp: np.ndarray,
+    edge: Optional[np.ndarray],
+    header: Header,
+    geometry: StereoGeometry,
+    search_range: float,
 ) -> tuple[DisparityImage, Optional[Image]]:
-    """The ``disparity`` message (its ``image`` is also ``disparity_image``) and the ``edge`` image."""
-    return disparity_message(disp, header, geometry, search_range), (float_image(edge, header) if edge is not None else None)
+    """The ``disparity`` message (its ``image`` is also ``disparity_image``)
+    and the ``edge`` image."""
+    return disparity_message(disp, header, geometry, search_range), (
+        float_image(edge, header) if edge is not None else None
+    )

@@ -7,6 +7,7 @@ and prints the latency and the accuracy. Then it sets ``max_disparity_spread`` o
 node, sends the pair once more and writes the node's ``points2`` as a PLY file, with a view of
 the cloud from aside before and after. Exits non-zero, saying why, when the node cannot start.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,7 +41,9 @@ from .visualize import colorize_disparity, edge_to_png, render_points
 __all__ = ["main"]
 
 NAMESPACE = "/edgestereo_demo"
-SPREAD_PX = 2.0  # max_disparity_spread of the last pair: chosen on held-out synthetic scenes (bench/sparse_accuracy.py)
+# max_disparity_spread of the last pair: chosen on held-out synthetic scenes
+# (bench/sparse_accuracy.py)
+SPREAD_PX = 2.0
 VIEW_YAW_DEG = 40.0  # the cloud seen from the left of the camera
 
 
@@ -48,13 +51,27 @@ class NodeProcess:
     """``edgestereo_node`` in a child process; its output is kept to explain a failure."""
 
     def __init__(self, weights: str, env: dict) -> None:
-        command = [sys.executable, "-m", "edgestereo_ros.node", "--ros-args", "-r", f"__ns:={NAMESPACE}", "-p", "input_qos:=reliable",
-                   "-p", "publish_points:=true"]
+        command = [
+            sys.executable,
+            "-m",
+            "edgestereo_ros.node",
+            "--ros-args",
+            "-r",
+            f"__ns:={NAMESPACE}",
+            "-p",
+            "input_qos:=reliable",
+            "-p",
+            "publish_points:=true",
+        ]
         if weights:  # rcl cannot parse an empty override; '' is the default anyway
             command += ["-p", f"weights:={weights}"]
-        self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        self.process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+        )
         self.lines: list[str] = []
-        self._reader = threading.Thread(target=lambda: self.lines.extend(self.process.stdout), daemon=True)
+        self._reader = threading.Thread(
+            target=lambda: self.lines.extend(self.process.stdout), daemon=True
+        )
         self._reader.start()
 
     def wait_ready(self, timeout: float) -> bool:
@@ -86,13 +103,28 @@ def _camera_infos(height: int, width: int) -> list[CameraInfo]:
         info = CameraInfo(height=height, width=width, distortion_model="plumb_bob", d=[0.0] * 5)
         info.k = [float(v) for v in k.ravel()]
         info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-        info.p = [float(k[0, 0]), 0.0, float(k[0, 2]), tx, 0.0, float(k[1, 1]), float(k[1, 2]), 0.0, 0.0, 0.0, 1.0, 0.0]
+        info.p = [
+            float(k[0, 0]),
+            0.0,
+            float(k[0, 2]),
+            tx,
+            0.0,
+            float(k[1, 1]),
+            float(k[1, 2]),
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+            0.0,
+        ]
         infos.append(info)
     return infos
 
 
 def _rgb8(pixels: np.ndarray, stamp, frame_id: str) -> Image:
-    msg = Image(height=pixels.shape[0], width=pixels.shape[1], encoding="rgb8", step=pixels.shape[1] * 3)
+    msg = Image(
+        height=pixels.shape[0], width=pixels.shape[1], encoding="rgb8", step=pixels.shape[1] * 3
+    )
     msg.header.stamp, msg.header.frame_id = stamp, frame_id
     data = array.array("B")
     data.frombytes(np.ascontiguousarray(pixels).tobytes())
@@ -107,7 +139,9 @@ def _keep_status(got: dict, array_msg: DiagnosticArray) -> None:
 
 
 def _disparity_array(msg: DisparityImage) -> np.ndarray:
-    return np.frombuffer(msg.image.data, np.float32).reshape(msg.image.height, msg.image.width).copy()
+    return (
+        np.frombuffer(msg.image.data, np.float32).reshape(msg.image.height, msg.image.width).copy()
+    )
 
 
 def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> dict:
@@ -122,13 +156,24 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
     node = rclpy.create_node("edgestereo_demo_player", namespace=NAMESPACE)
     qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
     pubs = [node.create_publisher(Image, t, qos) for t in ("left/image_rect", "right/image_rect")]
-    info_pubs = [node.create_publisher(CameraInfo, t, qos) for t in ("left/camera_info", "right/camera_info")]
+    info_pubs = [
+        node.create_publisher(CameraInfo, t, qos) for t in ("left/camera_info", "right/camera_info")
+    ]
     got: dict = {}
     subs = [
-        node.create_subscription(DisparityImage, "disparity", lambda m: got.__setitem__("disparity", (time.time_ns(), m)), qos),
+        node.create_subscription(
+            DisparityImage,
+            "disparity",
+            lambda m: got.__setitem__("disparity", (time.time_ns(), m)),
+            qos,
+        ),
         node.create_subscription(Image, "edge", lambda m: got.__setitem__("edge", m), qos),
-        node.create_subscription(PointCloud2, "points2", lambda m: got.__setitem__("points2", m), qos),
-        node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: _keep_status(got, m), 10),
+        node.create_subscription(
+            PointCloud2, "points2", lambda m: got.__setitem__("points2", m), qos
+        ),
+        node.create_subscription(
+            DiagnosticArray, "/diagnostics", lambda m: _keep_status(got, m), 10
+        ),
     ]
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -141,14 +186,20 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
             executor.spin_once(timeout_sec=0.05)
 
     try:
-        spin_until(lambda: all(p.get_subscription_count() for p in pubs + info_pubs) and all(s.get_publisher_count() for s in subs[:3]),
-                   f"connection to the node's topics in {NAMESPACE}")
+        spin_until(
+            lambda: (
+                all(p.get_subscription_count() for p in pubs + info_pubs)
+                and all(s.get_publisher_count() for s in subs[:3])
+            ),
+            f"connection to the node's topics in {NAMESPACE}",
+        )
         infos = _camera_infos(*left.shape[:2])
         for pub, info in zip(info_pubs, infos):
             pub.publish(info)
 
         def send_pair() -> float:
-            """One pair out, its disparity, edge and points2 back; returns ms from publish to the disparity."""
+            """One pair out, its disparity, edge and points2 back; returns ms from
+            publish to the disparity."""
             for key in ("disparity", "edge", "points2"):
                 got.pop(key, None)
             now = time.time_ns()
@@ -158,23 +209,40 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
                 pub.publish(info)
             pubs[0].publish(_rgb8(left, stamp, "motorcycle_left"))
             pubs[1].publish(_rgb8(right, stamp, "motorcycle_right"))
-            spin_until(lambda: all(key in got for key in ("disparity", "edge", "points2")), "disparity, edge and points2")
+            spin_until(
+                lambda: all(key in got for key in ("disparity", "edge", "points2")),
+                "disparity, edge and points2",
+            )
             return (got["disparity"][0] - now) / 1e6
 
         latencies = [send_pair() for _ in range(repeat)]
-        spin_until(lambda: got.get("diagnostics", {}).get("pairs published") == str(repeat), "diagnostics report of every pair")
+        spin_until(
+            lambda: got.get("diagnostics", {}).get("pairs published") == str(repeat),
+            "diagnostics report of every pair",
+        )
         edge_msg = got["edge"]
         result = {
-            "disparity": _disparity_array(got["disparity"][1]), "latencies": latencies, "diagnostics": got["diagnostics"],
-            "edge": np.frombuffer(edge_msg.data, np.float32).reshape(edge_msg.height, edge_msg.width).copy(), "cloud": got["points2"],
+            "disparity": _disparity_array(got["disparity"][1]),
+            "latencies": latencies,
+            "diagnostics": got["diagnostics"],
+            "edge": np.frombuffer(edge_msg.data, np.float32)
+            .reshape(edge_msg.height, edge_msg.width)
+            .copy(),
+            "cloud": got["points2"],
         }
         client = AsyncParameterClient(node, f"{NAMESPACE}/edgestereo")
         if not client.wait_for_services(timeout_sec=timeout):
-            raise TimeoutError(f"no parameter services of {NAMESPACE}/edgestereo within {timeout:.0f} s")
+            raise TimeoutError(
+                f"no parameter services of {NAMESPACE}/edgestereo within {timeout:.0f} s"
+            )
         future = client.set_parameters([Parameter("max_disparity_spread", value=SPREAD_PX)])
         spin_until(future.done, "answer to setting max_disparity_spread")
         send_pair()
-        result["marked"] = (_disparity_array(got["disparity"][1]), got["points2"], got["disparity"][1].min_disparity)
+        result["marked"] = (
+            _disparity_array(got["disparity"][1]),
+            got["points2"],
+            got["disparity"][1].min_disparity,
+        )
         return result
     finally:
         executor.shutdown()
@@ -183,11 +251,21 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
 
 
 def main(argv: Optional[list[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m edgestereo_ros.demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="directory for disparity.png and edge.png")
-    parser.add_argument("--weights", default="", help="weights file; default: the weights shipped in the package")
-    parser.add_argument("--repeat", type=int, default=5, help="times the pair is sent (the first includes warm-up)")
-    parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the node at each step")
+    parser = argparse.ArgumentParser(
+        prog="python -m edgestereo_ros.demo", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument(
+        "--out", type=Path, required=True, help="directory for disparity.png and edge.png"
+    )
+    parser.add_argument(
+        "--weights", default="", help="weights file; default: the weights shipped in the package"
+    )
+    parser.add_argument(
+        "--repeat", type=int, default=5, help="times the pair is sent (the first includes warm-up)"
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=120.0, help="seconds to wait for the node at each step"
+    )
     args = parser.parse_args(argv)
 
     from skimage.data import stereo_motorcycle  # scikit-image is needed by the demo only
@@ -198,7 +276,11 @@ def main(argv: Optional[list[str]] = None) -> int:
     node = NodeProcess(args.weights, dict(os.environ))
     try:
         if not node.wait_ready(args.timeout):
-            print(f"demo: the edgestereo node did not start (--weights FILE selects other weights):\n{node.error()}", file=sys.stderr)
+            print(
+                "demo: the edgestereo node did not start (--weights FILE selects other "
+                f"weights):\n{node.error()}",
+                file=sys.stderr,
+            )
             return 1
         result = replay(left, right, args.repeat, args.timeout)
     except TimeoutError as exc:
@@ -207,33 +289,68 @@ def main(argv: Optional[list[str]] = None) -> int:
     finally:
         node.stop()
 
-    disp, edge, latencies, values = result["disparity"], result["edge"], result["latencies"], result["diagnostics"]
+    disp, edge, latencies, values = (
+        result["disparity"],
+        result["edge"],
+        result["latencies"],
+        result["diagnostics"],
+    )
     args.out.mkdir(parents=True, exist_ok=True)
-    pixel_disp = disp - MOTORCYCLE_CALIB.doffs  # back to image-pixel disparity, the ground truth's convention
-    cv2.imwrite(str(args.out / "disparity.png"), cv2.cvtColor(colorize_disparity(pixel_disp), cv2.COLOR_RGB2BGR))
+    # back to image-pixel disparity, the ground truth's convention
+    pixel_disp = disp - MOTORCYCLE_CALIB.doffs
+    cv2.imwrite(
+        str(args.out / "disparity.png"),
+        cv2.cvtColor(colorize_disparity(pixel_disp), cv2.COLOR_RGB2BGR),
+    )
     cv2.imwrite(str(args.out / "edge.png"), edge_to_png(edge))
     marked_disp, marked_cloud, min_disparity = result["marked"]
     points, colors = cloud_arrays(marked_cloud)
     written = write_ply(args.out / "points.ply", points, colors)
-    views = [render_points(*cloud, MOTORCYCLE_CALIB.cam0[0, 0], VIEW_YAW_DEG, disp.shape) for cloud in (cloud_arrays(result["cloud"]), (points, colors))]
-    cv2.imwrite(str(args.out / "points.png"), cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR))
+    views = [
+        render_points(*cloud, MOTORCYCLE_CALIB.cam0[0, 0], VIEW_YAW_DEG, disp.shape)
+        for cloud in (cloud_arrays(result["cloud"]), (points, colors))
+    ]
+    cv2.imwrite(
+        str(args.out / "points.png"), cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR)
+    )
     steady = latencies[1:] or latencies
-    print(f"Motorcycle (Middlebury 2014, {left.shape[1]}x{left.shape[0]}) through {NAMESPACE}/edgestereo over loopback DDS, "
-          f"model {values['model']} at {values['inference size']}, {values['threads']} threads")
-    print(f"latency, publish to receipt: first {latencies[0]:.0f} ms, then median {np.median(steady):.0f} ms over {len(steady)} pairs; "
-          f"node inference mean {values['inference ms mean']} ms (/diagnostics window, the first pair's tracing included)")
-    print(f"disparity {float(disp.min()):.1f}..{float(disp.max()):.1f} px as DisparityImage (pixel disparity + {MOTORCYCLE_CALIB.doffs} px, "
-          f"cx_right - cx_left, so that Z = f*T/d)")
+    print(
+        f"Motorcycle (Middlebury 2014, {left.shape[1]}x{left.shape[0]}) through "
+        f"{NAMESPACE}/edgestereo over loopback DDS, model {values['model']} at "
+        f"{values['inference size']}, {values['threads']} threads"
+    )
+    print(
+        f"latency, publish to receipt: first {latencies[0]:.0f} ms, then median "
+        f"{np.median(steady):.0f} ms over {len(steady)} pairs; node inference mean "
+        f"{values['inference ms mean']} ms (/diagnostics window, the first pair's tracing "
+        "included)"
+    )
+    print(
+        f"disparity {float(disp.min()):.1f}..{float(disp.max()):.1f} px as DisparityImage (pixel "
+        f"disparity + {MOTORCYCLE_CALIB.doffs} px, cx_right - cx_left, so that Z = f*T/d)"
+    )
     accuracy = disparity_metrics(pixel_disp, ground_truth)
-    print(f"accuracy against the Middlebury ground truth ({accuracy.valid_pixels} valid pixels): EPE {accuracy.epe:.2f} px, "
-          f"bad-1 {accuracy.bad1:.1f} %, bad-3 {accuracy.bad3:.1f} %; `edgestereo eval` compares with StereoSGBM")
+    print(
+        f"accuracy against the Middlebury ground truth ({accuracy.valid_pixels} valid pixels): "
+        f"EPE {accuracy.epe:.2f} px, bad-1 {accuracy.bad1:.1f} %, bad-3 {accuracy.bad3:.1f} %; "
+        "`edgestereo eval` compares with StereoSGBM"
+    )
     kept = marked_disp >= min_disparity
-    kept_accuracy = disparity_metrics(np.where(kept, pixel_disp, np.nan), np.where(kept, ground_truth, np.inf))
+    kept_accuracy = disparity_metrics(
+        np.where(kept, pixel_disp, np.nan), np.where(kept, ground_truth, np.inf)
+    )
     valid_gt = np.isfinite(ground_truth)
-    print(f"with max_disparity_spread {SPREAD_PX:g} set on the running node: {100.0 * (kept & valid_gt).sum() / valid_gt.sum():.1f} % of "
-          f"the ground-truth pixels kept, EPE {kept_accuracy.epe:.2f} px, bad-3 {kept_accuracy.bad3:.1f} % on them; {written} points in points2")
-    print(f"wrote {args.out / 'disparity.png'}, {args.out / 'edge.png'}, {args.out / 'points.ply'} and {args.out / 'points.png'} "
-          f"(the cloud from {VIEW_YAW_DEG:g} degrees aside: every pixel, then depth discontinuities marked)")
+    print(
+        f"with max_disparity_spread {SPREAD_PX:g} set on the running node: "
+        f"{100.0 * (kept & valid_gt).sum() / valid_gt.sum():.1f} % of the ground-truth pixels "
+        f"kept, EPE {kept_accuracy.epe:.2f} px, bad-3 {kept_accuracy.bad3:.1f} % on them; "
+        f"{written} points in points2"
+    )
+    print(
+        f"wrote {args.out / 'disparity.png'}, {args.out / 'edge.png'}, {args.out / 'points.ply'} "
+        f"and {args.out / 'points.png'} (the cloud from {VIEW_YAW_DEG:g} degrees aside: every "
+        "pixel, then depth discontinuities marked)"
+    )
     return 0
 
 

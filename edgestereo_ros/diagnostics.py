@@ -3,6 +3,7 @@
 Rates are taken over the wall-clock time between two reports; latencies arrive already
 measured on the node's clock (simulated time under ``use_sim_time``).
 """
+
 from __future__ import annotations
 
 import threading
@@ -56,7 +57,9 @@ class NodeStats:
             self._rejected += 1
             self._last_rejection = reason
 
-    def published(self, inference_ms: float, latency_ms: float, inference_size: tuple[int, int]) -> None:
+    def published(
+        self, inference_ms: float, latency_ms: float, inference_size: tuple[int, int]
+    ) -> None:
         with self._lock:
             self._published += 1
             self._inference_ms.append(inference_ms)
@@ -66,8 +69,16 @@ class NodeStats:
     def snapshot(self, dropped: int, unmatched: int) -> Snapshot:
         with self._lock:
             return Snapshot(
-                self._frames[0], self._frames[1], self._pairs, self._published, dropped, unmatched,
-                self._rejected, self._last_rejection, tuple(self._inference_ms), tuple(self._latency_ms),
+                self._frames[0],
+                self._frames[1],
+                self._pairs,
+                self._published,
+                dropped,
+                unmatched,
+                self._rejected,
+                self._last_rejection,
+                tuple(self._inference_ms),
+                tuple(self._latency_ms),
                 self._inference_size,
             )
 
@@ -79,9 +90,12 @@ def _ms(values: Sequence[float], percentile: Optional[float] = None) -> str:
 
 
 class DiagnosticsReporter:
-    """Builds the status ``edgestereo: <node name>``; rates and levels cover the time since the last one."""
+    """Builds the status ``edgestereo: <node name>``; rates and levels cover the
+    time since the last one."""
 
-    def __init__(self, node_name: str, hardware_id: str, model: str, threads: int, workers: int = 1) -> None:
+    def __init__(
+        self, node_name: str, hardware_id: str, model: str, threads: int, workers: int = 1
+    ) -> None:
         self.name = f"edgestereo: {node_name}"
         self.hardware_id = hardware_id
         self.model = model
@@ -90,7 +104,13 @@ class DiagnosticsReporter:
         self._previous: Optional[Snapshot] = None
         self._previous_s = 0.0
 
-    def status(self, snap: Snapshot, now_s: float, warnings: Sequence[str] = (), extra: Sequence[tuple[str, str]] = ()) -> DiagnosticStatus:
+    def status(
+        self,
+        snap: Snapshot,
+        now_s: float,
+        warnings: Sequence[str] = (),
+        extra: Sequence[tuple[str, str]] = (),
+    ) -> DiagnosticStatus:
         """``warnings`` from the node (camera_info missing...) raise the level to WARN."""
         previous = self._previous or Snapshot(0, 0, 0, 0, 0, 0, 0, "", (), (), None)
         elapsed = now_s - self._previous_s if self._previous is not None else 0.0
@@ -105,7 +125,10 @@ class DiagnosticsReporter:
             problems.insert(0, f"{rejected} inputs rejected, last: {snap.last_rejection}")
             level = DiagnosticStatus.ERROR if published == 0 else DiagnosticStatus.WARN
         if unmatched:
-            problems.append(f"{unmatched} frames found no partner (check the stamps of left and right, or approximate_sync)")
+            problems.append(
+                f"{unmatched} frames found no partner (check the stamps of left and right, or "
+                "approximate_sync)"
+            )
         if problems and level == DiagnosticStatus.OK:
             level = DiagnosticStatus.WARN
         if not problems:
@@ -114,7 +137,9 @@ class DiagnosticsReporter:
         def rate(count: int, before: int) -> str:
             return f"{(count - before) / elapsed:.2f}" if elapsed > 0 else "n/a"
 
-        size = f"{snap.inference_size[1]}x{snap.inference_size[0]}" if snap.inference_size else "n/a"
+        size = (
+            f"{snap.inference_size[1]}x{snap.inference_size[0]}" if snap.inference_size else "n/a"
+        )
         values = [
             ("input rate Hz", rate(snap.pairs, previous.pairs)),
             ("output rate Hz", rate(snap.published, previous.published)),
@@ -135,7 +160,10 @@ class DiagnosticsReporter:
             *extra,
         ]
         return DiagnosticStatus(
-            level=level, name=self.name, message="; ".join(problems), hardware_id=self.hardware_id,
+            level=level,
+            name=self.name,
+            message="; ".join(problems),
+            hardware_id=self.hardware_id,
             values=[KeyValue(key=k, value=v) for k, v in values],
         )
 

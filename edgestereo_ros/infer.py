@@ -1,4 +1,5 @@
-"""``edgestereo infer LEFT RIGHT --out DIR``: run the network on one rectified pair and write its maps.
+"""``edgestereo infer LEFT RIGHT --out DIR``: run the network on one rectified
+pair and write its maps.
 
 Writes, named after the left image: ``<stem>_disp.png`` (16-bit, disparity x 256, 0 = invalid:
 the KITTI convention), ``<stem>_disp.pfm`` and ``<stem>_disp.npy`` (float32 px),
@@ -8,6 +9,7 @@ With a calibration (``--calib`` a Middlebury ``calib.txt``; the example's own), 
 ``<stem>_points.ply`` (the coloured cloud, as the node's ``depth`` and ``points2``).
 ``--example motorcycle`` runs scikit-image's Middlebury Motorcycle pair with its ground truth.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,18 +25,63 @@ __all__ = ["add_arguments", "run", "write_outputs", "write_3d"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("left", type=Path, nargs="?", metavar="LEFT", help="rectified left image")
-    parser.add_argument("right", type=Path, nargs="?", metavar="RIGHT", help="rectified right image")
-    parser.add_argument("--example", choices=("motorcycle",), help="use a bundled pair (and its ground truth) instead of LEFT RIGHT")
+    parser.add_argument(
+        "right", type=Path, nargs="?", metavar="RIGHT", help="rectified right image"
+    )
+    parser.add_argument(
+        "--example",
+        choices=("motorcycle",),
+        help="use a bundled pair (and its ground truth) instead of LEFT RIGHT",
+    )
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    parser.add_argument("--weights", type=Path, metavar="FILE", help="weights file (.safetensors); default: the weights shipped in the package")
-    parser.add_argument("--inference-scale", type=float, metavar="S", help="network input scale in [0.1, 1] (default: the weights' own)")
-    parser.add_argument("--threads", type=int, metavar="N", help="torch threads (default: torch's own)")
-    parser.add_argument("--gt", type=Path, metavar="FILE", help="ground-truth disparity (.pfm, KITTI 16-bit .png or .npy) to score against")
-    parser.add_argument("--calib", type=Path, metavar="FILE", help="Middlebury 2014 calib.txt: also write depth (.pfm, metres) and the point cloud (.ply)")
-    parser.add_argument("--max-disparity-spread", type=float, default=0.0, metavar="PX",
-                        help="in depth and the cloud, leave out pixels whose disparity spans more than PX in their 5x5 neighbourhood (default 0: none)")
-    parser.add_argument("--vmin", type=float, metavar="D", help="disparity at the bottom of the colour bar (default: 1st percentile)")
-    parser.add_argument("--vmax", type=float, metavar="D", help="disparity at the top of the colour bar (default: 99th percentile)")
+    parser.add_argument(
+        "--weights",
+        type=Path,
+        metavar="FILE",
+        help="weights file (.safetensors); default: the weights shipped in the package",
+    )
+    parser.add_argument(
+        "--inference-scale",
+        type=float,
+        metavar="S",
+        help="network input scale in [0.1, 1] (default: the weights' own)",
+    )
+    parser.add_argument(
+        "--threads", type=int, metavar="N", help="torch threads (default: torch's own)"
+    )
+    parser.add_argument(
+        "--gt",
+        type=Path,
+        metavar="FILE",
+        help="ground-truth disparity (.pfm, KITTI 16-bit .png or .npy) to score against",
+    )
+    parser.add_argument(
+        "--calib",
+        type=Path,
+        metavar="FILE",
+        help="Middlebury 2014 calib.txt: also write depth (.pfm, metres) and the point cloud "
+        "(.ply)",
+    )
+    parser.add_argument(
+        "--max-disparity-spread",
+        type=float,
+        default=0.0,
+        metavar="PX",
+        help="in depth and the cloud, leave out pixels whose disparity spans more than PX in "
+        "their 5x5 neighbourhood (default 0: none)",
+    )
+    parser.add_argument(
+        "--vmin",
+        type=float,
+        metavar="D",
+        help="disparity at the bottom of the colour bar (default: 1st percentile)",
+    )
+    parser.add_argument(
+        "--vmax",
+        type=float,
+        metavar="D",
+        help="disparity at the top of the colour bar (default: 99th percentile)",
+    )
 
 
 def _imwrite(path: Path, image: np.ndarray) -> Path:
@@ -43,30 +90,51 @@ def _imwrite(path: Path, image: np.ndarray) -> Path:
     return path
 
 
-def write_outputs(out_dir: Path, stem: str, disp: np.ndarray, edge: np.ndarray | None, vmin: float | None = None, vmax: float | None = None) -> list[Path]:
+def write_outputs(
+    out_dir: Path,
+    stem: str,
+    disp: np.ndarray,
+    edge: np.ndarray | None,
+    vmin: float | None = None,
+    vmax: float | None = None,
+) -> list[Path]:
     """Write the disparity (16-bit PNG, PFM, NPY, colorized PNG) and edge PNG; returns the paths."""
     from .data.loaders import write_kitti_disparity
     from .data.pfm import write_pfm
     from .visualize import colorize_disparity, edge_to_png
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = [write_kitti_disparity(out_dir / f"{stem}_disp.png", disp), write_pfm(out_dir / f"{stem}_disp.pfm", disp)]
+    paths = [
+        write_kitti_disparity(out_dir / f"{stem}_disp.png", disp),
+        write_pfm(out_dir / f"{stem}_disp.pfm", disp),
+    ]
     np.save(out_dir / f"{stem}_disp.npy", disp.astype(np.float32))
     paths.append(out_dir / f"{stem}_disp.npy")
-    paths.append(_imwrite(out_dir / f"{stem}_disp_color.png", cv2.cvtColor(colorize_disparity(disp, vmin, vmax), cv2.COLOR_RGB2BGR)))
+    paths.append(
+        _imwrite(
+            out_dir / f"{stem}_disp_color.png",
+            cv2.cvtColor(colorize_disparity(disp, vmin, vmax), cv2.COLOR_RGB2BGR),
+        )
+    )
     if edge is not None:
         paths.append(_imwrite(out_dir / f"{stem}_edge.png", edge_to_png(edge)))
     return paths
 
 
-def write_3d(out_dir: Path, stem: str, disp: np.ndarray, left: np.ndarray, calib, max_spread: float) -> list[Path]:
-    """Depth (PFM, metres, inf where invalid) and the coloured cloud (PLY) of ``disp`` under a Middlebury ``calib``."""
+def write_3d(
+    out_dir: Path, stem: str, disp: np.ndarray, left: np.ndarray, calib, max_spread: float
+) -> list[Path]:
+    """Depth (PFM, metres, inf where invalid) and the coloured cloud (PLY) of ``disp`` under a
+    Middlebury ``calib``."""
     from .data.pfm import write_pfm
     from .invalidation import invalid_pixels
     from .pointcloud import middlebury_camera, reproject, write_ply
 
     if (calib.height, calib.width) != disp.shape:
-        raise ValueError(f"the calibration is for {calib.width}x{calib.height} images, the pair is {disp.shape[1]}x{disp.shape[0]}")
+        raise ValueError(
+            f"the calibration is for {calib.width}x{calib.height} images, the pair is "
+            f"{disp.shape[1]}x{disp.shape[0]}"
+        )
     points = reproject(disp, middlebury_camera(calib), invalid_pixels(disp, max_spread))
     paths = [write_pfm(out_dir / f"{stem}_depth.pfm", np.nan_to_num(points[..., 2], nan=np.inf))]
     write_ply(out_dir / f"{stem}_points.ply", points, left)
@@ -74,7 +142,14 @@ def write_3d(out_dir: Path, stem: str, disp: np.ndarray, left: np.ndarray, calib
 
 
 def run(args: argparse.Namespace) -> int:
-    from .data.loaders import MOTORCYCLE_CALIB, DatasetError, motorcycle, read_disparity, read_middlebury_calib, read_rgb
+    from .data.loaders import (
+        MOTORCYCLE_CALIB,
+        DatasetError,
+        motorcycle,
+        read_disparity,
+        read_middlebury_calib,
+        read_rgb,
+    )
     from .evaluation.metrics import disparity_metrics
     from .model import StereoPredictor, WeightsError
 
@@ -91,7 +166,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.example:
             sample = motorcycle()
-            left, right, gt, stem = sample["left"], sample["right"], sample["disparity"], "motorcycle"
+            left, right, gt, stem = (
+                sample["left"],
+                sample["right"],
+                sample["disparity"],
+                "motorcycle",
+            )
             calib = MOTORCYCLE_CALIB
         else:
             left, right, gt, stem = read_rgb(args.left), read_rgb(args.right), None, args.left.stem
@@ -101,10 +181,18 @@ def run(args: argparse.Namespace) -> int:
         if args.gt is not None:
             gt = read_disparity(args.gt)
         if left.shape != right.shape:
-            return fail(f"left and right images differ in size: {left.shape[1]}x{left.shape[0]} vs {right.shape[1]}x{right.shape[0]}")
+            return fail(
+                f"left and right images differ in size: {left.shape[1]}x{left.shape[0]} vs "
+                f"{right.shape[1]}x{right.shape[0]}"
+            )
         if gt is not None and gt.shape != left.shape[:2]:
-            return fail(f"ground truth {args.gt} is {gt.shape[1]}x{gt.shape[0]}; expected the image size {left.shape[1]}x{left.shape[0]}")
-        predictor = StereoPredictor.from_pretrained(args.weights, num_threads=args.threads, inference_scale=args.inference_scale)
+            return fail(
+                f"ground truth {args.gt} is {gt.shape[1]}x{gt.shape[0]}; expected the image size "
+                f"{left.shape[1]}x{left.shape[0]}"
+            )
+        predictor = StereoPredictor.from_pretrained(
+            args.weights, num_threads=args.threads, inference_scale=args.inference_scale
+        )
         start = time.perf_counter()
         disp, edge = predictor.predict(left, right)
         elapsed_ms = 1000.0 * (time.perf_counter() - start)
@@ -115,10 +203,15 @@ def run(args: argparse.Namespace) -> int:
         return fail(str(exc))
     h, w = left.shape[:2]
     ih, iw = predictor.inference_size(h, w)
-    print(f"EdgeStereo {predictor.name}: {w}x{h} pair (network at {iw}x{ih}) in {elapsed_ms:.1f} ms")
+    print(
+        f"EdgeStereo {predictor.name}: {w}x{h} pair (network at {iw}x{ih}) in {elapsed_ms:.1f} ms"
+    )
     if gt is not None:
         m = disparity_metrics(disp, gt)
-        print(f"accuracy: EPE {m.epe:.3f} px, bad-1 {m.bad1:.2f} %, bad-2 {m.bad2:.2f} %, bad-3 {m.bad3:.2f} %, D1 {m.d1:.2f} % over {m.valid_pixels} valid pixels")
+        print(
+            f"accuracy: EPE {m.epe:.3f} px, bad-1 {m.bad1:.2f} %, bad-2 {m.bad2:.2f} %, bad-3 "
+            f"{m.bad3:.2f} %, D1 {m.d1:.2f} % over {m.valid_pixels} valid pixels"
+        )
     for path in paths:
         print(f"wrote {path}")
     return 0

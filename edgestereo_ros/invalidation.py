@@ -10,6 +10,7 @@ Measured with the shipped weights (``python bench/sparse_accuracy.py``): on the 
 synthetic set a spread of 2 px keeps 87 % of the pixels and lowers bad-3 from 16.8 % to 11.0 %;
 on the Motorcycle pair it keeps 90 % and lowers bad-3 from 16.0 % to 10.8 %.
 """
+
 from __future__ import annotations
 
 from typing import Optional
@@ -29,7 +30,9 @@ def discontinuities(disparity: np.ndarray, max_spread: float) -> np.ndarray:
         raise ValueError(f"max_spread must be > 0 px, got {max_spread}")
     disparity = np.asarray(disparity, dtype=np.float32)
     kernel = np.ones((WINDOW, WINDOW), np.uint8)
-    spread = cv2.dilate(disparity, kernel, borderType=cv2.BORDER_REPLICATE) - cv2.erode(disparity, kernel, borderType=cv2.BORDER_REPLICATE)
+    spread = cv2.dilate(disparity, kernel, borderType=cv2.BORDER_REPLICATE) - cv2.erode(
+        disparity, kernel, borderType=cv2.BORDER_REPLICATE
+    )
     return spread > np.float32(max_spread)
 
 
@@ -39,7 +42,8 @@ def invalid_pixels(disparity: np.ndarray, max_spread: float) -> Optional[np.ndar
 
 
 def mark_invalid(disparity: np.ndarray, invalid: Optional[np.ndarray]) -> np.ndarray:
-    """A copy of ``disparity`` holding INVALID_DISPARITY where ``invalid``; ``disparity`` itself when None."""
+    """A copy of ``disparity`` holding INVALID_DISPARITY where ``invalid``;
+    ``disparity`` itself when None."""
     if invalid is None:
         return disparity
     return np.where(invalid, np.float32(INVALID_DISPARITY), np.asarray(disparity, dtype=np.float32))

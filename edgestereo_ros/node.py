@@ -1,10 +1,11 @@
-"""EdgeStereoNode: a synchronized stereo pair in (rectified, or raw or compressed ones it rectifies or decodes);
-disparity, edge map, depth, point cloud and diagnostics out.
+"""EdgeStereoNode: a synchronized stereo pair in (rectified, or raw or compressed ones it rectifies
+or decodes); disparity, edge map, depth, point cloud and diagnostics out.
 
 Topics and parameters follow stereo_image_proc's DisparityNode, and for ``points2`` its
 PointCloudNode. The network runs on inference threads (``inference_workers``) that each take
 the newest pair and publish in the order they took them (docs/NODE.md).
 """
+
 from __future__ import annotations
 
 import platform
@@ -19,7 +20,12 @@ import numpy as np
 import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
@@ -37,7 +43,15 @@ from .allocator import retain_freed_memory
 from .backends import NODE_BACKENDS, load_predictor
 from .compressed import COMPRESSED_SUFFIX, check_compressed, decode_compressed
 from .conversions import (
-    MAX_IMAGE_PIXELS, ImageError, float_image, image_to_array, output_messages, projection, search_range, stereo_geometry, validate_pair,
+    MAX_IMAGE_PIXELS,
+    ImageError,
+    float_image,
+    image_to_array,
+    output_messages,
+    projection,
+    search_range,
+    stereo_geometry,
+    validate_pair,
     validate_sizes,
 )
 from .diagnostics import WINDOW as STATS_WINDOW, DiagnosticsReporter, NodeStats, Throttle
@@ -51,7 +65,8 @@ from .workers import MAX_AUTO_WORKERS, default_threads, default_workers, describ
 
 __all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
 
-IMAGE_TOPICS = ("left/image_rect", "right/image_rect")  # base topics; image_transport compressed adds /compressed
+# base topics; image_transport compressed adds /compressed
+IMAGE_TOPICS = ("left/image_rect", "right/image_rect")
 RAW_IMAGE_TOPICS = ("left/image_raw", "right/image_raw")  # with rectify
 IMAGE_TRANSPORTS = ("raw", "compressed")
 INFO_TOPICS = ("left/camera_info", "right/camera_info")
@@ -74,56 +89,126 @@ class Spec(NamedTuple):
 
 
 PARAMETERS: dict[str, Spec] = {
-    "weights": Spec("", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True),
+    "weights": Spec(
+        "", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True
+    ),
     "inference_workers": Spec(
-        0, "pairs the network runs on side by side, each on its own thread; outputs keep the order of the pairs; "
-        f"0 = one per usable core, at most {MAX_AUTO_WORKERS}", 0, 64, read_only=True,
+        0,
+        "pairs the network runs on side by side, each on its own thread; outputs keep the order "
+        f"of the pairs; 0 = one per usable core, at most {MAX_AUTO_WORKERS}",
+        0,
+        64,
+        read_only=True,
     ),
     "num_threads": Spec(
-        0, "torch intra-op threads of every inference worker; 0 = the usable cores shared among the workers, at least 1 "
-        "(one fewer than the cores for a single worker, leaving a core to DDS and the executor)", 0, 256, read_only=True,
+        0,
+        "torch intra-op threads of every inference worker; 0 = the usable cores shared among the "
+        "workers, at least 1 (one fewer than the cores for a single worker, leaving a core to DDS "
+        "and the executor)",
+        0,
+        256,
+        read_only=True,
     ),
     "backend": Spec(
-        "trace", "how torch runs the network: trace = a TorchScript graph per image size, traced on the first pair; eager = plain PyTorch",
-        read_only=True, constraints=f"one of {', '.join(NODE_BACKENDS)}",
+        "trace",
+        "how torch runs the network: trace = a TorchScript graph per image size, traced on the "
+        "first pair; eager = plain PyTorch",
+        read_only=True,
+        constraints=f"one of {', '.join(NODE_BACKENDS)}",
     ),
-    "inference_scale": Spec(0.0, "network input size / image size; 0.0 = the weights' own default; a camera refinement, if the weights have one, reads the image at its own size while the network's estimate is coarser than half of it", 0.0, 1.0, constraints="0.0 or 0.1..1.0"),
+    "inference_scale": Spec(
+        0.0,
+        "network input size / image size; 0.0 = the weights' own default; a camera refinement, if "
+        "the weights have one, reads the image at its own size while the network's estimate is "
+        "coarser than half of it",
+        0.0,
+        1.0,
+        constraints="0.0 or 0.1..1.0",
+    ),
     "camera_refinement": Spec(
-        True, "run the weights' camera refinement where it has work (the shipped lite: at every inference_scale; two residual scales on the image's own grid; "
-        "Motorcycle EPE 1.83 instead of 2.44 px for about 1.6x the inference time); false = the network's estimate upsampled",
+        True,
+        "run the weights' camera refinement where it has work (the shipped lite: at every "
+        "inference_scale; two residual scales on the image's own grid; Motorcycle EPE 1.83 "
+        "instead of 2.44 px for about 1.6x the inference time); false = the network's estimate "
+        "upsampled",
     ),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(
-        0.0, f"mark pixels whose disparity spans more than this many px in their {SPREAD_WINDOW}x{SPREAD_WINDOW} neighbourhood (depth discontinuities) "
-        "invalid: below min_disparity in 'disparity', NaN in 'points2'; 0.0 = every pixel valid", 0.0, 1000.0,
+        0.0,
+        "mark pixels whose disparity spans more than this many px in their "
+        f"{SPREAD_WINDOW}x{SPREAD_WINDOW} neighbourhood (depth discontinuities) invalid: below "
+        "min_disparity in 'disparity', NaN in 'points2'; 0.0 = every pixel valid",
+        0.0,
+        1000.0,
     ),
-    "publish_depth": Spec(False, "publish the depth image 'depth' (32FC1, metres along the optical axis, NaN where invalid; needs both camera_info topics)"),
-    "publish_points": Spec(False, "publish the organized point cloud 'points2' (x, y, z in the left optical frame; needs both camera_info topics)"),
+    "publish_depth": Spec(
+        False,
+        "publish the depth image 'depth' (32FC1, metres along the optical axis, NaN where "
+        "invalid; needs both camera_info topics)",
+    ),
+    "publish_points": Spec(
+        False,
+        "publish the organized point cloud 'points2' (x, y, z in the left optical frame; needs "
+        "both camera_info topics)",
+    ),
     "use_color": Spec(True, "'points2' carries the left image's colour in an rgb field"),
-    "avoid_point_cloud_padding": Spec(False, "'points2' without alignment padding: 16 instead of 32 bytes a point (12 instead of 16 without colour)"),
-    "max_image_pixels": Spec(MAX_IMAGE_PIXELS, "larger images are rejected (width x height)", 1, 1_000_000_000),
+    "avoid_point_cloud_padding": Spec(
+        False,
+        "'points2' without alignment padding: 16 instead of 32 bytes a point (12 instead of 16 "
+        "without colour)",
+    ),
+    "max_image_pixels": Spec(
+        MAX_IMAGE_PIXELS, "larger images are rejected (width x height)", 1, 1_000_000_000
+    ),
     "approximate_sync": Spec(False, "pair left and right by nearest stamp instead of equal stamps"),
-    "approximate_sync_tolerance_seconds": Spec(0.01, "largest stamp difference of an approximate pair", 0.0, 10.0),
-    "queue_size": Spec(5, "frames per side waiting for a partner; also the subscription depth", 1, 1000, read_only=True),
+    "approximate_sync_tolerance_seconds": Spec(
+        0.01, "largest stamp difference of an approximate pair", 0.0, 10.0
+    ),
+    "queue_size": Spec(
+        5,
+        "frames per side waiting for a partner; also the subscription depth",
+        1,
+        1000,
+        read_only=True,
+    ),
     "image_transport": Spec(
-        "raw", "how the images arrive, as image_transport's parameter: raw = sensor_msgs/Image on left/image_rect and right/image_rect "
-        "(image_raw with rectify); compressed = sensor_msgs/CompressedImage (jpeg or png) on the same topics with /compressed appended",
-        read_only=True, constraints=f"one of {', '.join(IMAGE_TRANSPORTS)}",
+        "raw",
+        "how the images arrive, as image_transport's parameter: raw = sensor_msgs/Image on "
+        "left/image_rect and right/image_rect (image_raw with rectify); compressed = "
+        "sensor_msgs/CompressedImage (jpeg or png) on the same topics with /compressed appended",
+        read_only=True,
+        constraints=f"one of {', '.join(IMAGE_TRANSPORTS)}",
     ),
     "rectify": Spec(
-        False, "the inputs are unrectified camera images on left/image_raw and right/image_raw: rectify each with its camera_info "
-        "(D, K, R, P) as image_proc does before matching", read_only=True,
+        False,
+        "the inputs are unrectified camera images on left/image_raw and right/image_raw: rectify "
+        "each with its camera_info (D, K, R, P) as image_proc does before matching",
+        read_only=True,
     ),
-    "input_qos": Spec("auto", "QoS of the inputs; auto = match the publishers, like rosbag2", read_only=True, constraints=f"one of {', '.join(INPUT_QOS_MODES)}"),
+    "input_qos": Spec(
+        "auto",
+        "QoS of the inputs; auto = match the publishers, like rosbag2",
+        read_only=True,
+        constraints=f"one of {', '.join(INPUT_QOS_MODES)}",
+    ),
 }
 
 
 def _descriptor(name: str, spec: Spec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(name=name, description=spec.description, read_only=spec.read_only, additional_constraints=spec.constraints)
+    descriptor = ParameterDescriptor(
+        name=name,
+        description=spec.description,
+        read_only=spec.read_only,
+        additional_constraints=spec.constraints,
+    )
     if isinstance(spec.default, float):
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
+        ]
     elif isinstance(spec.default, int) and not isinstance(spec.default, bool):
-        descriptor.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        descriptor.integer_range = [
+            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
+        ]
     return descriptor
 
 
@@ -131,13 +216,29 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
     """The checks a descriptor range cannot express; rclpy checks ranges and types first."""
     for parameter in parameters:
         if parameter.name == "inference_scale" and 0.0 < parameter.value < 0.1:
-            return SetParametersResult(successful=False, reason=f"inference_scale must be 0.0 (weights default) or in [0.1, 1.0], got {parameter.value}")
+            return SetParametersResult(
+                successful=False,
+                reason="inference_scale must be 0.0 (weights default) or in [0.1, 1.0], got "
+                f"{parameter.value}",
+            )
         if parameter.name == "backend" and parameter.value not in NODE_BACKENDS:
-            return SetParametersResult(successful=False, reason=f"backend must be one of {', '.join(NODE_BACKENDS)}, got '{parameter.value}'")
+            return SetParametersResult(
+                successful=False,
+                reason=f"backend must be one of {', '.join(NODE_BACKENDS)}, got "
+                f"'{parameter.value}'",
+            )
         if parameter.name == "image_transport" and parameter.value not in IMAGE_TRANSPORTS:
-            return SetParametersResult(successful=False, reason=f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, got '{parameter.value}'")
+            return SetParametersResult(
+                successful=False,
+                reason=f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, got "
+                f"'{parameter.value}'",
+            )
         if parameter.name == "input_qos" and parameter.value not in INPUT_QOS_MODES:
-            return SetParametersResult(successful=False, reason=f"input_qos must be one of {', '.join(INPUT_QOS_MODES)}, got '{parameter.value}'")
+            return SetParametersResult(
+                successful=False,
+                reason=f"input_qos must be one of {', '.join(INPUT_QOS_MODES)}, got "
+                f"'{parameter.value}'",
+            )
     return SetParametersResult(successful=True)
 
 
@@ -180,36 +281,66 @@ class EdgeStereoNode(Node):
 
         workers = p["inference_workers"] or default_workers()
         self.predictor = load_predictor(
-            p["backend"], p["weights"] or None, num_threads=p["num_threads"] or default_threads(workers), inference_scale=p["inference_scale"] or None,
+            p["backend"],
+            p["weights"] or None,
+            num_threads=p["num_threads"] or default_threads(workers),
+            inference_scale=p["inference_scale"] or None,
         )
         self.predictor.refines_on_camera_grid = p["camera_refinement"]
         self.publish_edge = p["publish_edge"]
         self.max_disparity_spread = p["max_disparity_spread"]
-        self.outputs_3d = {name: p[name] for name in ("publish_depth", "publish_points", "use_color", "avoid_point_cloud_padding")}
+        self.outputs_3d = {
+            name: p[name]
+            for name in (
+                "publish_depth",
+                "publish_points",
+                "use_color",
+                "avoid_point_cloud_padding",
+            )
+        }
         self.max_image_pixels = p["max_image_pixels"]
         self._sync_lock = threading.Lock()
-        self.sync = StereoSynchronizer(p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"])
+        self.sync = StereoSynchronizer(
+            p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"]
+        )
         self.slot: LatestSlot[Job] = LatestSlot()
         self._order = InOrder()
         self.stats = NodeStats()
         self._throttle = Throttle()
         self._infos: list[Optional[CameraInfo]] = [None, None]
-        self._ms_3d: deque[float] = deque(maxlen=STATS_WINDOW)  # building and publishing depth and points2
+        # building and publishing depth and points2
+        self._ms_3d: deque[float] = deque(maxlen=STATS_WINDOW)
         self._image_size: Optional[tuple[int, int]] = None
         self.compressed = p["image_transport"] == "compressed"
         self.rectifier = StereoRectifier() if p["rectify"] else None
         self._decode_ms: deque[float] = deque(maxlen=STATS_WINDOW)
         self._rectify_ms: deque[float] = deque(maxlen=STATS_WINDOW)
         base_topics = RAW_IMAGE_TOPICS if p["rectify"] else IMAGE_TOPICS
-        self.image_topics = tuple(topic + COMPRESSED_SUFFIX for topic in base_topics) if self.compressed else base_topics
-        self._names = {topic: self.resolve_topic_name(topic) for topic in self.image_topics + INFO_TOPICS}
+        self.image_topics = (
+            tuple(topic + COMPRESSED_SUFFIX for topic in base_topics)
+            if self.compressed
+            else base_topics
+        )
+        self._names = {
+            topic: self.resolve_topic_name(topic) for topic in self.image_topics + INFO_TOPICS
+        }
 
         overrides = QoSOverridingOptions.with_default_policies()
-        self.pub_disparity = self.create_publisher(DisparityImage, "disparity", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
-        self.pub_disparity_image = self.create_publisher(Image, "disparity_image", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
-        self.pub_edge = self.create_publisher(Image, "edge", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
-        self.pub_depth = self.create_publisher(Image, "depth", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
-        self.pub_points = self.create_publisher(PointCloud2, "points2", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides)
+        self.pub_disparity = self.create_publisher(
+            DisparityImage, "disparity", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
+        )
+        self.pub_disparity_image = self.create_publisher(
+            Image, "disparity_image", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
+        )
+        self.pub_edge = self.create_publisher(
+            Image, "edge", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
+        )
+        self.pub_depth = self.create_publisher(
+            Image, "depth", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
+        )
+        self.pub_points = self.create_publisher(
+            PointCloud2, "points2", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
+        )
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
         self.input_qos_mode = p["input_qos"]
@@ -218,28 +349,50 @@ class EdgeStereoNode(Node):
         callbacks = (self._on_left, self._on_right, self._on_left_info, self._on_right_info)
         self._subscriptions_by_topic = {}
         image_type = CompressedImage if self.compressed else Image
-        for topic, msg_type, callback in zip(self.image_topics + INFO_TOPICS, (image_type, image_type, CameraInfo, CameraInfo), callbacks):
+        for topic, msg_type, callback in zip(
+            self.image_topics + INFO_TOPICS,
+            (image_type, image_type, CameraInfo, CameraInfo),
+            callbacks,
+        ):
             self._subscribe(topic, msg_type, callback, input_qos(self.input_qos_mode, self._depth))
         timers = MutuallyExclusiveCallbackGroup()
-        wall = Clock(clock_type=ClockType.STEADY_TIME)  # keeps ticking while a simulated clock is paused
+        # keeps ticking while a simulated clock is paused
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.input_qos_mode == "auto":
-            self.create_timer(QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers, clock=wall)
+            self.create_timer(
+                QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers, clock=wall
+            )
         model = f"{self.predictor.name} ({Path(self.predictor.source).name})"
-        self._reporter = DiagnosticsReporter(self.get_name(), f"cpu {platform.machine()}", model, torch.get_num_threads(), workers)
+        self._reporter = DiagnosticsReporter(
+            self.get_name(), f"cpu {platform.machine()}", model, torch.get_num_threads(), workers
+        )
         self.create_timer(1.0, self._publish_diagnostics, callback_group=timers, clock=wall)
 
-        self._workers = [threading.Thread(target=self._run_worker, name=f"edgestereo-inference-{i}", daemon=True) for i in range(workers)]
+        self._workers = [
+            threading.Thread(target=self._run_worker, name=f"edgestereo-inference-{i}", daemon=True)
+            for i in range(workers)
+        ]
         for worker in self._workers:
             worker.start()
         self.get_logger().info(
-            f"ready: {self.predictor.name} from {self.predictor.source} ({p['backend']} backend), inference at {self.predictor.inference_scale:g} x image size, "
-            f"{describe_workers(workers, torch.get_num_threads())}; "
-            f"waiting for {self._names[self.image_topics[0]]} and {self._names[self.image_topics[1]]}"
+            f"ready: {self.predictor.name} from {self.predictor.source} ({p['backend']} backend), "
+            f"inference at {self.predictor.inference_scale:g} x image size, "
+            f"{describe_workers(workers, torch.get_num_threads())}; waiting for "
+            f"{self._names[self.image_topics[0]]} and {self._names[self.image_topics[1]]}"
         )
 
     def _subscribe(self, topic: str, msg_type, callback, qos) -> None:
-        overrides = None if self.input_qos_mode == "auto" else QoSOverridingOptions.with_default_policies()
-        subscription = self.create_subscription(msg_type, topic, callback, qos, callback_group=self._inputs, qos_overriding_options=overrides)
+        overrides = (
+            None if self.input_qos_mode == "auto" else QoSOverridingOptions.with_default_policies()
+        )
+        subscription = self.create_subscription(
+            msg_type,
+            topic,
+            callback,
+            qos,
+            callback_group=self._inputs,
+            qos_overriding_options=overrides,
+        )
         self._subscriptions_by_topic[topic] = (subscription, msg_type, callback)
 
     def _refresh_input_qos(self) -> None:
@@ -247,13 +400,19 @@ class EdgeStereoNode(Node):
         for topic, (subscription, msg_type, callback) in list(self._subscriptions_by_topic.items()):
             publishers = self.get_publishers_info_by_topic(self._names[topic])
             wanted, qos = input_qos("auto", self._depth, publishers), subscription.qos_profile
-            if publishers and (wanted.reliability, wanted.durability) != (qos.reliability, qos.durability):
+            if publishers and (wanted.reliability, wanted.durability) != (
+                qos.reliability,
+                qos.durability,
+            ):
                 self.destroy_subscription(subscription)
                 self._subscribe(topic, msg_type, callback, wanted)
-                self.get_logger().info(f"{self._names[topic]}: publishers changed, subscribing {describe(wanted)}")
+                self.get_logger().info(
+                    f"{self._names[topic]}: publishers changed, subscribing {describe(wanted)}"
+                )
 
     def input_qos_of(self, topic: str) -> str:
-        """Current QoS of an input ('left/image_rect', or 'left/image_rect/compressed'...), as 'reliable/volatile'."""
+        """Current QoS of an input ('left/image_rect', or 'left/image_rect/compressed'...),
+        as 'reliable/volatile'."""
         return describe(self._subscriptions_by_topic[topic][0].qos_profile)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
@@ -263,13 +422,16 @@ class EdgeStereoNode(Node):
         self.outputs_3d = {name: values.get(name, value) for name, value in self.outputs_3d.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
         if "inference_scale" in values:
-            self.predictor.inference_scale = values["inference_scale"] or self.predictor.model.config.inference_scale
+            self.predictor.inference_scale = (
+                values["inference_scale"] or self.predictor.model.config.inference_scale
+            )
         if "camera_refinement" in values:
             self.predictor.refines_on_camera_grid = values["camera_refinement"]
         if {"approximate_sync", "approximate_sync_tolerance_seconds"} & set(values):
             with self._sync_lock:
                 self.sync.configure(
-                    self.sync.queue_size, self.get_parameter("approximate_sync").value,
+                    self.sync.queue_size,
+                    self.get_parameter("approximate_sync").value,
                     self.get_parameter("approximate_sync_tolerance_seconds").value,
                 )
 
@@ -296,7 +458,12 @@ class EdgeStereoNode(Node):
         try:
             if self.compressed:
                 left_size = check_compressed(pair.left, self.max_image_pixels, left_topic)
-                validate_sizes(left_size, check_compressed(pair.right, self.max_image_pixels, right_topic), left_topic, right_topic)
+                validate_sizes(
+                    left_size,
+                    check_compressed(pair.right, self.max_image_pixels, right_topic),
+                    left_topic,
+                    right_topic,
+                )
                 self.slot.put(Job(pair.left.header, pair.left, pair.right))
                 return
             left = image_to_array(pair.left, self.max_image_pixels, left_topic)
@@ -311,7 +478,9 @@ class EdgeStereoNode(Node):
         self.stats.rejected(str(exc))
         held = self._throttle.ready(exc.kind, time.monotonic())
         if held is not None:
-            self.get_logger().warning(f"rejected input: {exc}" + (f" ({held} more like it not logged)" if held else ""))
+            self.get_logger().warning(
+                f"rejected input: {exc}" + (f" ({held} more like it not logged)" if held else "")
+            )
 
     def _run_worker(self) -> None:
         """One inference thread: takes the newest pair, runs it beside the other workers, then
@@ -324,8 +493,8 @@ class EdgeStereoNode(Node):
                     self._handled(job, "publishing", self._publish, inferred)
 
     def _handled(self, job: Job, step_name: str, step, *args):
-        """``step(*args)``, or None where it failed: bad input is rejected, an inference or publishing
-        error counted and logged with the pair's stamp (quietly while shutting down)."""
+        """``step(*args)``, or None where it failed: bad input is rejected, an inference or
+        publishing error counted and logged with the pair's stamp (quietly while shutting down)."""
         try:
             return step(*args)
         except ImageError as exc:
@@ -334,20 +503,33 @@ class EdgeStereoNode(Node):
             if self.context.ok():  # else shutting down: the publishers are gone
                 self.stats.rejected(f"{step_name} failed: {exc}")
                 stamp = f"{job.header.stamp.sec}.{job.header.stamp.nanosec:09d}"
-                self.get_logger().error(f"{step_name} failed on the pair stamped {stamp}: {exc}", throttle_duration_sec=5.0)
+                self.get_logger().error(
+                    f"{step_name} failed on the pair stamped {stamp}: {exc}",
+                    throttle_duration_sec=5.0,
+                )
         return None
 
     def _prepare(self, job: Job, infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]) -> Job:
         """The pair as the network takes it, on an inference thread: compressed images decoded
-        (``_on_image`` checked their headers and sizes), raw camera images (``rectify``) rectified with ``infos``."""
+        (``_on_image`` checked their headers and sizes), raw camera images (``rectify``)
+        rectified with ``infos``."""
         left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
         if self.compressed:
             start = time.perf_counter()
-            job = job._replace(left=decode_compressed(job.left, left_topic), right=decode_compressed(job.right, right_topic))
+            job = job._replace(
+                left=decode_compressed(job.left, left_topic),
+                right=decode_compressed(job.right, right_topic),
+            )
             self._decode_ms.append((time.perf_counter() - start) * 1e3)
         if self.rectifier is not None:
             start = time.perf_counter()
-            left, right = self.rectifier(job.left, job.right, infos, (left_topic, right_topic), [self._names[topic] for topic in INFO_TOPICS])
+            left, right = self.rectifier(
+                job.left,
+                job.right,
+                infos,
+                (left_topic, right_topic),
+                [self._names[topic] for topic in INFO_TOPICS],
+            )
             job = job._replace(left=left, right=right)
             self._rectify_ms.append((time.perf_counter() - start) * 1e3)
         return job
@@ -359,42 +541,74 @@ class EdgeStereoNode(Node):
         start = time.perf_counter()
         disp, edge = self.predictor.predict(job.left, job.right)
         inference_ms = (time.perf_counter() - start) * 1e3
-        span = search_range(self.predictor.model.config.max_displacement, self.predictor.inference_scale)
+        span = search_range(
+            self.predictor.model.config.max_displacement, self.predictor.inference_scale
+        )
         invalid = invalid_pixels(disp, self.max_disparity_spread)
-        disparity, edge_image = output_messages(mark_invalid(disp, invalid), edge if self.publish_edge else None, job.header, stereo_geometry(*infos), span)
+        disparity, edge_image = output_messages(
+            mark_invalid(disp, invalid),
+            edge if self.publish_edge else None,
+            job.header,
+            stereo_geometry(*infos),
+            span,
+        )
         return Inferred(job, infos, disp, invalid, disparity, edge_image, inference_ms)
 
     def _publish(self, inferred: Inferred) -> None:
-        """disparity, disparity_image, edge, and depth and points2 where wanted, in the pair's turn."""
+        """disparity, disparity_image, edge, and depth and points2 where
+        wanted, in the pair's turn."""
         job, infos, disp, invalid = inferred.job, inferred.infos, inferred.disp, inferred.invalid
         self.pub_disparity.publish(inferred.disparity)
         self.pub_disparity_image.publish(inferred.disparity.image)
         if inferred.edge is not None:
             self.pub_edge.publish(inferred.edge)
-        latency_ms = (self.get_clock().now() - Time.from_msg(job.header.stamp, clock_type=self.get_clock().clock_type)).nanoseconds / 1e6
+        latency_ms = (
+            self.get_clock().now()
+            - Time.from_msg(job.header.stamp, clock_type=self.get_clock().clock_type)
+        ).nanoseconds / 1e6
         self._image_size = disp.shape
-        self.stats.published(inferred.inference_ms, latency_ms, self.predictor.inference_size(*disp.shape))
-        depth_wanted = self.outputs_3d["publish_depth"] and self.pub_depth.get_subscription_count() > 0
-        points_wanted = self.outputs_3d["publish_points"] and self.pub_points.get_subscription_count() > 0
+        self.stats.published(
+            inferred.inference_ms, latency_ms, self.predictor.inference_size(*disp.shape)
+        )
+        depth_wanted = (
+            self.outputs_3d["publish_depth"] and self.pub_depth.get_subscription_count() > 0
+        )
+        points_wanted = (
+            self.outputs_3d["publish_points"] and self.pub_points.get_subscription_count() > 0
+        )
         if depth_wanted or points_wanted:
             start_3d = time.perf_counter()
             self._publish_3d(job, infos, disp, invalid, depth_wanted, points_wanted)
             self._ms_3d.append((time.perf_counter() - start_3d) * 1e3)
 
-    def _publish_3d(self, job: Job, infos, disp, invalid, depth_wanted: bool, points_wanted: bool) -> None:
-        """``depth`` and ``points2`` from the network's disparity; skipped, with a warning, until both camera infos hold P."""
+    def _publish_3d(
+        self, job: Job, infos, disp, invalid, depth_wanted: bool, points_wanted: bool
+    ) -> None:
+        """``depth`` and ``points2`` from the network's disparity; skipped, with a warning, until
+        both camera infos hold P."""
         camera = stereo_camera(*infos)
         if camera is None:
             names = " and ".join(self._names[topic] for topic in INFO_TOPICS)
-            self.get_logger().warning(f"depth and points2 not published: they need {names} with projection matrices P and a baseline",
-                                      throttle_duration_sec=5.0)
+            self.get_logger().warning(
+                f"depth and points2 not published: they need {names} with projection matrices P "
+                "and a baseline",
+                throttle_duration_sec=5.0,
+            )
             return
         points = reproject(disp, camera, invalid) if points_wanted else None
         if depth_wanted:
-            self.pub_depth.publish(float_image(depth(disp, camera, invalid) if points is None else points[..., 2], job.header))
+            self.pub_depth.publish(
+                float_image(
+                    depth(disp, camera, invalid) if points is None else points[..., 2], job.header
+                )
+            )
         if points is not None:
             color = job.left if self.outputs_3d["use_color"] else None
-            self.pub_points.publish(point_cloud_message(points, color, job.header, self.outputs_3d["avoid_point_cloud_padding"]))
+            self.pub_points.publish(
+                point_cloud_message(
+                    points, color, job.header, self.outputs_3d["avoid_point_cloud_padding"]
+                )
+            )
 
     def _camera_warnings(self) -> list[str]:
         warnings = []
@@ -402,14 +616,29 @@ class EdgeStereoNode(Node):
             info = self._infos[side]
             name = self._names[topic]
             if info is None:
-                warnings.append(f"no {name} received yet" + (": disparity f and t are 0" if side == RIGHT else ""))
+                warnings.append(
+                    f"no {name} received yet"
+                    + (": disparity f and t are 0" if side == RIGHT else "")
+                )
             elif info.p[0] == 0.0:
-                warnings.append(f"{name} has no projection matrix P" + (": disparity f and t are 0" if side == RIGHT else ""))
+                warnings.append(
+                    f"{name} has no projection matrix P"
+                    + (": disparity f and t are 0" if side == RIGHT else "")
+                )
             elif side == RIGHT and info.p[3] >= 0.0:
-                warnings.append(f"{name} has P[3] = {info.p[3]:g}, but a right camera's is -fx * baseline < 0: are left and right swapped?")
-            elif self._image_size and info.width and ((described := projection(info)).height, described.width) != self._image_size:
-                warnings.append(f"{name} is for {described.width}x{described.height} images (binning and ROI applied) but the images are "
-                                f"{self._image_size[1]}x{self._image_size[0]}")
+                warnings.append(
+                    f"{name} has P[3] = {info.p[3]:g}, but a right camera's is -fx * baseline < "
+                    "0: are left and right swapped?"
+                )
+            elif (
+                self._image_size
+                and info.width
+                and ((described := projection(info)).height, described.width) != self._image_size
+            ):
+                warnings.append(
+                    f"{name} is for {described.width}x{described.height} images (binning and ROI "
+                    f"applied) but the images are {self._image_size[1]}x{self._image_size[0]}"
+                )
         return warnings
 
     def _publish_diagnostics(self) -> None:
@@ -418,14 +647,24 @@ class EdgeStereoNode(Node):
         snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
         refinement = self.predictor.camera_refinement_state
         refinement = "off (camera_refinement false)" if refinement == "off" else refinement
-        extra = [("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)), ("camera refinement", refinement)]
-        for key, on, times in (("decode ms mean", self.compressed, self._decode_ms), ("rectify ms mean", self.rectifier is not None, self._rectify_ms)):
+        extra = [
+            ("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)),
+            ("camera refinement", refinement),
+        ]
+        for key, on, times in (
+            ("decode ms mean", self.compressed, self._decode_ms),
+            ("rectify ms mean", self.rectifier is not None, self._rectify_ms),
+        ):
             if on:
                 extra.append((key, f"{np.mean(times):.1f}" if times else "n/a"))
         if self.outputs_3d["publish_depth"] or self.outputs_3d["publish_points"]:
-            extra.append(("depth/points2 ms mean", f"{np.mean(self._ms_3d):.1f}" if self._ms_3d else "n/a"))
+            extra.append(
+                ("depth/points2 ms mean", f"{np.mean(self._ms_3d):.1f}" if self._ms_3d else "n/a")
+            )
         status = self._reporter.status(snap, time.monotonic(), self._camera_warnings(), extra)
-        self.pub_diagnostics.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+        self.pub_diagnostics.publish(
+            DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
+        )
 
     def destroy_node(self) -> None:
         """Stop the inference threads (each finishes the pair it holds), then the node."""
@@ -441,9 +680,10 @@ class ResilientExecutor(SingleThreadedExecutor):
     One thread, because callbacks only convert and hand pairs to the inference threads: the
     executor threads of a MultiThreadedExecutor cost more than twice the CPU and compete with
     inference for the GIL (end to end at 30 Hz, 640x480, 4 runs each: 10.6-12.7 vs 13.0-13.5 Hz;
-    inference p95 108 vs 80 ms in one same-run comparison). ``input_qos: auto`` replaces a subscription from a timer callback when the
-    publishers change; the executor may then still hold that subscription from the wait set
-    it built, and taking from it raises InvalidHandle. The next turn builds the wait set afresh.
+    inference p95 108 vs 80 ms in one same-run comparison). ``input_qos: auto`` replaces a
+    subscription from a timer callback when the publishers change; the executor may then still hold
+    that subscription from the wait set it built, and taking from it raises InvalidHandle. The next
+    turn builds the wait set afresh.
     """
 
     def spin_once(self, timeout_sec: Optional[float] = None) -> None:
@@ -466,7 +706,8 @@ def main(args: Optional[list[str]] = None) -> int:
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     retain_freed_memory()
     rclpy.init(args=args)
-    executor = ResilientExecutor()  # built before the node logs "ready": a signal from then on finds it
+    # built before the node logs "ready": a signal from then on finds it
+    executor = ResilientExecutor()
     try:
         node = EdgeStereoNode()
     except (WeightsError, ParameterException) as exc:

@@ -6,6 +6,7 @@ approximate one pairs a frame with the nearest partner within a tolerance. Once 
 matches, older waiting frames can no longer match: they age out and are counted, as are
 frames pushed out of a full queue. Nothing here imports ROS.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -31,7 +32,9 @@ class StereoSynchronizer:
     Not thread-safe: call it from one thread (or under one lock).
     """
 
-    def __init__(self, queue_size: int = 5, approximate: bool = False, tolerance_s: float = 0.0) -> None:
+    def __init__(
+        self, queue_size: int = 5, approximate: bool = False, tolerance_s: float = 0.0
+    ) -> None:
         self._queues: tuple[list[tuple[int, Any]], list[tuple[int, Any]]] = ([], [])
         self._last_matched: list[Optional[int]] = [None, None]
         self.unmatched = 0
@@ -133,7 +136,8 @@ class LatestSlot(Generic[T]):
             return replaced
 
     def take(self) -> Optional[tuple[int, T]]:
-        """Block until an item is there (returns its number and it) or the slot is closed (returns None)."""
+        """Block until an item is there (returns its number and it) or the slot is
+        closed (returns None)."""
         with self._condition:
             self._condition.wait_for(lambda: self._item is not None or self._closed)
             if self._closed:

@@ -1,4 +1,6 @@
-"""Images for people: colorized disparity with a labelled colour bar, edge maps as PNG, point clouds seen from aside."""
+"""Images for people: colorized disparity with a labelled colour bar, edge maps as PNG, point
+clouds seen from aside."""
+
 from __future__ import annotations
 
 from typing import Optional
@@ -44,12 +46,22 @@ def _colour_bar(height: int, vmin: float, vmax: float, colormap: int, label: str
     label_w = cv2.getTextSize(label, font, scale, thickness)[0][0] if show_label else 0
     width = 2 * pad + max(bar_w + 6 + text_w, label_w)
     panel = np.full((height, width, 3), BACKGROUND, np.uint8)
-    gradient = np.linspace(255, 0, bar_h).astype(np.uint8)[:, None].repeat(bar_w, axis=1)  # top = vmax
+    # top = vmax
+    gradient = np.linspace(255, 0, bar_h).astype(np.uint8)[:, None].repeat(bar_w, axis=1)
     panel[top : top + bar_h, pad : pad + bar_w] = cv2.applyColorMap(gradient, colormap)
     for value, text in zip(ticks, texts):
         y = top + int(round((vmax - value) / (vmax - vmin) * (bar_h - 1)))
         cv2.line(panel, (pad + bar_w, y), (pad + bar_w + 4, y), TEXT, 1)
-        cv2.putText(panel, text, (pad + bar_w + 6, y + text_h // 2), font, scale, TEXT, thickness, cv2.LINE_AA)
+        cv2.putText(
+            panel,
+            text,
+            (pad + bar_w + 6, y + text_h // 2),
+            font,
+            scale,
+            TEXT,
+            thickness,
+            cv2.LINE_AA,
+        )
     if show_label:
         cv2.putText(panel, label, (pad, text_h + 4), font, scale, TEXT, thickness, cv2.LINE_AA)
     return panel
@@ -63,14 +75,17 @@ def colorize_disparity(
     colorbar: bool = True,
     label: str = "disp [px]",
 ) -> np.ndarray:
-    """Float H x W disparity -> H x W' x 3 uint8 **RGB**: colour-mapped, invalid (<= 0, non-finite) black.
+    """Float H x W disparity -> H x W' x 3 uint8 **RGB**: colour-mapped, invalid
+    (<= 0, non-finite) black.
 
     Values are clipped to [vmin, vmax] (default ``disparity_range``); ``colorbar`` appends a
     labelled bar on the right, drawn with OpenCV, to maps of at least ``MIN_BAR_HEIGHT`` rows.
     """
     disp = np.asarray(disp, dtype=np.float32)
     if disp.ndim != 2:
-        raise ValueError(f"colorize_disparity expects an H x W disparity map, got shape {disp.shape}")
+        raise ValueError(
+            f"colorize_disparity expects an H x W disparity map, got shape {disp.shape}"
+        )
     auto_min, auto_max = disparity_range(disp)
     vmin = auto_min if vmin is None else float(vmin)
     vmax = auto_max if vmax is None else float(vmax)
@@ -81,7 +96,9 @@ def colorize_disparity(
     image = cv2.applyColorMap((scaled * 255.0 + 0.5).astype(np.uint8), colormap)
     image[~valid] = 0
     if colorbar and disp.shape[0] >= MIN_BAR_HEIGHT:
-        image = np.concatenate([image, _colour_bar(disp.shape[0], vmin, vmax, colormap, label)], axis=1)
+        image = np.concatenate(
+            [image, _colour_bar(disp.shape[0], vmin, vmax, colormap, label)], axis=1
+        )
     return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
@@ -93,7 +110,9 @@ def edge_to_png(edge: np.ndarray) -> np.ndarray:
     return (np.clip(np.nan_to_num(edge), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
-def render_points(points: np.ndarray, colors: np.ndarray, focal: float, yaw_deg: float, size: tuple[int, int]) -> np.ndarray:
+def render_points(
+    points: np.ndarray, colors: np.ndarray, focal: float, yaw_deg: float, size: tuple[int, int]
+) -> np.ndarray:
     """H x W x 3 points (camera frame, NaN = none) seen by a camera of focal length ``focal``
     turned by ``yaw_deg`` about the vertical axis through the cloud's median depth -> (height,
     width) x 3 uint8 RGB; nearer points hide farther ones, empty pixels are BACKGROUND."""

@@ -4,6 +4,7 @@ Every test talks over real DDS on the loopback interface: a random ROS_DOMAIN_ID
 session and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST keep concurrent runs apart, and the
 shipped Fast DDS profile for large images is on, as the docs tell users to run.
 """
+
 from __future__ import annotations
 
 import array
@@ -49,14 +50,18 @@ F_PX, BASELINE_M, CX_LEFT, CX_RIGHT = 500.0, 0.12, 320.0, 330.0
 def tiny_weights(tmp_path_factory) -> Path:
     """A small random-init network: fast enough for many pairs per test."""
     torch.manual_seed(0)
-    return save_weights(build_model("lite", **TINY), tmp_path_factory.mktemp("weights") / "tiny.safetensors")
+    return save_weights(
+        build_model("lite", **TINY), tmp_path_factory.mktemp("weights") / "tiny.safetensors"
+    )
 
 
 @pytest.fixture(scope="session")
 def lite_weights(tmp_path_factory) -> Path:
     """The full-width lite network (random init): slower than a burst of pairs."""
     torch.manual_seed(0)
-    return save_weights(build_model("lite"), tmp_path_factory.mktemp("weights") / "lite.safetensors")
+    return save_weights(
+        build_model("lite"), tmp_path_factory.mktemp("weights") / "lite.safetensors"
+    )
 
 
 @pytest.fixture
@@ -75,30 +80,50 @@ def ns_of(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def image_msg(pixels: np.ndarray, encoding: str, stamp_ns: int, frame_id: str = "left_optical", pad: int = 0, bigendian: bool = False) -> Image:
+def image_msg(
+    pixels: np.ndarray,
+    encoding: str,
+    stamp_ns: int,
+    frame_id: str = "left_optical",
+    pad: int = 0,
+    bigendian: bool = False,
+) -> Image:
     """An Image built by hand (not by the code under test): ``pad`` bytes after every row."""
     pixels = np.asarray(pixels)
     if pixels.dtype.itemsize > 1:
         pixels = pixels.astype(pixels.dtype.newbyteorder(">" if bigendian else "<"))
     rows = pixels.reshape(pixels.shape[0], -1).view(np.uint8)
     rows = np.concatenate([rows, np.full((rows.shape[0], pad), 0xAB, np.uint8)], axis=1)
-    msg = Image(height=pixels.shape[0], width=pixels.shape[1], encoding=encoding, is_bigendian=bigendian, step=rows.shape[1])
+    msg = Image(
+        height=pixels.shape[0],
+        width=pixels.shape[1],
+        encoding=encoding,
+        is_bigendian=bigendian,
+        step=rows.shape[1],
+    )
     msg.header.stamp = stamp_of(stamp_ns)
     msg.header.frame_id = frame_id
     msg.data = array.array("B", rows.tobytes())
     return msg
 
 
-def compressed_msg(pixels: np.ndarray, codec: str, stamp_ns: int, frame_id: str = "left_optical", quality: int = 95) -> CompressedImage:
-    """A CompressedImage as compressed_image_transport writes it: colour encoded in BGR order,
-    ``format`` '<encoding>; <codec> compressed <target>', the target named for colour only
-    ('rgb8; jpeg compressed bgr8', 'mono8; png compressed '); built here with OpenCV, not by the code under test."""
+def compressed_msg(
+    pixels: np.ndarray, codec: str, stamp_ns: int, frame_id: str = "left_optical", quality: int = 95
+) -> CompressedImage:
+    """A CompressedImage as compressed_image_transport writes it: colour encoded in BGR
+    order, ``format`` '<encoding>; <codec> compressed <target>', the target named for colour
+    only ('rgb8; jpeg compressed bgr8', 'mono8; png compressed '); built here with OpenCV,
+    not by the code under test."""
     pixels = np.asarray(pixels)
     color = pixels.ndim == 3
-    source = {(True, 1): "rgb8", (True, 2): "rgb16", (False, 1): "mono8", (False, 2): "mono16"}[(color, pixels.dtype.itemsize)]
+    source = {(True, 1): "rgb8", (True, 2): "rgb16", (False, 1): "mono8", (False, 2): "mono16"}[
+        (color, pixels.dtype.itemsize)
+    ]
     target = source.replace("rgb", "bgr") if color else ""
     params = [cv2.IMWRITE_JPEG_QUALITY, quality] if codec == "jpeg" else []
-    ok, data = cv2.imencode(".jpg" if codec == "jpeg" else ".png", pixels[..., ::-1] if color else pixels, params)
+    ok, data = cv2.imencode(
+        ".jpg" if codec == "jpeg" else ".png", pixels[..., ::-1] if color else pixels, params
+    )
     assert ok
     msg = CompressedImage(format=f"{source}; {codec} compressed {target}")
     msg.header.stamp = stamp_of(stamp_ns)
@@ -107,7 +132,9 @@ def compressed_msg(pixels: np.ndarray, codec: str, stamp_ns: int, frame_id: str 
     return msg
 
 
-def camera_info(stamp_ns: int, cx: float, tx: float, width: int = 640, height: int = 480) -> CameraInfo:
+def camera_info(
+    stamp_ns: int, cx: float, tx: float, width: int = 640, height: int = 480
+) -> CameraInfo:
     """Rectified CameraInfo; ``tx`` = -f * baseline on the right camera, 0 on the left."""
     msg = CameraInfo(width=width, height=height)
     msg.header.stamp = stamp_of(stamp_ns)
@@ -115,7 +142,9 @@ def camera_info(stamp_ns: int, cx: float, tx: float, width: int = 640, height: i
     return msg
 
 
-def random_pair(height: int = 480, width: int = 640, shift: int = 8, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def random_pair(
+    height: int = 480, width: int = 640, shift: int = 8, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """A textured rgb8 pair whose right view is the left shifted by ``shift`` pixels."""
     rng = np.random.default_rng(seed)
     left = rng.integers(0, 256, (height, width + shift, 3), dtype=np.uint8)
@@ -125,7 +154,15 @@ def random_pair(height: int = 480, width: int = 640, shift: int = 8, seed: int =
 class Rig:
     """The node under test plus a peer node that feeds it and records what it publishes."""
 
-    def __init__(self, context: Context, node, qos: Optional[QoSProfile] = None, namespace: str = "", compressed: bool = False, raw: bool = False) -> None:
+    def __init__(
+        self,
+        context: Context,
+        node,
+        qos: Optional[QoSProfile] = None,
+        namespace: str = "",
+        compressed: bool = False,
+        raw: bool = False,
+    ) -> None:
         self.node = node
         self.closed = False
         self.compressed = compressed
@@ -138,22 +175,36 @@ class Rig:
         self.pub_left_info = self.peer.create_publisher(CameraInfo, "left/camera_info", qos)
         self.pub_right_info = self.peer.create_publisher(CameraInfo, "right/camera_info", qos)
         self._lock = threading.Lock()
-        self.received: dict[str, list] = {"disparity": [], "disparity_image": [], "edge": [], "diagnostics": []}
+        self.received: dict[str, list] = {
+            "disparity": [],
+            "disparity_image": [],
+            "edge": [],
+            "diagnostics": [],
+        }
         out_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-        for topic, msg_type in (("disparity", DisparityImage), ("disparity_image", Image), ("edge", Image)):
+        for topic, msg_type in (
+            ("disparity", DisparityImage),
+            ("disparity_image", Image),
+            ("edge", Image),
+        ):
             self.peer.create_subscription(msg_type, topic, self._recorder(topic), out_qos)
-        self.peer.create_subscription(DiagnosticArray, "/diagnostics", self._recorder("diagnostics"), 10)
+        self.peer.create_subscription(
+            DiagnosticArray, "/diagnostics", self._recorder("diagnostics"), 10
+        )
         self.executor = ResilientExecutor(context=context)
         self.executor.add_node(node)
         self.executor.add_node(self.peer)
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
         self._thread.start()
-        assert self.wait_for(self._connected), "the test peer and the node did not discover each other"
+        assert self.wait_for(self._connected), (
+            "the test peer and the node did not discover each other"
+        )
 
     def _recorder(self, topic: str) -> Callable:
         def record(msg) -> None:
             with self._lock:
                 self.received[topic].append(msg)
+
         return record
 
     def _connected(self) -> bool:
@@ -175,18 +226,28 @@ class Rig:
 
     def send_info(self, stamp_ns: int = 0, width: int = 640, height: int = 480) -> None:
         self.pub_left_info.publish(camera_info(stamp_ns, CX_LEFT, 0.0, width, height))
-        self.pub_right_info.publish(camera_info(stamp_ns, CX_RIGHT, -F_PX * BASELINE_M, width, height))
+        self.pub_right_info.publish(
+            camera_info(stamp_ns, CX_RIGHT, -F_PX * BASELINE_M, width, height)
+        )
 
     def send_pair(self, stamp_ns: int, left, right, right_stamp_ns: Optional[int] = None) -> None:
-        """Messages go as they are; arrays as rgb8 (a compressed rig: png) stamped ``stamp_ns`` (right: ``right_stamp_ns``)."""
+        """Messages go as they are; arrays as rgb8 (a compressed rig: png) stamped ``stamp_ns``
+        (right: ``right_stamp_ns``)."""
         right_ns = stamp_ns if right_stamp_ns is None else right_stamp_ns
 
         def message(pixels, stamp: int, frame_id: str):
             if not isinstance(pixels, np.ndarray):
                 return pixels
-            return compressed_msg(pixels, "png", stamp, frame_id) if self.compressed else image_msg(pixels, "rgb8", stamp, frame_id)
+            return (
+                compressed_msg(pixels, "png", stamp, frame_id)
+                if self.compressed
+                else image_msg(pixels, "rgb8", stamp, frame_id)
+            )
 
-        left_msg, right_msg = message(left, stamp_ns, "left_optical"), message(right, right_ns, "right_optical")
+        left_msg, right_msg = (
+            message(left, stamp_ns, "left_optical"),
+            message(right, right_ns, "right_optical"),
+        )
         self.pub_left.publish(left_msg)
         self.pub_right.publish(right_msg)
 
@@ -199,7 +260,8 @@ class Rig:
         return status, {kv.key: kv.value for kv in status.values}
 
     def wait_status(self, predicate: Callable[[dict], bool], timeout: float = TIMEOUT_S):
-        """The first new diagnostics report whose values satisfy ``predicate``, as (status, values)."""
+        """The first new diagnostics report whose values satisfy
+        ``predicate``, as (status, values)."""
         start = len(self.messages("diagnostics"))
         found = []
 
@@ -211,7 +273,9 @@ class Rig:
                     return True
             return False
 
-        assert self.wait_for(fresh_match, timeout), f"no diagnostics report matched; last: {self.status()}"
+        assert self.wait_for(fresh_match, timeout), (
+            f"no diagnostics report matched; last: {self.status()}"
+        )
         return found[0]
 
     def close(self) -> None:
@@ -233,9 +297,24 @@ def make_rig(context, tiny_weights):
     rigs: list[Rig] = []
 
     def make(weights: Optional[Path] = None, qos: Optional[QoSProfile] = None, **parameters) -> Rig:
-        values = {"weights": str(weights or tiny_weights), "num_threads": 1, "input_qos": "reliable", **parameters}
-        node = EdgeStereoNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
-        rigs.append(Rig(context, node, qos, compressed=parameters.get("image_transport") == "compressed", raw=parameters.get("rectify", False)))
+        values = {
+            "weights": str(weights or tiny_weights),
+            "num_threads": 1,
+            "input_qos": "reliable",
+            **parameters,
+        }
+        node = EdgeStereoNode(
+            context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()]
+        )
+        rigs.append(
+            Rig(
+                context,
+                node,
+                qos,
+                compressed=parameters.get("image_transport") == "compressed",
+                raw=parameters.get("rectify", False),
+            )
+        )
         return rigs[-1]
 
     yield make
@@ -245,7 +324,12 @@ def make_rig(context, tiny_weights):
 
 def python_env(**extra: str) -> dict:
     """The environment for a child process: this interpreter's, with the session's DDS settings."""
-    return {**os.environ, "PYTHONUNBUFFERED": "1", "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""), **extra}
+    return {
+        **os.environ,
+        "PYTHONUNBUFFERED": "1",
+        "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""),
+        **extra,
+    }
 
 
 class OutputReader:

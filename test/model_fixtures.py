@@ -1,21 +1,32 @@
 """Tiny network configs shared by the model tests."""
+
 from edgestereo_ros.model import build_model
 
 TINY = dict(
-    backbone=(4, 4, 4, 4, 4), reduced_width=4, mixed_width=8, context_width=2,
-    encoder=(8, 8, 8, 8, 8), decoder=(8, 8, 8, 8, 8), edge_side_width=2,  # like lite: the pyramid stops at 1/4
+    backbone=(4, 4, 4, 4, 4),
+    reduced_width=4,
+    mixed_width=8,
+    context_width=2,
+    # like lite: the pyramid stops at 1/4
+    encoder=(8, 8, 8, 8, 8),
+    decoder=(8, 8, 8, 8, 8),
+    edge_side_width=2,
     camera_refinement=(),
 )
 
 
-FULL_SIZE = dict(decoder=(8, 8, 8, 8, 8, 4, 4), finest_scale=1)  # the paper's pyramid, up to full size
-HALF = dict(decoder=(8, 8, 8, 8, 8, 4), finest_scale=2, local_cost_scales=(8, 4, 2))  # stage Q's: to 1/2, a local cost there
+# the paper's pyramid, up to full size
+FULL_SIZE = dict(decoder=(8, 8, 8, 8, 8, 4, 4), finest_scale=1)
+# stage Q's: to 1/2, a local cost there
+HALF = dict(decoder=(8, 8, 8, 8, 8, 4), finest_scale=2, local_cost_scales=(8, 4, 2))
 
 
 def tiny_model(**overrides):
     return build_model("lite", **{**TINY, **overrides})
 
-REFINED = dict(camera_refinement=(4, 4, 4, 4))  # like lite: a camera refinement at 1/4 and 1/2 of the camera
+
+# like lite: a camera refinement at 1/4 and 1/2 of the camera
+REFINED = dict(camera_refinement=(4, 4, 4, 4))
 
 
 def with_random_outputs(model, seed=0):

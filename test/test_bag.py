@@ -1,9 +1,21 @@
-"""``edgestereo bag`` round trips on bags the tests write (sqlite3 and mcap), and the live node agrees."""
+"""``edgestereo bag`` round trips on bags the tests write (sqlite3 and mcap), and
+the live node agrees."""
+
 import argparse
 
 import numpy as np
 import pytest
-from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, camera_info, image_msg, ns_of, random_pair, stamp_of
+from conftest import (
+    BASELINE_M,
+    CX_LEFT,
+    CX_RIGHT,
+    F_PX,
+    camera_info,
+    image_msg,
+    ns_of,
+    random_pair,
+    stamp_of,
+)
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -20,7 +32,10 @@ LEFT, RIGHT = "/stereo/left/image_rect", "/stereo/right/image_rect"
 LEFT_INFO, RIGHT_INFO = "/stereo/left/camera_info", "/stereo/right/camera_info"
 SIZE = (96, 128)
 DISPARITY = ("/stereo/disparity", "stereo_msgs/msg/DisparityImage")
-DISPARITY_IMAGE, EDGE = ("/stereo/disparity_image", "sensor_msgs/msg/Image"), ("/stereo/edge", "sensor_msgs/msg/Image")
+DISPARITY_IMAGE, EDGE = (
+    ("/stereo/disparity_image", "sensor_msgs/msg/Image"),
+    ("/stereo/edge", "sensor_msgs/msg/Image"),
+)
 
 
 def _pair(i: int):
@@ -31,26 +46,70 @@ def write_input_bag(path, storage: str) -> None:
     """Three pairs, camera_info first, and one left frame whose right partner was lost."""
     plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}[storage]
     with Writer(path, version=9, storage_plugin=plugin) as writer:
-        topics = {t: writer.add_connection(t, m, typestore=TYPESTORE) for t, m in (
-            (LEFT, "sensor_msgs/msg/Image"), (RIGHT, "sensor_msgs/msg/Image"),
-            (LEFT_INFO, "sensor_msgs/msg/CameraInfo"), (RIGHT_INFO, "sensor_msgs/msg/CameraInfo"))}
-        writer.write(topics[LEFT_INFO], STAMPS[0], serialize_message(camera_info(STAMPS[0], CX_LEFT, 0.0, SIZE[1], SIZE[0])))
-        writer.write(topics[RIGHT_INFO], STAMPS[0], serialize_message(camera_info(STAMPS[0], CX_RIGHT, -F_PX * BASELINE_M, SIZE[1], SIZE[0])))
+        topics = {
+            t: writer.add_connection(t, m, typestore=TYPESTORE)
+            for t, m in (
+                (LEFT, "sensor_msgs/msg/Image"),
+                (RIGHT, "sensor_msgs/msg/Image"),
+                (LEFT_INFO, "sensor_msgs/msg/CameraInfo"),
+                (RIGHT_INFO, "sensor_msgs/msg/CameraInfo"),
+            )
+        }
+        writer.write(
+            topics[LEFT_INFO],
+            STAMPS[0],
+            serialize_message(camera_info(STAMPS[0], CX_LEFT, 0.0, SIZE[1], SIZE[0])),
+        )
+        writer.write(
+            topics[RIGHT_INFO],
+            STAMPS[0],
+            serialize_message(
+                camera_info(STAMPS[0], CX_RIGHT, -F_PX * BASELINE_M, SIZE[1], SIZE[0])
+            ),
+        )
         for i, stamp in enumerate(STAMPS):
             left, right = _pair(i)
-            writer.write(topics[LEFT], stamp + 5 * MS, serialize_message(image_msg(left, "rgb8", stamp, "left_optical")))
-            right_msg = image_msg(right[..., ::-1], "bgr8", stamp, "right_optical") if i == 1 else image_msg(right, "rgb8", stamp, "right_optical")
+            writer.write(
+                topics[LEFT],
+                stamp + 5 * MS,
+                serialize_message(image_msg(left, "rgb8", stamp, "left_optical")),
+            )
+            right_msg = (
+                image_msg(right[..., ::-1], "bgr8", stamp, "right_optical")
+                if i == 1
+                else image_msg(right, "rgb8", stamp, "right_optical")
+            )
             writer.write(topics[RIGHT], stamp + 7 * MS, serialize_message(right_msg))
         lost = STAMPS[-1] + 33 * MS
-        writer.write(topics[LEFT], lost + 5 * MS, serialize_message(image_msg(_pair(9)[0], "rgb8", lost)))
+        writer.write(
+            topics[LEFT], lost + 5 * MS, serialize_message(image_msg(_pair(9)[0], "rgb8", lost))
+        )
 
 
 def run_tool(tmp_path, source, weights, *extra) -> tuple[int, object]:
     parser = argparse.ArgumentParser()
     bag.add_arguments(parser)
     output = tmp_path / "out"
-    args = parser.parse_args([str(source), str(output), "--left", LEFT, "--right", RIGHT, "--left-info", LEFT_INFO,
-                              "--right-info", RIGHT_INFO, "--weights", str(weights), "--threads", "1", "--quiet", *extra])
+    args = parser.parse_args(
+        [
+            str(source),
+            str(output),
+            "--left",
+            LEFT,
+            "--right",
+            RIGHT,
+            "--left-info",
+            LEFT_INFO,
+            "--right-info",
+            RIGHT_INFO,
+            "--weights",
+            str(weights),
+            "--threads",
+            "1",
+            "--quiet",
+            *extra,
+        ]
+    )
     return bag.run(args), output
 
 
@@ -66,7 +125,9 @@ def read_output(path) -> dict:
 
 def _floats(image) -> np.ndarray:
     assert image.encoding == "32FC1" and image.step == image.width * 4
-    return np.frombuffer(image.data.tobytes(), "<f4" if not image.is_bigendian else ">f4").reshape(image.height, image.width)
+    return np.frombuffer(image.data.tobytes(), "<f4" if not image.is_bigendian else ">f4").reshape(
+        image.height, image.width
+    )
 
 
 @pytest.mark.parametrize("storage, workers", [("sqlite3", 1), ("mcap", 3)])
@@ -83,11 +144,21 @@ def test_round_trip(tmp_path, tiny_weights, storage, workers, capsys):
     assert set(found) == {DISPARITY, DISPARITY_IMAGE, EDGE}
     disparities = found[DISPARITY]
     assert [ns_of(m.header.stamp) for _, m in disparities] == STAMPS
-    assert [log for log, _ in disparities] == [s + 7 * MS for s in STAMPS]  # when each pair was complete
+    # when each pair was complete
+    assert [log for log, _ in disparities] == [s + 7 * MS for s in STAMPS]
     predictor = StereoPredictor.from_pretrained(tiny_weights, num_threads=1)
-    for i, ((_, msg), (_, image), (_, edge)) in enumerate(zip(disparities, found[DISPARITY_IMAGE], found[EDGE])):
-        assert (msg.f, msg.t, msg.header.frame_id) == (pytest.approx(F_PX), pytest.approx(BASELINE_M), "left_optical")
-        assert (edge.header.stamp.sec, edge.header.stamp.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
+    for i, ((_, msg), (_, image), (_, edge)) in enumerate(
+        zip(disparities, found[DISPARITY_IMAGE], found[EDGE])
+    ):
+        assert (msg.f, msg.t, msg.header.frame_id) == (
+            pytest.approx(F_PX),
+            pytest.approx(BASELINE_M),
+            "left_optical",
+        )
+        assert (edge.header.stamp.sec, edge.header.stamp.nanosec) == (
+            msg.header.stamp.sec,
+            msg.header.stamp.nanosec,
+        )
         expected, expected_edge = predictor.predict(*_pair(i))
         np.testing.assert_allclose(_floats(msg.image), expected - (CX_LEFT - CX_RIGHT), atol=1e-4)
         np.testing.assert_array_equal(_floats(image), _floats(msg.image))
@@ -97,14 +168,20 @@ def test_round_trip(tmp_path, tiny_weights, storage, workers, capsys):
 def test_options_namespace_storage_and_no_edge(tmp_path, tiny_weights):
     source = tmp_path / "in"
     write_input_bag(source, "sqlite3")
-    status, output = run_tool(tmp_path, source, tiny_weights, "--namespace", "/replay", "--storage", "mcap", "--no-edge")
+    status, output = run_tool(
+        tmp_path, source, tiny_weights, "--namespace", "/replay", "--storage", "mcap", "--no-edge"
+    )
     assert status == 0
-    assert {topic for topic, _ in read_output(output)} == {"/replay/disparity", "/replay/disparity_image"}
+    assert {topic for topic, _ in read_output(output)} == {
+        "/replay/disparity",
+        "/replay/disparity_image",
+    }
     assert any(p.suffix == ".mcap" for p in output.iterdir())
 
 
 def _spread5(disp: np.ndarray) -> np.ndarray:
-    """max - min over each 5 x 5 window, edges replicated (written here, not taken from the package)."""
+    """max - min over each 5 x 5 window, edges replicated (written here, not
+    taken from the package)."""
     windows = np.lib.stride_tricks.sliding_window_view(np.pad(disp, 2, mode="edge"), (5, 5))
     return windows.max(axis=(2, 3)) - windows.min(axis=(2, 3))
 
@@ -115,18 +192,40 @@ def test_points_and_discontinuities_as_the_node_publishes_them(tmp_path):
     write_input_bag(source, "sqlite3")
     predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS, num_threads=1)
     expected = [predictor.predict(*_pair(i))[0] for i in range(len(STAMPS))]
-    threshold = float(np.median(_spread5(expected[0])))  # about half the pixels of the first pair marked
-    status, output = run_tool(tmp_path, source, DEFAULT_WEIGHTS, "--points", "packed", "--depth", "--max-disparity-spread", str(threshold))
+    # about half the pixels of the first pair marked
+    threshold = float(np.median(_spread5(expected[0])))
+    status, output = run_tool(
+        tmp_path,
+        source,
+        DEFAULT_WEIGHTS,
+        "--points",
+        "packed",
+        "--depth",
+        "--max-disparity-spread",
+        str(threshold),
+    )
     assert status == 0
     found = read_output(output)
     clouds = found[("/stereo/points2", "sensor_msgs/msg/PointCloud2")]
     assert [ns_of(m.header.stamp) for _, m in clouds] == STAMPS
     depths = found[("/stereo/depth", "sensor_msgs/msg/Image")]
-    for (_, cloud), (_, disparity), (_, depth), disp in zip(clouds, found[DISPARITY], depths, expected):
-        assert (cloud.height, cloud.width, cloud.point_step, cloud.header.frame_id) == (*SIZE, 16, "left_optical")
-        assert [(f.name, f.offset) for f in cloud.fields] == [("x", 0), ("y", 4), ("z", 8), ("rgb", 12)]
+    for (_, cloud), (_, disparity), (_, depth), disp in zip(
+        clouds, found[DISPARITY], depths, expected
+    ):
+        assert (cloud.height, cloud.width, cloud.point_step, cloud.header.frame_id) == (
+            *SIZE,
+            16,
+            "left_optical",
+        )
+        assert [(f.name, f.offset) for f in cloud.fields] == [
+            ("x", 0),
+            ("y", 4),
+            ("z", 8),
+            ("rgb", 12),
+        ]
         spread = _spread5(disp)
-        clear = np.abs(spread - threshold) > 0.01  # the bag's traced graph and this eager run differ by < 1e-3 px
+        # the bag's traced graph and this eager run differ by < 1e-3 px
+        clear = np.abs(spread - threshold) > 0.01
         marked = spread > threshold
         published = _floats(disparity.image)
         valid = published >= disparity.min_disparity
@@ -135,7 +234,9 @@ def test_points_and_discontinuities_as_the_node_publishes_them(tmp_path):
         np.testing.assert_allclose(published[valid], disp[valid] - (CX_LEFT - CX_RIGHT), atol=1e-3)
         xyz = np.frombuffer(cloud.data.tobytes(), "<f4").reshape(*SIZE, 4)[..., :3]
         assert np.isnan(xyz[~valid]).all() and np.isfinite(xyz[valid]).all()
-        np.testing.assert_allclose(xyz[valid][:, 2], disparity.f * disparity.t / published[valid], rtol=1e-5)
+        np.testing.assert_allclose(
+            xyz[valid][:, 2], disparity.f * disparity.t / published[valid], rtol=1e-5
+        )
         np.testing.assert_array_equal(_floats(depth), xyz[..., 2])
 
 
@@ -144,8 +245,22 @@ def test_depth_and_points_need_both_camera_infos(tmp_path, tiny_weights, capsys)
     write_input_bag(source, "sqlite3")
     parser = argparse.ArgumentParser()
     bag.add_arguments(parser)
-    args = parser.parse_args([str(source), str(tmp_path / "a"), "--left", LEFT, "--right", RIGHT, "--right-info", RIGHT_INFO,
-                              "--depth", "--weights", str(tiny_weights), "--quiet"])
+    args = parser.parse_args(
+        [
+            str(source),
+            str(tmp_path / "a"),
+            "--left",
+            LEFT,
+            "--right",
+            RIGHT,
+            "--right-info",
+            RIGHT_INFO,
+            "--depth",
+            "--weights",
+            str(tiny_weights),
+            "--quiet",
+        ]
+    )
     assert bag.run(args) == 1
     assert "--depth needs --left-info and --right-info" in capsys.readouterr().err
 
@@ -155,7 +270,19 @@ def test_errors_name_the_topic_or_the_output(tmp_path, tiny_weights, capsys):
     write_input_bag(source, "sqlite3")
     parser = argparse.ArgumentParser()
     bag.add_arguments(parser)
-    args = parser.parse_args([str(source), str(tmp_path / "a"), "--left", "/nope", "--right", RIGHT, "--weights", str(tiny_weights), "--quiet"])
+    args = parser.parse_args(
+        [
+            str(source),
+            str(tmp_path / "a"),
+            "--left",
+            "/nope",
+            "--right",
+            RIGHT,
+            "--weights",
+            str(tiny_weights),
+            "--quiet",
+        ]
+    )
     assert bag.run(args) == 1
     error = capsys.readouterr().err
     assert "--left /nope" in error and LEFT in error
@@ -164,7 +291,9 @@ def test_errors_name_the_topic_or_the_output(tmp_path, tiny_weights, capsys):
     assert "already exists" in capsys.readouterr().err
 
 
-def test_live_node_under_sim_time_gives_the_offline_stamps_and_maps(tmp_path, tiny_weights, make_rig):
+def test_live_node_under_sim_time_gives_the_offline_stamps_and_maps(
+    tmp_path, tiny_weights, make_rig
+):
     source = tmp_path / "in"
     write_input_bag(source, "sqlite3")
     status, output = run_tool(tmp_path, source, tiny_weights)
@@ -185,7 +314,14 @@ def test_live_node_under_sim_time_gives_the_offline_stamps_and_maps(tmp_path, ti
     live = rig.messages("disparity")
     assert [ns_of(m.header.stamp) for m in live] == [ns_of(m.header.stamp) for _, m in offline]
     for msg, (_, reference) in zip(live, offline):
-        assert (msg.f, msg.t, msg.min_disparity, msg.max_disparity) == pytest.approx((reference.f, reference.t, reference.min_disparity, reference.max_disparity))
-        np.testing.assert_allclose(np.frombuffer(msg.image.data, np.float32).reshape(SIZE), _floats(reference.image), atol=1e-5)
+        assert (msg.f, msg.t, msg.min_disparity, msg.max_disparity) == pytest.approx(
+            (reference.f, reference.t, reference.min_disparity, reference.max_disparity)
+        )
+        np.testing.assert_allclose(
+            np.frombuffer(msg.image.data, np.float32).reshape(SIZE),
+            _floats(reference.image),
+            atol=1e-5,
+        )
     _, values = rig.wait_status(lambda v: v.get("pairs published") == "3")
-    assert float(values["latency ms p95"]) == pytest.approx(7.0, abs=0.5)  # publish at log time = stamp + 7 ms of sim time
+    # publish at log time = stamp + 7 ms of sim time
+    assert float(values["latency ms p95"]) == pytest.approx(7.0, abs=0.5)

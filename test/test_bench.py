@@ -1,4 +1,6 @@
-"""``edgestereo bench``: the harness runs on tiny inputs and writes its reports (no timing assertions)."""
+"""``edgestereo bench``: the harness runs on tiny inputs and writes its reports
+(no timing assertions)."""
+
 import json
 import os
 import subprocess
@@ -25,45 +27,118 @@ QUICK = ["--threads", "1", "--warmup", "1", "--repeats", "1", "--matmul-size", "
 @pytest.fixture(scope="module")
 def tiny_weights(tmp_path_factory):
     torch.manual_seed(0)
-    return save_weights(build_model("lite", **TINY), tmp_path_factory.mktemp("bench") / "tiny.safetensors")
+    return save_weights(
+        build_model("lite", **TINY), tmp_path_factory.mktemp("bench") / "tiny.safetensors"
+    )
 
 
 @pytest.fixture(scope="module")
 def refined_weights(tmp_path_factory):
     torch.manual_seed(0)
-    return save_weights(build_model("lite", **{**TINY, **REFINED}), tmp_path_factory.mktemp("bench") / "refined.safetensors")
+    return save_weights(
+        build_model("lite", **{**TINY, **REFINED}),
+        tmp_path_factory.mktemp("bench") / "refined.safetensors",
+    )
 
 
 def test_predictor_bench_writes_markdown_and_json(tiny_weights, tmp_path, capsys):
     out = tmp_path / "bench"
-    args = ["bench", "--out", str(out), "--sizes", "96x64,80x48", "--presets", "lite", "--backends", "eager,trace", "--weights", str(tiny_weights)]
+    args = [
+        "bench",
+        "--out",
+        str(out),
+        "--sizes",
+        "96x64,80x48",
+        "--presets",
+        "lite",
+        "--backends",
+        "eager,trace",
+        "--weights",
+        str(tiny_weights),
+    ]
     assert main(args + QUICK) == 0
     report = json.loads((out / "bench.json").read_text())
-    assert {"cpu_model", "logical_cores", "usable_cores", "torch_threads", "torch", "opencv"} <= set(report["machine"])
+    assert {
+        "cpu_model",
+        "logical_cores",
+        "usable_cores",
+        "torch_threads",
+        "torch",
+        "opencv",
+    } <= set(report["machine"])
     assert report["machine"]["torch_threads"] == 1
     assert {"size", "gflops_start", "gflops_end", "gflops"} <= set(report["matmul"])
     sgbm = [row for row in report["rows"] if row["method"] == "StereoSGBM_3WAY"]
     nets = [row for row in report["rows"] if row["method"] == "lite"]
-    assert [row["size"] for row in sgbm] == [[96, 64], [80, 48]] and all(row["num_disparities"] == 16 for row in sgbm)
-    assert [(row["size"], row["backend"]) for row in nets] == [([96, 64], "eager"), ([96, 64], "trace"), ([80, 48], "eager"), ([80, 48], "trace")]
+    assert [row["size"] for row in sgbm] == [[96, 64], [80, 48]] and all(
+        row["num_disparities"] == 16 for row in sgbm
+    )
+    assert [(row["size"], row["backend"]) for row in nets] == [
+        ([96, 64], "eager"),
+        ([96, 64], "trace"),
+        ([80, 48], "eager"),
+        ([80, 48], "trace"),
+    ]
     for row in nets:
-        assert "error" not in row and not row["random_init"] and row["weights"] == "tiny.safetensors"
-        assert {"latency_ms", "network_ms", "first_ms", "pairs_per_s", "gflop", "gflops_per_s", "matmul_share", "sgbm_ratio"} <= set(row)
-        assert {"median", "p95", "mean", "min", "n"} <= set(row["latency_ms"]) and row["latency_ms"]["n"] == 1
+        assert (
+            "error" not in row and not row["random_init"] and row["weights"] == "tiny.safetensors"
+        )
+        assert {
+            "latency_ms",
+            "network_ms",
+            "first_ms",
+            "pairs_per_s",
+            "gflop",
+            "gflops_per_s",
+            "matmul_share",
+            "sgbm_ratio",
+        } <= set(row)
+        assert {"median", "p95", "mean", "min", "n"} <= set(row["latency_ms"]) and row[
+            "latency_ms"
+        ]["n"] == 1
         assert row["gflop"] > 0
-        assert 0 < row["conv_gflop"] <= row["gflop"] and row["conv_ms"] > 0  # the convolutions were found in the profile
+        # the convolutions were found in the profile
+        assert 0 < row["conv_gflop"] <= row["gflop"] and row["conv_ms"] > 0
         assert row["conv_gflops_per_s"] == pytest.approx(row["conv_gflop"] / (row["conv_ms"] / 1e3))
     assert nets[0]["inference_size"] == [48, 32]  # lite runs at 0.5 x the input size
     markdown = (out / "bench.md").read_text()
-    assert "| size | method | backend |" in markdown and "| conv ms | conv GFLOP/s | conv % matmul |" in markdown and "StereoSGBM_3WAY (16 disp)" in markdown
+    assert (
+        "| size | method | backend |" in markdown
+        and "| conv ms | conv GFLOP/s | conv % matmul |" in markdown
+        and "StereoSGBM_3WAY (16 disp)" in markdown
+    )
     assert "Targets" not in markdown  # only reported at 640x480
     assert "wrote " in capsys.readouterr().out
 
 
 def test_presets_without_weights_are_marked_random_init(tmp_path):
     out = tmp_path / "bench"
-    assert main(["bench", "--out", str(out), "--sizes", "64x32", "--presets", "paper", "--backends", "eager", "--repeats-paper", "1", "--warmup-paper", "0"] + QUICK) == 0
-    (row,) = [row for row in json.loads((out / "bench.json").read_text())["rows"] if row["method"] == "paper"]
+    assert (
+        main(
+            [
+                "bench",
+                "--out",
+                str(out),
+                "--sizes",
+                "64x32",
+                "--presets",
+                "paper",
+                "--backends",
+                "eager",
+                "--repeats-paper",
+                "1",
+                "--warmup-paper",
+                "0",
+            ]
+            + QUICK
+        )
+        == 0
+    )
+    (row,) = [
+        row
+        for row in json.loads((out / "bench.json").read_text())["rows"]
+        if row["method"] == "paper"
+    ]
     assert row["random_init"] and "random init" in row["weights"]
     assert "the timing is valid, the maps are not" in (out / "bench.md").read_text()
 
@@ -74,13 +149,19 @@ def test_bench_argument_errors(tiny_weights, tmp_path, capsys):
     assert "expected a size WIDTHxHEIGHT" in capsys.readouterr().err
     assert main(["bench", "--out", str(tmp_path), "--backends", "eager,onnx"]) == 2
     assert "unknown --backends onnx" in capsys.readouterr().err
-    assert main(["bench", "--out", str(tmp_path), "--weights", str(tiny_weights), "--presets", "paper"]) == 2
+    assert (
+        main(
+            ["bench", "--out", str(tmp_path), "--weights", str(tiny_weights), "--presets", "paper"]
+        )
+        == 2
+    )
     assert "holds a 'lite' network" in capsys.readouterr().err
     assert main(["bench", "--out", str(tmp_path), "--repeats", "0"]) == 2
     assert "--repeats must be >= 1" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("backend", [name for name in BACKENDS if name != "compile"])  # compiling takes minutes
+# compiling takes minutes
+@pytest.mark.parametrize("backend", [name for name in BACKENDS if name != "compile"])
 def test_backends_match_eager(backend):
     torch.manual_seed(0)
     model = build_model("lite", **TINY)
@@ -98,94 +179,266 @@ def test_backends_match_eager(backend):
     np.testing.assert_allclose(other[1], eager[1], atol=1e-5)
 
 
-@pytest.mark.parametrize("points, transport, rectify, workers", [(None, "raw", False, 1), ("packed", "raw", False, 2), (None, "compressed", True, 2)])
+@pytest.mark.parametrize(
+    "points, transport, rectify, workers",
+    [(None, "raw", False, 1), ("packed", "raw", False, 2), (None, "compressed", True, 2)],
+)
 def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rectify, workers):
     out = tmp_path / "e2e"
-    assert main(["bench", "--e2e", "--out", str(out), "--weights", str(tiny_weights), "--threads", "1", "--e2e-transport", transport,
-                 "--e2e-workers", str(workers), *(["--e2e-rectify"] if rectify else []),
-                 "--duration", "1.5", "--e2e-warmup", "0.5", "--e2e-size", "96x64", *(["--e2e-points", points] if points else [])]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "--e2e",
+                "--out",
+                str(out),
+                "--weights",
+                str(tiny_weights),
+                "--threads",
+                "1",
+                "--e2e-transport",
+                transport,
+                "--e2e-workers",
+                str(workers),
+                *(["--e2e-rectify"] if rectify else []),
+                "--duration",
+                "1.5",
+                "--e2e-warmup",
+                "0.5",
+                "--e2e-size",
+                "96x64",
+                *(["--e2e-points", points] if points else []),
+            ]
+        )
+        == 0
+    )
     report = json.loads((out / "e2e.json").read_text())
     assert report["config"]["encoding"] == ("rgb8" if transport == "raw" else "jpeg (quality 95)")
     assert ("decode ms mean" in report["diagnostics"]) is (transport == "compressed")
-    assert report["config"]["rectify"] is rectify and ("rectify ms mean" in report["diagnostics"]) is rectify
-    assert report["config"]["points2"] == points and (report["points_rate_hz"] > 0 if points else report["points_rate_hz"] is None)
+    assert (
+        report["config"]["rectify"] is rectify
+        and ("rectify ms mean" in report["diagnostics"]) is rectify
+    )
+    assert report["config"]["points2"] == points and (
+        report["points_rate_hz"] > 0 if points else report["points_rate_hz"] is None
+    )
     assert ("| points2 rate Hz |" in (out / "e2e.md").read_text()) is (points is not None)
-    assert report["config"]["size"] == [96, 64] and report["config"]["weights"] == "tiny.safetensors"
-    assert (report["config"]["inference_workers"], report["config"]["threads"]) == (workers, 1)  # as the node reports them
-    assert f"{workers} inference worker{'s' if workers > 1 else ''} of 1 thread;" in (out / "e2e.md").read_text()
+    assert (
+        report["config"]["size"] == [96, 64] and report["config"]["weights"] == "tiny.safetensors"
+    )
+    # as the node reports them
+    assert (report["config"]["inference_workers"], report["config"]["threads"]) == (workers, 1)
+    assert (
+        f"{workers} inference worker{'s' if workers > 1 else ''} of 1 thread;"
+        in (out / "e2e.md").read_text()
+    )
     assert report["pairs_sent"] > 0 and report["outputs"] > 0
-    assert {"input_rate_hz", "output_rate_hz", "latency_ms", "dropped_pairs", "not_published", "node_timing", "diagnostics"} <= set(report)
+    assert {
+        "input_rate_hz",
+        "output_rate_hz",
+        "latency_ms",
+        "dropped_pairs",
+        "not_published",
+        "node_timing",
+        "diagnostics",
+    } <= set(report)
     assert {"median", "p95"} <= set(report["latency_ms"])
-    assert report["output_interval_ms"]["min"] > 0  # outputs leave in stamp order, whatever the workers
-    assert {"receive_ms_mean", "publish_ms_mean", "inference_ms", "overhead_share"} <= set(report["node_timing"])
+    # outputs leave in stamp order, whatever the workers
+    assert report["output_interval_ms"]["min"] > 0
+    assert {"receive_ms_mean", "publish_ms_mean", "inference_ms", "overhead_share"} <= set(
+        report["node_timing"]
+    )
     cpu = report["cpu_share"]
-    assert len(cpu["per inference worker"]) == workers and cpu["inference workers"] > 0 and cpu["executor"] > 0
-    assert min(cpu["per inference worker"]) >= 0 and cpu["inference workers"] + cpu["executor"] + cpu["other node threads"] <= os.cpu_count() + 0.05
+    assert (
+        len(cpu["per inference worker"]) == workers
+        and cpu["inference workers"] > 0
+        and cpu["executor"] > 0
+    )
+    assert (
+        min(cpu["per inference worker"]) >= 0
+        and cpu["inference workers"] + cpu["executor"] + cpu["other node threads"]
+        <= os.cpu_count() + 0.05
+    )
     markdown = (out / "e2e.md").read_text()
-    assert "| output rate Hz |" in markdown and "| node overhead / inference |" in markdown and "| stamp interval between outputs ms, min / p50 / p95 (cv) |" in markdown
-    assert report["config"]["camera_refinement"] is True and report["diagnostics"]["camera refinement"] == "not in the weights"
+    assert (
+        "| output rate Hz |" in markdown
+        and "| node overhead / inference |" in markdown
+        and "| stamp interval between outputs ms, min / p50 / p95 (cv) |" in markdown
+    )
+    assert (
+        report["config"]["camera_refinement"] is True
+        and report["diagnostics"]["camera refinement"] == "not in the weights"
+    )
 
 
 @pytest.mark.parametrize("off", [False, True])
 def test_e2e_bench_switches_the_nodes_camera_refinement(refined_weights, tmp_path, off):
     out = tmp_path / "e2e"
-    assert main(["bench", "--e2e", "--out", str(out), "--weights", str(refined_weights), "--threads", "1", "--duration", "1.5",
-                 "--e2e-warmup", "0.5", "--e2e-size", "96x64", *(["--e2e-no-refinement"] if off else [])]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "--e2e",
+                "--out",
+                str(out),
+                "--weights",
+                str(refined_weights),
+                "--threads",
+                "1",
+                "--duration",
+                "1.5",
+                "--e2e-warmup",
+                "0.5",
+                "--e2e-size",
+                "96x64",
+                *(["--e2e-no-refinement"] if off else []),
+            ]
+        )
+        == 0
+    )
     report = json.loads((out / "e2e.json").read_text())
     assert report["outputs"] > 0 and report["config"]["camera_refinement"] is not off
-    assert report["diagnostics"]["camera refinement"] == ("off (camera_refinement false)" if off else "on")
+    assert report["diagnostics"]["camera refinement"] == (
+        "off (camera_refinement false)" if off else "on"
+    )
     assert ("camera refinement off" in (out / "e2e.md").read_text()) is off
 
 
 def test_ab_weights_script_alternates_the_files_and_reports_ratios(tiny_weights, tmp_path):
     torch.manual_seed(1)
-    other = save_weights(build_model("lite", **{**TINY, **FULL_SIZE}), tmp_path / "full_size.safetensors")
+    other = save_weights(
+        build_model("lite", **{**TINY, **FULL_SIZE}), tmp_path / "full_size.safetensors"
+    )
     script = Path(__file__).resolve().parent.parent / "bench" / "ab_weights.py"
-    cmd = [sys.executable, str(script), str(tiny_weights), str(other), "--size", "96x64", "--rounds", "2", "--warmup", "1", "--threads", "1"]
+    cmd = [
+        sys.executable,
+        str(script),
+        str(tiny_weights),
+        str(other),
+        "--size",
+        "96x64",
+        "--rounds",
+        "2",
+        "--warmup",
+        "1",
+        "--threads",
+        "1",
+    ]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    rows = [line.split("|")[1:-1] for line in result.stdout.splitlines() if line.startswith("| eager") or line.startswith("| trace")]
-    assert [(r[0].strip(), r[1].strip()) for r in rows] == [
-        ("eager", "tiny.safetensors"), ("eager", "full_size.safetensors"), ("trace", "tiny.safetensors"), ("trace", "full_size.safetensors")
+    rows = [
+        line.split("|")[1:-1]
+        for line in result.stdout.splitlines()
+        if line.startswith("| eager") or line.startswith("| trace")
     ]
-    assert [float(r[3]) for r in rows][::2] == [1.0, 1.0] and all(float(r[2]) > 0 and float(r[4]) > 0 for r in rows)
-    missing = subprocess.run([sys.executable, str(script), str(tmp_path / "none.safetensors")], capture_output=True, text=True, timeout=300)
+    assert [(r[0].strip(), r[1].strip()) for r in rows] == [
+        ("eager", "tiny.safetensors"),
+        ("eager", "full_size.safetensors"),
+        ("trace", "tiny.safetensors"),
+        ("trace", "full_size.safetensors"),
+    ]
+    assert [float(r[3]) for r in rows][::2] == [1.0, 1.0] and all(
+        float(r[2]) > 0 and float(r[4]) > 0 for r in rows
+    )
+    missing = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "none.safetensors")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert missing.returncode == 2 and "none.safetensors" in missing.stderr
 
 
 def test_sparse_accuracy_script_scores_density_against_the_evaluator():
     script = Path(__file__).resolve().parent.parent / "bench" / "sparse_accuracy.py"
-    cmd = [sys.executable, str(script), "--dataset", "synthetic", "--synthetic-count", "2", "--spread", "1", "--spread", "3", "--threads", "1"]
+    cmd = [
+        sys.executable,
+        str(script),
+        "--dataset",
+        "synthetic",
+        "--synthetic-count",
+        "2",
+        "--spread",
+        "1",
+        "--spread",
+        "3",
+        "--threads",
+        "1",
+    ]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    rows = {cells[1]: cells[2:] for cells in (line.strip("|").split(" | ") for line in result.stdout.splitlines() if line.startswith("| synthetic"))}
-    dense, tight, loose = (rows[f"EdgeStereo, {name}"] for name in ("dense", "max_disparity_spread 1", "max_disparity_spread 3"))
+    rows = {
+        cells[1]: cells[2:]
+        for cells in (
+            line.strip("|").split(" | ")
+            for line in result.stdout.splitlines()
+            if line.startswith("| synthetic")
+        )
+    }
+    dense, tight, loose = (
+        rows[f"EdgeStereo, {name}"]
+        for name in ("dense", "max_disparity_spread 1", "max_disparity_spread 3")
+    )
     assert float(dense[0]) == 100.0 and float(tight[0]) < float(loose[0]) < 100.0
-    assert float(tight[3].strip(" |")) < float(dense[3].strip(" |"))  # the marked pixels held the larger errors
+    # the marked pixels held the larger errors
+    assert float(tight[3].strip(" |")) < float(dense[3].strip(" |"))
     assert 0 < float(rows["StereoSGBM_3WAY, its valid pixels"][0]) < 100.0
 
     from edgestereo_ros.evaluation import evaluate_pairs, open_pairs
     from edgestereo_ros.model import StereoPredictor
 
     torch.set_num_threads(1)
-    table = evaluate_pairs(StereoPredictor.from_pretrained().predict, open_pairs("synthetic", synthetic_count=2), sgbm=False)
+    table = evaluate_pairs(
+        StereoPredictor.from_pretrained().predict,
+        open_pairs("synthetic", synthetic_count=2),
+        sgbm=False,
+    )
     assert float(dense[1]) == pytest.approx(table.rows[0].metrics.epe, abs=1e-3)
 
 
-def test_workers_script_runs_each_configuration_side_by_side_and_sgbm_in_the_same_rounds(tiny_weights):
+def test_workers_script_runs_each_configuration_side_by_side_and_sgbm_in_the_same_rounds(
+    tiny_weights,
+):
     script = Path(__file__).resolve().parent.parent / "bench" / "workers.py"
-    cmd = [sys.executable, str(script), "--weights", str(tiny_weights), "--size", "96x64", "--configs", "1x1,2x1",
-           "--rounds", "2", "--seconds", "0.3", "--warmup", "1"]
+    cmd = [
+        sys.executable,
+        str(script),
+        "--weights",
+        str(tiny_weights),
+        "--size",
+        "96x64",
+        "--configs",
+        "1x1,2x1",
+        "--rounds",
+        "2",
+        "--seconds",
+        "0.3",
+        "--warmup",
+        "1",
+    ]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in result.stdout.splitlines()
-            if line.startswith("| EdgeStereo") or line.startswith("| StereoSGBM")]
-    assert [(r[0].split(",")[0], r[1]) for r in rows] == [("EdgeStereo lite", "1x1"), ("EdgeStereo lite", "2x1"), ("StereoSGBM_3WAY", "1x1"), ("StereoSGBM_3WAY", "2x1")]
+    rows = [
+        [cell.strip() for cell in line.strip("|").split("|")]
+        for line in result.stdout.splitlines()
+        if line.startswith("| EdgeStereo") or line.startswith("| StereoSGBM")
+    ]
+    assert [(r[0].split(",")[0], r[1]) for r in rows] == [
+        ("EdgeStereo lite", "1x1"),
+        ("EdgeStereo lite", "2x1"),
+        ("StereoSGBM_3WAY", "1x1"),
+        ("StereoSGBM_3WAY", "2x1"),
+    ]
     for row in rows:
         per_round = [float(rate) for rate in row[2].split(", ")]
         assert len(per_round) == 2 and all(rate > 0 for rate in per_round) and float(row[5]) > 0
     assert float(rows[0][4]) == float(rows[2][4]) == 1.0
-    bad = subprocess.run([sys.executable, str(script), "--configs", "2x0"], capture_output=True, text=True, timeout=300)
+    bad = subprocess.run(
+        [sys.executable, str(script), "--configs", "2x0"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 2 and "2x0" in bad.stderr
 
 
@@ -208,5 +461,6 @@ def test_thread_cpu_seconds_reads_each_threads_own_cpu_time():
     stop.set()
     thread.join()
     assert ids[0] not in before and abs(after[ids[0]] - used[0]) <= 0.05  # clock ticks of 10 ms
-    assert after[threading.get_native_id()] - before[threading.get_native_id()] < 0.2  # this thread mostly slept meanwhile
+    # this thread mostly slept meanwhile
+    assert after[threading.get_native_id()] - before[threading.get_native_id()] < 0.2
     assert thread_cpu_seconds(2**22 + 1) == {}  # above the kernel's largest pid: no such process

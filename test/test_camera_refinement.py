@@ -1,4 +1,6 @@
-"""The camera refinement: residual scales at 1/4 and 1/2 of the camera image (model/camera_refinement.py)."""
+"""The camera refinement: residual scales at 1/4 and 1/2 of the camera image
+(model/camera_refinement.py)."""
+
 import argparse
 
 import numpy as np
@@ -19,19 +21,24 @@ torch.set_num_threads(1)
 
 def scene(height=96, width=160, index=0):
     sample = synthetic_pairs(23, (height, width))[index]
-    to_image = lambda t: (t.permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+
+    def to_image(t):
+        return (t.permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+
     return to_image(sample["left"]), to_image(sample["right"]), sample["disparity"][0].numpy()
 
 
 def test_an_untrained_refinement_passes_the_network_estimate_through():
     base = with_random_outputs(tiny_model())
     refined = tiny_model(**REFINED)
-    refined.load_state_dict(base.state_dict(), strict=False)  # the refinement keeps its zero output convs
+    # the refinement keeps its zero output convs
+    refined.load_state_dict(base.state_dict(), strict=False)
     left, right, _ = scene()
     plain = StereoPredictor(base, inference_scale=0.5).predict(left, right)[0]
     passed = StereoPredictor(refined, inference_scale=0.5).predict(left, right)[0]
     assert np.abs(plain).max() > 1.0
-    inside = np.s_[4:-4, 4:-4]  # bilinear upsampling in two steps instead of one differs at the borders
+    # bilinear upsampling in two steps instead of one differs at the borders
+    inside = np.s_[4:-4, 4:-4]
     assert np.abs(passed - plain)[inside].max() < 0.1 * np.abs(plain).max()
     assert np.median(np.abs(passed - plain)) < 0.02 * np.abs(plain).max()
 
@@ -46,7 +53,8 @@ def test_the_refinement_reads_the_camera_images_and_returns_their_size():
         out = model(small_l, small_r, cam_l, cam_r)
         flipped = model(small_l, small_r, cam_l.flip(-1), cam_r.flip(-1))
     assert out.disparity.shape[-2:] == (96, 160) and out.edge.shape[-2:] == (48, 80)
-    assert (out.disparity - flipped.disparity).abs().max() > 1e-3  # same network input, other camera pixels
+    # same network input, other camera pixels
+    assert (out.disparity - flipped.disparity).abs().max() > 1e-3
     with pytest.raises(ValueError, match="camera images"):
         model(small_l, small_r, cam_l, cam_r[..., :-1])
 
@@ -56,7 +64,8 @@ def test_training_mode_returns_the_two_refinement_estimates():
     left, right = torch.rand(2, 1, 3, 96, 160)
     out = model(left[..., ::2, ::2], right[..., ::2, ::2], left, right)
     assert [tuple(d.shape[-2:]) for d in out.refinements] == [(24, 40), (48, 80)]
-    assert out.disparities[-1].shape[-2:] == (16, 32)  # the network's own 1/4 estimate, on its 64 x 128 padded grid
+    # the network's own 1/4 estimate, on its 64 x 128 padded grid
+    assert out.disparities[-1].shape[-2:] == (16, 32)
 
 
 def test_traced_backend_matches_eager_with_a_refinement():
@@ -77,10 +86,14 @@ def test_refinement_flops_are_counted_at_the_camera_size():
 
 
 def train_steps(model, params, phase, crop, lr, steps=25, **weights):
-    """``steps`` Adam steps of ``phase_loss`` on one batch of two synthetic scenes; the losses and the last prediction."""
+    """``steps`` Adam steps of ``phase_loss`` on one batch of two synthetic scenes; the losses
+    and the last prediction."""
     optimizer = torch.optim.Adam(params, lr=lr)
     data = synthetic_pairs(5, crop)
-    batch = {k: torch.stack([data[i][k] for i in range(2)]) for k in ("left", "right", "disparity", "edge")}
+    batch = {
+        k: torch.stack([data[i][k] for i in range(2)])
+        for k in ("left", "right", "disparity", "edge")
+    }
     losses = []
     for _ in range(steps):
         loss, pred = phase_loss(model, model, batch, phase, smoothness_weight=0.0, **weights)
@@ -96,7 +109,9 @@ def test_phase_4_trains_the_refinement_alone_and_lowers_its_loss():
     torch.manual_seed(0)
     model = with_random_outputs(tiny_model(**REFINED)).train()
     params = set_trainable(model, 4, freeze_backbone=False)
-    assert all(p.requires_grad == n.startswith("camera_refinement.") for n, p in model.named_parameters())
+    assert all(
+        p.requires_grad == n.startswith("camera_refinement.") for n, p in model.named_parameters()
+    )
     frozen = {n: p.detach().clone() for n, p in model.named_parameters() if not p.requires_grad}
     losses = train_steps(model, params, 4, (64, 128), lr=3e-3)
     assert sum(losses[-3:]) / 3 < 0.9 * sum(losses[:3]) / 3
@@ -119,19 +134,29 @@ def test_phase_5_supervises_the_network_and_the_refinement_at_the_camera_size():
     model = with_random_outputs(tiny_model(**REFINED)).train()
     data = synthetic_pairs(6, (128, 256))
     batch = {k: data[0][k][None] for k in ("left", "right", "disparity", "edge")}
-    out = train_module.forward_at_scale(model, batch["left"], batch["right"], model.config.inference_scale)
-    expected = train_module.network_loss(out, batch, 0.0, 0.5) + train_module.refinement_loss(out.refinements, batch["disparity"])
+    out = train_module.forward_at_scale(
+        model, batch["left"], batch["right"], model.config.inference_scale
+    )
+    expected = train_module.network_loss(out, batch, 0.0, 0.5) + train_module.refinement_loss(
+        out.refinements, batch["disparity"]
+    )
     loss, _ = phase_loss(model, model, batch, 5, smoothness_weight=0.0, edge_weight=0.5)
     torch.testing.assert_close(loss, expected)
-    assert out.disparities[-1].shape[-2:] == (16, 32) and out.edge_logits[0].shape[-2:] == (64, 128)  # the network at half the crop, to its 1/4
+    # the network at half the crop, to its 1/4
+    assert out.disparities[-1].shape[-2:] == (16, 32) and out.edge_logits[0].shape[-2:] == (64, 128)
 
 
 def test_phase_5_refuses_a_crop_the_shrunk_network_input_would_pad(tmp_path):
     init = save_weights(tiny_model(**REFINED), tmp_path / "init.safetensors")
     parser = argparse.ArgumentParser()
     train_module.add_arguments(parser)
-    args = parser.parse_args(["--phase", "5", "--init", str(init), "--out", str(tmp_path / "run"), "--crop", "64", "128"])
-    with pytest.raises(ValueError, match="--phase 5 --crop 64 128: the crop shrunk by the network's inference_scale"):
+    args = parser.parse_args(
+        ["--phase", "5", "--init", str(init), "--out", str(tmp_path / "run"), "--crop", "64", "128"]
+    )
+    with pytest.raises(
+        ValueError,
+        match="--phase 5 --crop 64 128: the crop shrunk by the network's inference_scale",
+    ):
         train_module.train_phase(args)
 
 
@@ -139,12 +164,18 @@ def test_phases_1_to_3_leave_the_refinement_frozen():
     model = tiny_model(**REFINED)
     for phase in (1, 2, 3):
         set_trainable(model, phase, freeze_backbone=False)
-        assert not any(p.requires_grad for n, p in model.named_parameters() if n.startswith("camera_refinement."))
+        assert not any(
+            p.requires_grad
+            for n, p in model.named_parameters()
+            if n.startswith("camera_refinement.")
+        )
 
 
 @pytest.mark.parametrize("phase", [4, 5])
 def test_phases_4_and_5_need_a_network_with_a_refinement(phase):
-    with pytest.raises(ValueError, match=f"--phase {phase} trains the camera refinement.*--warm-start"):
+    with pytest.raises(
+        ValueError, match=f"--phase {phase} trains the camera refinement.*--warm-start"
+    ):
         set_trainable(tiny_model(), phase, freeze_backbone=False)
 
 
@@ -152,8 +183,27 @@ def test_phase_4_from_the_command_line_writes_weights_and_a_held_out_score(tmp_p
     init = save_weights(tiny_model(**REFINED), tmp_path / "init.safetensors")
     parser = argparse.ArgumentParser()
     train_module.add_arguments(parser)
-    args = parser.parse_args(["--phase", "4", "--init", str(init), "--out", str(tmp_path / "run"), "--iterations", "4", "--batch-size", "2",
-                              "--crop", "64", "128", "--workers", "0", "--eval-every", "2"])
+    args = parser.parse_args(
+        [
+            "--phase",
+            "4",
+            "--init",
+            str(init),
+            "--out",
+            str(tmp_path / "run"),
+            "--iterations",
+            "4",
+            "--batch-size",
+            "2",
+            "--crop",
+            "64",
+            "128",
+            "--workers",
+            "0",
+            "--eval-every",
+            "2",
+        ]
+    )
     weights = train_module.train_phase(args)
     model, meta = load_weights(weights)
     assert meta["phase"] == "4" and model.config.camera_refinement == REFINED["camera_refinement"]
@@ -161,28 +211,43 @@ def test_phase_4_from_the_command_line_writes_weights_and_a_held_out_score(tmp_p
     assert len(rows) == 5 and rows[2].split(",")[-1] != "" and rows[1].split(",")[-1] == ""
 
 
-@pytest.mark.parametrize("bad, match", [(dict(camera_refinement=(4, 4)), "4 positive widths"), (dict(camera_refinement_radii=(4,)), "2 radii")])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(camera_refinement=(4, 4)), "4 positive widths"),
+        (dict(camera_refinement_radii=(4,)), "2 radii"),
+    ],
+)
 def test_bad_refinement_configs_are_refused(bad, match):
     with pytest.raises(ValueError, match=match):
         preset_config("lite", **bad)
 
 
 def test_where_the_network_reaches_half_the_camera_the_refinement_is_skipped():
-    """A network to 1/2 (stage Q's) at full scale: its estimate already lies on 1/2 of the camera."""
+    """A network to 1/2 (stage Q's) at full scale: its estimate already lies
+    on 1/2 of the camera."""
     base = with_random_outputs(tiny_model(**HALF))
     refined = with_random_outputs(tiny_model(**HALF, **REFINED))
     refined.load_state_dict(base.state_dict(), strict=False)
     left, right, _ = scene()
     predictor = StereoPredictor(refined, inference_scale=1.0)
-    np.testing.assert_array_equal(predictor.predict(left, right)[0], StereoPredictor(base, inference_scale=1.0).predict(left, right)[0])
+    np.testing.assert_array_equal(
+        predictor.predict(left, right)[0],
+        StereoPredictor(base, inference_scale=1.0).predict(left, right)[0],
+    )
     assert predictor.camera_refinement_state == "skipped (inference_scale 1.0)"
     assert count_gflops(refined, 96, 160) == count_gflops(base, 96, 160)
-    with pytest.raises(ValueError, match="no work at this network's inference_scale 1.0: its 1/2 estimate already lies on 1/2 of the camera"):
+    with pytest.raises(
+        ValueError,
+        match="no work at this network's inference_scale 1.0: its 1/2 estimate already lies on "
+        "1/2 of the camera",
+    ):
         set_trainable(tiny_model(inference_scale=1.0, **HALF, **REFINED), 4, freeze_backbone=False)
 
 
 def test_a_network_to_one_quarter_is_refined_at_every_scale():
-    """lite's network stops at 1/4 of its input, so at full scale too the refinement takes it to 1/2 of the camera."""
+    """lite's network stops at 1/4 of its input, so at full scale too the refinement takes it
+    to 1/2 of the camera."""
     refined = with_random_outputs(tiny_model(**REFINED))
     left, right, _ = scene()
     predictor = StereoPredictor(refined, inference_scale=1.0)
@@ -208,8 +273,15 @@ def test_the_node_can_switch_the_refinement_off_and_on(make_rig, tmp_path):
     rig.node.set_parameters([Parameter("camera_refinement", value=True)])
     rig.send_pair(2_000_000_000, left, right)
     assert rig.wait_for(lambda: len(rig.messages("disparity_image")) >= 2)
-    maps = [np.frombuffer(m.data, np.float32).reshape(m.height, m.width) for m in rig.messages("disparity_image")[:2]]
+    maps = [
+        np.frombuffer(m.data, np.float32).reshape(m.height, m.width)
+        for m in rig.messages("disparity_image")[:2]
+    ]
     rig.close()
-    np.testing.assert_allclose(maps[0], StereoPredictor(base, inference_scale=0.5).predict(left, right)[0], atol=1e-4)
-    np.testing.assert_allclose(maps[1], StereoPredictor(refined, inference_scale=0.5).predict(left, right)[0], atol=1e-4)
+    np.testing.assert_allclose(
+        maps[0], StereoPredictor(base, inference_scale=0.5).predict(left, right)[0], atol=1e-4
+    )
+    np.testing.assert_allclose(
+        maps[1], StereoPredictor(refined, inference_scale=0.5).predict(left, right)[0], atol=1e-4
+    )
     assert np.abs(maps[1] - maps[0]).max() > 1e-2

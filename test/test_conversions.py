@@ -1,4 +1,5 @@
 """Image <-> numpy for every supported encoding and layout; DisparityImage fields."""
+
 import cv2
 import numpy as np
 import pytest
@@ -7,7 +8,14 @@ from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, camera_info, image_msg
 from std_msgs.msg import Header
 
 from edgestereo_ros.conversions import (
-    DELTA_D, ImageError, StereoGeometry, disparity_message, float_image, image_to_array, stereo_geometry, validate_pair,
+    DELTA_D,
+    ImageError,
+    StereoGeometry,
+    disparity_message,
+    float_image,
+    image_to_array,
+    stereo_geometry,
+    validate_pair,
 )
 
 TOPIC = "/stereo/left/image_rect"
@@ -41,7 +49,8 @@ def test_every_encoding_decodes(encoding, pad):
 
 
 def _mosaic(rgb: np.ndarray, pattern: str) -> np.ndarray:
-    """One colour sample per pixel, laid out as the ROS name reads: rggb = R G on even rows, G B on odd ones."""
+    """One colour sample per pixel, laid out as the ROS name reads: rggb = R G on even
+    rows, G B on odd ones."""
     mosaic = np.empty(rgb.shape[:2], rgb.dtype)
     for (dy, dx), colour in zip(((0, 0), (0, 1), (1, 0), (1, 1)), pattern):
         mosaic[dy::2, dx::2] = rgb[dy::2, dx::2, "rgb".index(colour)]
@@ -53,11 +62,15 @@ def _mosaic(rgb: np.ndarray, pattern: str) -> np.ndarray:
 def test_bayer_mosaics_demosaic_to_the_scene_colours(pattern, bits):
     scene = cv2.GaussianBlur(stereo_motorcycle()[0][:96, :128], (0, 0), 2.0)
     scene = scene.astype(np.uint16) * 257 if bits == 16 else scene
-    decoded = image_to_array(image_msg(_mosaic(scene, pattern), f"bayer_{pattern}{bits}", 0, pad=6), 10**6, TOPIC)
+    decoded = image_to_array(
+        image_msg(_mosaic(scene, pattern), f"bayer_{pattern}{bits}", 0, pad=6), 10**6, TOPIC
+    )
     assert decoded.shape == scene.shape and decoded.dtype == scene.dtype
     inner = (slice(4, -4), slice(4, -4))
     error = np.abs(decoded.astype(float) - scene)[inner].mean() / (257 if bits == 16 else 1)
-    swapped = np.abs(decoded[..., ::-1].astype(float) - scene)[inner].mean() / (257 if bits == 16 else 1)
+    swapped = np.abs(decoded[..., ::-1].astype(float) - scene)[inner].mean() / (
+        257 if bits == 16 else 1
+    )
     assert error < 1.0 and swapped > 10 * error  # the right colours, not red and blue exchanged
 
 
@@ -82,13 +95,20 @@ def _bad(**fields):
     return msg
 
 
-@pytest.mark.parametrize("msg, kind, words", [
-    (_bad(encoding="yuv422"), "encoding", ["yuv422", "rgb8"]),
-    (_bad(height=0, width=0, step=0, data=b""), "empty", ["empty"]),
-    (_bad(step=20, data=bytes(20 * 5)), "step", ["step 20", "21"]),
-    (_bad(data=bytes(10)), "data length", ["10 bytes", "105"]),
-    (image_msg(np.zeros((100, 200), np.uint8), "mono8", 0), "too large", ["20000", "max_image_pixels = 10000"]),
-])
+@pytest.mark.parametrize(
+    "msg, kind, words",
+    [
+        (_bad(encoding="yuv422"), "encoding", ["yuv422", "rgb8"]),
+        (_bad(height=0, width=0, step=0, data=b""), "empty", ["empty"]),
+        (_bad(step=20, data=bytes(20 * 5)), "step", ["step 20", "21"]),
+        (_bad(data=bytes(10)), "data length", ["10 bytes", "105"]),
+        (
+            image_msg(np.zeros((100, 200), np.uint8), "mono8", 0),
+            "too large",
+            ["20000", "max_image_pixels = 10000"],
+        ),
+    ],
+)
 def test_bad_images_raise_with_the_topic_and_the_reason(msg, kind, words):
     with pytest.raises(ImageError) as info:
         image_to_array(msg, 10_000, TOPIC)
@@ -108,7 +128,13 @@ def test_float_image_round_trip():
     values = RNG.random((4, 6), dtype=np.float32)
     header = Header(frame_id="cam")
     msg = float_image(values, header)
-    assert (msg.encoding, msg.height, msg.width, msg.step, msg.header.frame_id) == ("32FC1", 4, 6, 24, "cam")
+    assert (msg.encoding, msg.height, msg.width, msg.step, msg.header.frame_id) == (
+        "32FC1",
+        4,
+        6,
+        24,
+        "cam",
+    )
     dtype = np.dtype(np.float32).newbyteorder(">" if msg.is_bigendian else "<")
     np.testing.assert_array_equal(np.frombuffer(msg.data, dtype).reshape(4, 6), values)
 
@@ -147,11 +173,24 @@ def test_binning_and_roi_scale_the_projection_as_image_geometry_does():
         info.binning_x, info.binning_y = 2, 4
         info.roi = RegionOfInterest(x_offset=100, y_offset=40, width=400, height=320)
     binned = projection(right)
-    assert binned == pytest.approx((F_PX / 2, F_PX / 4, (CX_RIGHT - 100) / 2, (240.0 - 40) / 4, -F_PX * BASELINE_M / 2, 200, 80))
-    geometry = stereo_geometry(left, right)  # f in binned pixels; the baseline, a length, is unchanged
+    assert binned == pytest.approx(
+        (
+            F_PX / 2,
+            F_PX / 4,
+            (CX_RIGHT - 100) / 2,
+            (240.0 - 40) / 4,
+            -F_PX * BASELINE_M / 2,
+            200,
+            80,
+        )
+    )
+    # f in binned pixels; the baseline, a length, is unchanged
+    geometry = stereo_geometry(left, right)
     assert geometry == pytest.approx(StereoGeometry(F_PX / 2, BASELINE_M, (CX_LEFT - CX_RIGHT) / 2))
     camera = stereo_camera(left, right)
-    assert (camera.fx, camera.fy, camera.cx, camera.cy, camera.baseline) == pytest.approx((F_PX / 2, F_PX / 4, (CX_LEFT - 100) / 2, 50.0, BASELINE_M))
+    assert (camera.fx, camera.fy, camera.cx, camera.cy, camera.baseline) == pytest.approx(
+        (F_PX / 2, F_PX / 4, (CX_LEFT - 100) / 2, 50.0, BASELINE_M)
+    )
     left.binning_x = left.binning_y = 0  # 0 means no binning
     left.roi = RegionOfInterest()
     assert projection(left)[:4] == (F_PX, F_PX, CX_LEFT, 240.0)

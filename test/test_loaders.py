@@ -1,4 +1,5 @@
 """Real-dataset loaders: small files written in each published format, read back."""
+
 from pathlib import Path
 
 import cv2
@@ -8,8 +9,18 @@ import torch
 from scipy.io import savemat
 
 from edgestereo_ros.data.loaders import (
-    BSDS500, DatasetError, Kitti2012, Kitti2015, Middlebury2014, SceneFlow, TorchDataset,
-    open_dataset, read_disparity, read_kitti_disparity, read_middlebury_calib, write_kitti_disparity,
+    BSDS500,
+    DatasetError,
+    Kitti2012,
+    Kitti2015,
+    Middlebury2014,
+    SceneFlow,
+    TorchDataset,
+    open_dataset,
+    read_disparity,
+    read_kitti_disparity,
+    read_middlebury_calib,
+    write_kitti_disparity,
 )
 from edgestereo_ros.data.pfm import read_pfm, write_pfm
 
@@ -83,8 +94,12 @@ def test_read_disparity_marks_inf_invalid(tmp_path):
 
 def test_scene_flow_layouts(tmp_path):
     expected = {}
-    for rel in ("FlyingThings3D/{}/TRAIN/A/0000", "FlyingThings3D/{}/TEST/B/0001", "Monkaa/{}/a_rain_of_stones_x2",
-                "Driving/{}/35mm_focallength/scene_forwards/fast"):
+    for rel in (
+        "FlyingThings3D/{}/TRAIN/A/0000",
+        "FlyingThings3D/{}/TEST/B/0001",
+        "Monkaa/{}/a_rain_of_stones_x2",
+        "Driving/{}/35mm_focallength/scene_forwards/fast",
+    ):
         left = _image(tmp_path / rel.format("frames_cleanpass") / "left" / "0006.png")
         _image(tmp_path / rel.format("frames_cleanpass") / "right" / "0006.png")
         _image(tmp_path / rel.format("frames_finalpass") / "left" / "0006.png")
@@ -104,7 +119,9 @@ def test_scene_flow_layouts(tmp_path):
 
 
 def test_scene_flow_errors(tmp_path):
-    with pytest.raises(DatasetError, match=r"no stereo pairs found under .*expected frames_cleanpass/"):
+    with pytest.raises(
+        DatasetError, match=r"no stereo pairs found under .*expected frames_cleanpass/"
+    ):
         SceneFlow(tmp_path)
     _image(tmp_path / "frames_cleanpass" / "s" / "left" / "0000.png")
     (tmp_path / "disparity").mkdir()
@@ -112,10 +129,13 @@ def test_scene_flow_errors(tmp_path):
         SceneFlow(tmp_path)
 
 
-@pytest.mark.parametrize("cls, folders", [
-    (Kitti2012, ("colored_0", "colored_1", "disp_occ", "disp_noc")),
-    (Kitti2015, ("image_2", "image_3", "disp_occ_0", "disp_noc_0")),
-])
+@pytest.mark.parametrize(
+    "cls, folders",
+    [
+        (Kitti2012, ("colored_0", "colored_1", "disp_occ", "disp_noc")),
+        (Kitti2015, ("image_2", "image_3", "disp_occ_0", "disp_noc_0")),
+    ],
+)
 def test_kitti_layouts(tmp_path, cls, folders):
     left_dir, right_dir, occ_dir, noc_dir = (tmp_path / "training" / f for f in folders)
     left = _image(left_dir / "000000_10.png")
@@ -133,7 +153,9 @@ def test_kitti_layouts(tmp_path, cls, folders):
     np.testing.assert_array_equal(cls(tmp_path / "training", occlusion="noc")[0]["disparity"], noc)
     assert cls(tmp_path, split="testing")[0]["disparity"] is None
     assert open_dataset(f"{cls.__name__.lower()}:{tmp_path}")[0]["name"] == "000000_10"
-    with pytest.raises(DatasetError, match=f"{cls.__name__}: no stereo pairs found under .*{folders[0]}"):
+    with pytest.raises(
+        DatasetError, match=f"{cls.__name__}: no stereo pairs found under .*{folders[0]}"
+    ):
         cls(tmp_path / "testing" / folders[0])
 
 
@@ -182,26 +204,42 @@ def test_middlebury_2014(tmp_path):
     assert len(Middlebury2014(scene, right_image="im1E.png")) == 1
 
     calib = data.calibration(0)
-    assert calib.cam0[0, 0] == pytest.approx(3997.684) and calib.cam1[0, 2] == pytest.approx(1307.839)
-    assert (calib.doffs, calib.baseline, calib.width, calib.height, calib.ndisp) == (131.111, 193.001, 2964, 1988, 280)
+    assert calib.cam0[0, 0] == pytest.approx(3997.684) and calib.cam1[0, 2] == pytest.approx(
+        1307.839
+    )
+    assert (calib.doffs, calib.baseline, calib.width, calib.height, calib.ndisp) == (
+        131.111,
+        193.001,
+        2964,
+        1988,
+        280,
+    )
     assert (calib.vmin, calib.vmax) == (31.0, 257.0)
     depth = calib.depth(np.array([[100.0, 0.0]]))
-    assert depth[0, 0] == pytest.approx(193.001 * 3997.684 / 231.111, rel=1e-5) and np.isnan(depth[0, 1])
+    assert depth[0, 0] == pytest.approx(193.001 * 3997.684 / 231.111, rel=1e-5) and np.isnan(
+        depth[0, 1]
+    )
 
 
 def test_middlebury_errors(tmp_path):
     (tmp_path / "calib.txt").write_text("cam0=[1 0 0; 0 1 0; 0 0 1]\n")
     with pytest.raises(DatasetError, match="calib.txt: missing .*'cam1'"):
         read_middlebury_calib(tmp_path / "calib.txt")
-    with pytest.raises(DatasetError, match="Middlebury2014: no stereo pairs found .*<scene>/im0.png"):
+    with pytest.raises(
+        DatasetError, match="Middlebury2014: no stereo pairs found .*<scene>/im0.png"
+    ):
         Middlebury2014(tmp_path)
 
 
 def _bsds_mat(path: Path, boundaries: list[np.ndarray]) -> None:
-    """The BSDS500 layout: a 1 x N cell array 'groundTruth' of structs (Segmentation, Boundaries)."""
+    """The BSDS500 layout: a 1 x N cell array 'groundTruth' of structs
+    (Segmentation, Boundaries)."""
     cells = np.empty((1, len(boundaries)), dtype=object)
     for k, b in enumerate(boundaries):
-        cells[0, k] = {"Segmentation": np.ones(b.shape, np.uint16), "Boundaries": b.astype(np.uint8)}
+        cells[0, k] = {
+            "Segmentation": np.ones(b.shape, np.uint16),
+            "Boundaries": b.astype(np.uint8),
+        }
     path.parent.mkdir(parents=True, exist_ok=True)
     savemat(str(path), {"groundTruth": cells})
 
@@ -209,8 +247,11 @@ def _bsds_mat(path: Path, boundaries: list[np.ndarray]) -> None:
 def test_bsds500(tmp_path):
     data_dir = tmp_path / "BSR" / "BSDS500" / "data"
     image = _image(data_dir / "images" / "val" / "3096.jpg")
-    a = np.zeros((H, W)); a[2, :] = 1
-    b = np.zeros((H, W)); b[2, :4] = 1; b[4, 1] = 1
+    a = np.zeros((H, W))
+    a[2, :] = 1
+    b = np.zeros((H, W))
+    b[2, :4] = 1
+    b[4, 1] = 1
     _bsds_mat(data_dir / "groundTruth" / "val" / "3096.mat", [a, b])
 
     sample = BSDS500(tmp_path, split="val")[0]
@@ -236,14 +277,23 @@ def test_torch_dataset_random_crop(tmp_path):
     loader = torch.utils.data.DataLoader(TorchDataset(source, crop_size=(4, 5)), batch_size=3)
     batch = next(iter(loader))
     assert batch["left"].shape == (3, 3, 4, 5) and batch["left"].dtype == torch.float32
-    assert batch["disparity"].shape == (3, 1, 4, 5) and batch["name"] == ["000000_10", "000001_10", "000002_10"]
+    assert batch["disparity"].shape == (3, 1, 4, 5) and batch["name"] == [
+        "000000_10",
+        "000001_10",
+        "000002_10",
+    ]
     assert 0.0 <= batch["left"].min() and batch["left"].max() <= 1.0
     full = TorchDataset(source)[0]
     assert torch.equal(full["disparity"][0], torch.from_numpy(source[0]["disparity"]))
     crop = TorchDataset(source, crop_size=(4, 5))[0]
-    windows = [(y, x) for y in range(H - 3) for x in range(W - 4) if torch.equal(full["left"][:, y:y + 4, x:x + 5], crop["left"])]
+    windows = [
+        (y, x)
+        for y in range(H - 3)
+        for x in range(W - 4)
+        if torch.equal(full["left"][:, y : y + 4, x : x + 5], crop["left"])
+    ]
     assert len(windows) == 1  # the crop is one window, the same in every field
-    (y, x), = windows
-    assert torch.equal(full["disparity"][:, y:y + 4, x:x + 5], crop["disparity"])
+    ((y, x),) = windows
+    assert torch.equal(full["disparity"][:, y : y + 4, x : x + 5], crop["disparity"])
     with pytest.raises(DatasetError, match="crop 7 x 5 is larger than the sample, 6 x 8"):
         TorchDataset(source, crop_size=(7, 5))[0]

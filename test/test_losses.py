@@ -1,15 +1,22 @@
 """The training objectives on hand-computed cases (paper Eq. 2, Eq. 3, RCF loss, Sec. 3.5)."""
+
 import math
 
 import pytest
 import torch
 
-from edgestereo_ros.model.losses import class_balanced_bce, deep_supervision, edge_aware_smoothness, masked_l1
+from edgestereo_ros.model.losses import (
+    class_balanced_bce,
+    deep_supervision,
+    edge_aware_smoothness,
+    masked_l1,
+)
 
 
 def test_masked_l1_ignores_invalid_ground_truth():
     pred = torch.tensor([[[[1.0, 2.0, 3.0, 9.0]]]])
-    gt = torch.tensor([[[[1.0, 0.0, 5.0, float("inf")]]]])  # 0 (KITTI) and inf (Middlebury) are unknown
+    # 0 (KITTI) and inf (Middlebury) are unknown
+    gt = torch.tensor([[[[1.0, 0.0, 5.0, float("inf")]]]])
     assert masked_l1(pred, gt).item() == pytest.approx(1.0)  # (|1-1| + |3-5|) / 2
 
 
@@ -48,7 +55,9 @@ def test_deep_supervision_sums_scales_at_full_size():
     coarse = torch.ones(1, 1, 32, 64)  # 1/2 of the padded grid: u() -> 2 px at full size, no error
     fine = torch.full((1, 1, 64, 128), 3.0)  # full size, 1 px off
     assert deep_supervision([coarse, fine], gt).item() == pytest.approx(1.0)
-    smooth = deep_supervision([coarse, fine], gt, edge=torch.zeros(1, 1, 50, 100), smoothness_weight=0.1)
+    smooth = deep_supervision(
+        [coarse, fine], gt, edge=torch.zeros(1, 1, 50, 100), smoothness_weight=0.1
+    )
     assert smooth.item() == pytest.approx(1.0)  # constant maps are smooth
     half_finest = torch.full((1, 1, 32, 64), 1.5)  # a pyramid that stops at 1/2: 3 px at full size
     assert deep_supervision([coarse, half_finest], gt).item() == pytest.approx(1.0)

@@ -1,8 +1,14 @@
 """Disparity metrics on hand-made cases with known answers."""
+
 import numpy as np
 import pytest
 
-from edgestereo_ros.evaluation.metrics import ErrorCounts, disparity_metrics, error_counts, valid_mask
+from edgestereo_ros.evaluation.metrics import (
+    ErrorCounts,
+    disparity_metrics,
+    error_counts,
+    valid_mask,
+)
 
 
 def test_hand_made_errors():
@@ -26,7 +32,8 @@ def test_thresholds_are_strict():
 
 def test_d1_needs_both_conditions():
     gt = np.array([[40.0, 100.0, 100.0]])
-    pred = gt + np.array([[2.5, 4.0, 6.0]])  # 2.5 px > 5 % of 40 but <= 3 px; 4 px <= 5 % of 100; 6 px both
+    # 2.5 px > 5 % of 40 but <= 3 px; 4 px <= 5 % of 100; 6 px both
+    pred = gt + np.array([[2.5, 4.0, 6.0]])
     assert disparity_metrics(pred, gt).d1 == pytest.approx(100 / 3)
 
 
@@ -34,7 +41,11 @@ def test_pooling_weights_pixels_not_pairs():
     a = error_counts(np.array([[1.0]]), np.array([[5.0]]))  # 1 pixel, error 4
     b = error_counts(np.full((1, 3), 5.0), np.full((1, 3), 5.0))  # 3 pixels, error 0
     pooled = (ErrorCounts() + a + b).summary()
-    assert pooled.valid_pixels == 4 and pooled.epe == pytest.approx(1.0) and pooled.bad3 == pytest.approx(25.0)
+    assert (
+        pooled.valid_pixels == 4
+        and pooled.epe == pytest.approx(1.0)
+        and pooled.bad3 == pytest.approx(25.0)
+    )
 
 
 def test_no_valid_pixels_gives_nan():
@@ -43,7 +54,9 @@ def test_no_valid_pixels_gives_nan():
 
 
 def test_valid_mask():
-    np.testing.assert_array_equal(valid_mask(np.array([0.0, -1.0, np.inf, np.nan, 0.5])), [False, False, False, False, True])
+    np.testing.assert_array_equal(
+        valid_mask(np.array([0.0, -1.0, np.inf, np.nan, 0.5])), [False, False, False, False, True]
+    )
 
 
 def test_errors():

@@ -1,4 +1,5 @@
 """The composed network, presets, weights files and the predictor."""
+
 import json
 import subprocess
 import sys
@@ -8,7 +9,16 @@ import pytest
 import torch
 from safetensors.torch import load_file, save_file
 
-from edgestereo_ros.model import PRESETS, StereoPredictor, WeightsError, build_model, count_gflops, count_parameters, load_weights, save_weights
+from edgestereo_ros.model import (
+    PRESETS,
+    StereoPredictor,
+    WeightsError,
+    build_model,
+    count_gflops,
+    count_parameters,
+    load_weights,
+    save_weights,
+)
 from edgestereo_ros.model import predictor as predictor_module
 from edgestereo_ros.model.correlation import local_correlation
 from edgestereo_ros.model.edgestereo import IMAGE_MEAN, IMAGE_STD
@@ -37,7 +47,8 @@ def test_training_mode_returns_the_refined_scales_coarsest_first(finest):
     assert model.config.finest_scale == finest
     out = model(torch.rand(2, 3, 100, 150), torch.rand(2, 3, 100, 150))
     sizes = [tuple(d.shape[-2:]) for d in out.disparities]
-    assert sizes == [(128 // 2 ** s, 192 // 2 ** s) for s in range(6, finest.bit_length() - 2, -1)]  # padded to 128 x 192
+    # padded to 128 x 192
+    assert sizes == [(128 // 2**s, 192 // 2**s) for s in range(6, finest.bit_length() - 2, -1)]
     assert out.disparity.shape[-2:] == (100, 150)
     assert len(out.edge_logits) == 6 and out.cost_prior.shape[-2:] == (32, 48)
 
@@ -53,9 +64,17 @@ def test_a_pyramid_that_stops_short_of_full_size_outputs_its_estimate_upsampled(
         out = model(left, right)
     finest_map = out.disparities[-1]
     assert finest_map.shape[-2:] == (64 // finest, 128 // finest) and finest_map.std() > 0.1
-    expected = torch.nn.functional.interpolate(finest_map, size=(64, 128), mode="bilinear", align_corners=False) * finest
+    expected = (
+        torch.nn.functional.interpolate(
+            finest_map, size=(64, 128), mode="bilinear", align_corners=False
+        )
+        * finest
+    )
     torch.testing.assert_close(out.disparity, expected.clamp(min=0.0))
-    assert len(model.residual_pyramid.blocks) == 8 - finest.bit_length() and len(tiny_model(**FULL_SIZE).residual_pyramid.blocks) == 7
+    assert (
+        len(model.residual_pyramid.blocks) == 8 - finest.bit_length()
+        and len(tiny_model(**FULL_SIZE).residual_pyramid.blocks) == 7
+    )
 
 
 def test_finest_scale_and_decoder_widths_must_agree():
@@ -87,31 +106,34 @@ def test_lite_costs_at_most_6_gflop_at_its_default_inference_size():
     model = build_model("lite")
     predictor = StereoPredictor(model)
     h, w = predictor.inference_size(480, 640)
-    gflop = count_gflops(model, 480, 640, (h, w))  # the network at h x w, its camera refinement at 640 x 480
+    # the network at h x w, its camera refinement at 640 x 480
+    gflop = count_gflops(model, 480, 640, (h, w))
     assert gflop <= 6.0, f"lite at {h}x{w}: {gflop:.2f} GFLOP"
     assert count_gflops(build_model("paper"), 480, 640) > 20 * gflop  # same topology, VGG-16 widths
 
 
 def test_presets_share_topology_up_to_the_one_quarter_block():
     lite, paper = build_model("lite"), build_model("paper")
-    finer_blocks = ("residual_pyramid.blocks.5", "residual_pyramid.blocks.6")  # 1/2 and full size: lite stops at 1/4
-    assert [n for n, _ in lite.named_modules() if n != "prior_logits" and not n.startswith("camera_refinement")] == [
-        n for n, _ in paper.named_modules() if not n.startswith(finer_blocks)
-    ]
+    # 1/2 and full size: lite stops at 1/4
+    finer_blocks = ("residual_pyramid.blocks.5", "residual_pyramid.blocks.6")
+    assert [
+        n
+        for n, _ in lite.named_modules()
+        if n != "prior_logits" and not n.startswith("camera_refinement")
+    ] == [n for n, _ in paper.named_modules() if not n.startswith(finer_blocks)]
     assert set(PRESETS) == {"lite", "paper"}
 
 
 def test_model_imports_without_rclpy():
     code = (
-        "import sys\n"
-        "for name in ('rclpy', 'sensor_msgs', 'stereo_msgs', 'diagnostic_msgs'):\n"
-        "    sys.modules[name] = None  # importing any of them now fails\n"
-        "import edgestereo_ros.model as m\n"
-        "m.build_model('lite')\n"
-        "assert not any(k.startswith(('rclpy', 'sensor_msgs')) and sys.modules[k] for k in sys.modules)\n"
-        "print('ok')\n"
+        "import sys\nfor name in ('rclpy', 'sensor_msgs', 'stereo_msgs', 'diagnostic_msgs'):\n    "
+        "sys.modules[name] = None  # importing any of them now fails\nimport edgestereo_ros.model "
+        "as m\nm.build_model('lite')\nassert not any(k.startswith(('rclpy', 'sensor_msgs')) and "
+        "sys.modules[k] for k in sys.modules)\nprint('ok')\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "ok"
 
@@ -188,7 +210,9 @@ def test_predictor_numpy_in_numpy_out(tmp_path):
 
 def test_lite_uses_leaky_relu_and_paper_plain_relu():
     def activations(model):
-        return {type(m) for m in model.modules() if isinstance(m, (torch.nn.ReLU, torch.nn.LeakyReLU))}
+        return {
+            type(m) for m in model.modules() if isinstance(m, (torch.nn.ReLU, torch.nn.LeakyReLU))
+        }
 
     lite = build_model("lite")
     assert activations(lite) == {torch.nn.LeakyReLU}
@@ -213,9 +237,11 @@ def test_lite_reads_a_local_cost_at_one_eighth_and_one_quarter_and_paper_does_no
     with_cost = block_inputs(tiny_model())
     assert [a - b for a, b in zip(with_cost, without)] == [0, 0, 0, 9, 9]  # 2r + 1 shifts, r = 4
     without = block_inputs(tiny_model(local_cost_radius=0, **HALF))
-    assert [a - b for a, b in zip(block_inputs(tiny_model(**HALF)), without)] == [0, 0, 0, 9, 9, 9]  # stage Q's, with the 1/2 cost
+    # stage Q's, with the 1/2 cost
+    assert [a - b for a, b in zip(block_inputs(tiny_model(**HALF)), without)] == [0, 0, 0, 9, 9, 9]
     without = block_inputs(tiny_model(local_cost_radius=0, **FULL_SIZE))
-    older = block_inputs(tiny_model(local_cost_scales=(8, 4), **FULL_SIZE))  # files written before the 1/2 cost
+    # files written before the 1/2 cost
+    older = block_inputs(tiny_model(local_cost_scales=(8, 4), **FULL_SIZE))
     assert [a - b for a, b in zip(older, without)] == [0, 0, 0, 9, 9, 0, 0]
     assert build_model("paper").config.local_cost_radius == 0
     with pytest.raises(ValueError, match="local_cost_radius"):
@@ -223,7 +249,10 @@ def test_lite_reads_a_local_cost_at_one_eighth_and_one_quarter_and_paper_does_no
     for scales in ((16,), (4, 4), (1,)):
         with pytest.raises(ValueError, match="local_cost_scales"):
             build_model("lite", local_cost_scales=scales)
-    with pytest.raises(ValueError, match=r"local_cost_scales \(8, 4, 2\) reach below the pyramid's finest scale, 1/4"):
+    with pytest.raises(
+        ValueError,
+        match=r"local_cost_scales \(8, 4, 2\) reach below the pyramid's finest scale, 1/4",
+    ):
         build_model("lite", local_cost_scales=(8, 4, 2))
 
 
@@ -233,11 +262,16 @@ def test_the_half_scale_cost_is_the_local_correlation_of_conv2_2_around_the_esti
     for block in model.residual_pyramid.blocks:  # non-zero residuals, so the estimate is not flat
         torch.nn.init.normal_(block.out.weight, std=0.5)
     seen = {}
-    model.residual_pyramid.blocks[5].body[0].register_forward_hook(lambda module, args, output: seen.update(x=args[0]))
+    model.residual_pyramid.blocks[5].body[0].register_forward_hook(
+        lambda module, args, output: seen.update(x=args[0])
+    )
     left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
     with torch.no_grad():
         model(left, right)
-        mean, std = torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1), torch.tensor(IMAGE_STD).view(1, 3, 1, 1)
+        mean, std = (
+            torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1),
+            torch.tensor(IMAGE_STD).view(1, 3, 1, 1),
+        )
         conv2_2 = model.backbone(torch.cat(((left - mean) / std, (right - mean) / std))).conv2_2
     unit = torch.nn.functional.normalize(conv2_2, dim=1) * conv2_2.shape[1] ** 0.5
     disp_up = seen["x"][:, -16:-15]  # u(d_{s+1}), then warped I_R (3), error (3), the cost (9)
@@ -245,14 +279,19 @@ def test_the_half_scale_cost_is_the_local_correlation_of_conv2_2_around_the_esti
     torch.testing.assert_close(seen["x"][:, -9:], local_correlation(unit[:1], unit[1:], disp_up, 4))
 
 
-def test_a_weights_file_from_before_the_half_scale_cost_and_finest_scale_loads_as_it_was_trained(tmp_path):
+def test_a_weights_file_from_before_the_half_scale_cost_and_finest_scale_loads_as_it_was_trained(
+    tmp_path,
+):
     older = tiny_model(local_cost_scales=(8, 4), **FULL_SIZE)
     path = save_weights(older, tmp_path / "older.safetensors")
     config = older.config.to_dict()
-    del config["local_cost_scales"], config["finest_scale"]  # the fields did not exist when such files were written
+    # the fields did not exist when such files were written
+    del config["local_cost_scales"], config["finest_scale"]
     save_file(load_file(str(path)), str(path), metadata={CONFIG_KEY: json.dumps(config)})
     model, _ = load_weights(path)
     assert model.config.local_cost_scales == (8, 4) and model.config.finest_scale == 1
     left, right = torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)
     with torch.no_grad():
-        torch.testing.assert_close(model.eval()(left, right).disparity, older.eval()(left, right).disparity)
+        torch.testing.assert_close(
+            model.eval()(left, right).disparity, older.eval()(left, right).disparity
+        )

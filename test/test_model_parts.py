@@ -1,10 +1,16 @@
 """Correlation, warp, context pyramids and the residual-pyramid sum (paper Sec. 3-4.1)."""
+
 import pytest
 import torch
 
 from edgestereo_ros.model.context_pyramid import ContextPyramid, parse_context_pyramid
 from edgestereo_ros.model import correlation
-from edgestereo_ros.model.correlation import correlation_1d, gathered_features_only, local_correlation, soft_argmin
+from edgestereo_ros.model.correlation import (
+    correlation_1d,
+    gathered_features_only,
+    local_correlation,
+    soft_argmin,
+)
 from edgestereo_ros.model.layers import resize_disparity
 from edgestereo_ros.model.residual_pyramid import warp_right_to_left
 
@@ -26,7 +32,10 @@ def naive_correlation(fl, fr, max_d):
 
 def test_correlation_matches_naive_loop():
     torch.manual_seed(0)
-    fl, fr = torch.randn(2, 5, 3, 11, dtype=torch.float64), torch.randn(2, 5, 3, 11, dtype=torch.float64)
+    fl, fr = (
+        torch.randn(2, 5, 3, 11, dtype=torch.float64),
+        torch.randn(2, 5, 3, 11, dtype=torch.float64),
+    )
     got = correlation_1d(fl, fr, 6)
     assert got.shape == (2, 7, 3, 11)
     torch.testing.assert_close(got, naive_correlation(fl, fr, 6))
@@ -56,27 +65,42 @@ def test_correlation_gradcheck():
 
 def test_local_correlation_at_zero_estimate_is_the_cost_volume_band():
     torch.manual_seed(2)
-    fl, fr = torch.randn(2, 5, 3, 17, dtype=torch.float64), torch.randn(2, 5, 3, 17, dtype=torch.float64)
+    fl, fr = (
+        torch.randn(2, 5, 3, 17, dtype=torch.float64),
+        torch.randn(2, 5, 3, 17, dtype=torch.float64),
+    )
     local = local_correlation(fl, fr, torch.zeros(2, 1, 3, 17, dtype=torch.float64), radius=3)
     assert local.shape == (2, 7, 3, 17)
     full = naive_correlation(fl, fr, 3)
-    torch.testing.assert_close(local[:, 3:, :, 3:], full[:, :, :, 3:])  # shifts 0..3 where x - d lies inside
-    torch.testing.assert_close(local[:, 3:, :, :3], full[:, :, :, :3])  # zero outside, as the volume
+    # shifts 0..3 where x - d lies inside
+    torch.testing.assert_close(local[:, 3:, :, 3:], full[:, :, :, 3:])
+    # zero outside, as the volume
+    torch.testing.assert_close(local[:, 3:, :, :3], full[:, :, :, :3])
 
 
 def test_local_correlation_peaks_at_the_residual_of_a_wrong_estimate():
     torch.manual_seed(3)
     right = torch.nn.functional.normalize(torch.randn(1, 64, 4, 60), dim=1) * 8.0
     left = torch.roll(right, shifts=9, dims=-1)  # left[x] = right[x - 9]: true disparity 9
-    local = local_correlation(left, right, torch.full((1, 1, 4, 60), 11.0), radius=4)  # estimate 2 px too far
+    # estimate 2 px too far
+    local = local_correlation(left, right, torch.full((1, 1, 4, 60), 11.0), radius=4)
     assert torch.all(local[0, :, :, 20:].argmax(dim=0) == 4 - 2)  # shift k - r = -2 samples x - 9
 
 
 def test_local_correlation_interpolates_between_whole_pixel_estimates():
     torch.manual_seed(4)
-    fl, fr = torch.randn(1, 6, 3, 30, dtype=torch.float64), torch.randn(1, 6, 3, 30, dtype=torch.float64)
-    at = lambda d: local_correlation(fl, fr, torch.full((1, 1, 3, 30), d, dtype=torch.float64), radius=2)[..., 15:]
-    torch.testing.assert_close(at(5.25), 0.75 * at(5.0) + 0.25 * at(6.0))  # bilinear in the right features
+    fl, fr = (
+        torch.randn(1, 6, 3, 30, dtype=torch.float64),
+        torch.randn(1, 6, 3, 30, dtype=torch.float64),
+    )
+
+    def at(d):
+        return local_correlation(
+            fl, fr, torch.full((1, 1, 3, 30), d, dtype=torch.float64), radius=2
+        )[..., 15:]
+
+    # bilinear in the right features
+    torch.testing.assert_close(at(5.25), 0.75 * at(5.0) + 0.25 * at(6.0))
 
 
 def naive_local_correlation(fl, fr, disp, radius):
@@ -84,7 +108,10 @@ def naive_local_correlation(fl, fr, disp, radius):
     x - disp - (k - r), each whole-pixel neighbour outside the row counting as zero."""
     b, c, h, w = fl.shape
     out = torch.zeros(b, 2 * radius + 1, h, w, dtype=fl.dtype)
-    pixel = lambda i, y, x: fr[i, :, y, x] if 0 <= x < w else torch.zeros(c, dtype=fl.dtype)
+
+    def pixel(i, y, x):
+        return fr[i, :, y, x] if 0 <= x < w else torch.zeros(c, dtype=fl.dtype)
+
     for i in range(b):
         for y in range(h):
             for x in range(w):
@@ -104,10 +131,17 @@ BOTH_PATHS = pytest.mark.parametrize("ratio", [0, 10**6], ids=["gathered feature
 def test_local_correlation_matches_the_formula_across_both_image_borders(monkeypatch, ratio):
     monkeypatch.setattr(correlation, "ROW_PRODUCTS_MAX_RATIO", ratio)
     torch.manual_seed(6)
-    fl, fr = torch.randn(2, 4, 3, 13, dtype=torch.float64), torch.randn(2, 4, 3, 13, dtype=torch.float64)
-    disp = torch.rand(2, 1, 3, 13, dtype=torch.float64) * 20.0 - 4.0  # reaches past the left edge and, negative, past the right
-    disp[0, 0, 0, :4] = torch.tensor([0.0, 3.0, 12.5, 40.0])  # whole pixels, and an estimate far outside
-    torch.testing.assert_close(local_correlation(fl, fr, disp, 2), naive_local_correlation(fl, fr, disp, 2))
+    fl, fr = (
+        torch.randn(2, 4, 3, 13, dtype=torch.float64),
+        torch.randn(2, 4, 3, 13, dtype=torch.float64),
+    )
+    # reaches past the left edge and, negative, past the right
+    disp = torch.rand(2, 1, 3, 13, dtype=torch.float64) * 20.0 - 4.0
+    # whole pixels, and an estimate far outside
+    disp[0, 0, 0, :4] = torch.tensor([0.0, 3.0, 12.5, 40.0])
+    torch.testing.assert_close(
+        local_correlation(fl, fr, disp, 2), naive_local_correlation(fl, fr, disp, 2)
+    )
 
 
 @BOTH_PATHS
@@ -116,7 +150,12 @@ def test_local_correlation_gradcheck_in_features_and_estimate(monkeypatch, ratio
     torch.manual_seed(5)
     fl = torch.randn(1, 3, 2, 9, dtype=torch.float64, requires_grad=True)
     fr = torch.randn(1, 3, 2, 9, dtype=torch.float64, requires_grad=True)
-    disp = (torch.randint(0, 4, (1, 1, 2, 9)) + 0.3 + 0.4 * torch.rand(1, 1, 2, 9)).double().requires_grad_()  # off whole pixels
+    # off whole pixels
+    disp = (
+        (torch.randint(0, 4, (1, 1, 2, 9)) + 0.3 + 0.4 * torch.rand(1, 1, 2, 9))
+        .double()
+        .requires_grad_()
+    )
     assert torch.autograd.gradcheck(lambda a, b, d: local_correlation(a, b, d, 2), (fl, fr, disp))
 
 
@@ -133,7 +172,8 @@ def test_warp_recovers_left_from_shifted_right():
     left = torch.rand(1, 3, 16, 64)
     d = 5
     right = torch.zeros_like(left)
-    right[..., : 64 - d] = left[..., d:]  # right[x] = left[x + d], i.e. right pixel x - d matches left x
+    # right[x] = left[x + d], i.e. right pixel x - d matches left x
+    right[..., : 64 - d] = left[..., d:]
     warped = warp_right_to_left(right, torch.full((1, 1, 16, 64), float(d)))
     torch.testing.assert_close(warped[..., d:], left[..., d:])
 
@@ -144,7 +184,9 @@ def test_warp_is_differentiable_in_disparity():
     assert torch.autograd.gradcheck(lambda d: warp_right_to_left(right, d), (disp,))
 
 
-@pytest.mark.parametrize("spec", ["C-7_5_3_1", "C-9_7_5_3", "P-2_4_8_16", "P-1_2_4_8", "D-12_9_6_3", "D-6_3_2_1"])
+@pytest.mark.parametrize(
+    "spec", ["C-7_5_3_1", "C-9_7_5_3", "P-2_4_8_16", "P-1_2_4_8", "D-12_9_6_3", "D-6_3_2_1"]
+)
 def test_every_context_pyramid_family(spec):
     cp = ContextPyramid(spec, in_ch=6, branch_ch=3)
     x = torch.rand(2, 6, 16, 24)
@@ -153,7 +195,12 @@ def test_every_context_pyramid_family(spec):
     torch.testing.assert_close(y[:, :6], x)  # F_m passes through, then the four branches
     model = tiny_model(context_pyramid=spec).eval()
     with torch.no_grad():
-        assert model(torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)).disparity.shape == (1, 1, 64, 128)
+        assert model(torch.rand(1, 3, 64, 128), torch.rand(1, 3, 64, 128)).disparity.shape == (
+            1,
+            1,
+            64,
+            128,
+        )
 
 
 def test_pooling_pyramid_pools_to_the_named_cells():
@@ -175,7 +222,10 @@ def test_residual_pyramid_sums_upsampled_disparity_and_residual():
     for block in model.residual_pyramid.blocks:  # non-zero outputs so every residual matters
         torch.nn.init.normal_(block.out.weight, std=0.1)
     residuals = []
-    hooks = [b.register_forward_hook(lambda m, i, o: residuals.append(o.detach())) for b in model.residual_pyramid.blocks]
+    hooks = [
+        b.register_forward_hook(lambda m, i, o: residuals.append(o.detach()))
+        for b in model.residual_pyramid.blocks
+    ]
     out = model(torch.rand(1, 3, 128, 192), torch.rand(1, 3, 128, 192))
     for h in hooks:
         h.remove()
@@ -190,10 +240,14 @@ def test_residual_pyramid_sums_upsampled_disparity_and_residual():
 
 
 def test_local_correlation_takes_either_path_at_the_camera_shapes_it_meets():
-    """The shipped lite model meets both: 1/4 of a 640x480 camera (160 wide, 10 shifts) and 1/2 (320 wide, 4)."""
+    """The shipped lite model meets both: 1/4 of a 640x480 camera (160 wide, 10 shifts)
+    and 1/2 (320 wide, 4)."""
     torch.manual_seed(7)
     for c, h, w, radius in ((16, 6, 160, 4), (8, 6, 320, 1)):
-        fl, fr = torch.randn(1, c, h, w, dtype=torch.float64), torch.randn(1, c, h, w, dtype=torch.float64)
+        fl, fr = (
+            torch.randn(1, c, h, w, dtype=torch.float64),
+            torch.randn(1, c, h, w, dtype=torch.float64),
+        )
         disp = torch.rand(1, 1, h, w, dtype=torch.float64) * 60.0 - 2.0
         expected = naive_local_correlation(fl, fr, disp, radius)
         torch.testing.assert_close(local_correlation(fl, fr, disp, radius), expected)

@@ -1,4 +1,6 @@
-"""EdgeStereoNode over loopback DDS: outputs, sync, bad input, backpressure, parameters, QoS, shutdown."""
+"""EdgeStereoNode over loopback DDS: outputs, sync, bad input, backpressure,
+parameters, QoS, shutdown."""
+
 import signal
 import subprocess
 import sys
@@ -9,7 +11,22 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, REPO, TIMEOUT_S, OutputReader, Rig, camera_info, image_msg, ns_of, python_env, random_pair, stamp_of
+from conftest import (
+    BASELINE_M,
+    CX_LEFT,
+    CX_RIGHT,
+    F_PX,
+    REPO,
+    TIMEOUT_S,
+    OutputReader,
+    Rig,
+    camera_info,
+    image_msg,
+    ns_of,
+    python_env,
+    random_pair,
+    stamp_of,
+)
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
@@ -26,8 +43,20 @@ from edgestereo_ros import workers as workers_module
 from edgestereo_ros.node import PARAMETERS, EdgeStereoNode
 from edgestereo_ros.workers import MAX_AUTO_WORKERS, default_threads, default_workers
 
-KEYS = ["input rate Hz", "output rate Hz", "inference ms mean", "inference ms p95", "latency ms p95", "dropped pairs",
-        "unmatched frames", "rejected inputs", "model", "inference size", "threads", "inference workers"]
+KEYS = [
+    "input rate Hz",
+    "output rate Hz",
+    "inference ms mean",
+    "inference ms p95",
+    "latency ms p95",
+    "dropped pairs",
+    "unmatched frames",
+    "rejected inputs",
+    "model",
+    "inference size",
+    "threads",
+    "inference workers",
+]
 S = 1_000_000_000
 
 
@@ -42,7 +71,9 @@ def test_pair_in_outputs_out(make_rig):
     left, right = random_pair()
     stamp = 1_700_000_000 * S + 123_456_789
     rig.send_pair(stamp, left, right)
-    assert _count(rig, "disparity", 1) and _count(rig, "disparity_image", 1) and _count(rig, "edge", 1)
+    assert (
+        _count(rig, "disparity", 1) and _count(rig, "disparity_image", 1) and _count(rig, "edge", 1)
+    )
 
     disparity, image, edge = (rig.messages(t)[0] for t in ("disparity", "disparity_image", "edge"))
     for msg in (disparity, disparity.image, image, edge):
@@ -65,7 +96,12 @@ def test_pair_in_outputs_out(make_rig):
     assert status.name == "edgestereo: edgestereo" and status.hardware_id
     assert status.level == DiagnosticStatus.OK, status.message
     assert list(values)[: len(KEYS)] == KEYS
-    assert (values["threads"], values["inference size"], values["left frames"], values["right frames"]) == ("1", "320x240", "1", "1")
+    assert (
+        values["threads"],
+        values["inference size"],
+        values["left frames"],
+        values["right frames"],
+    ) == ("1", "320x240", "1", "1")
     assert values["model"].startswith("lite") and float(values["inference ms mean"]) > 0
 
 
@@ -94,19 +130,24 @@ def test_without_camera_info_f_and_t_are_zero_and_diagnostics_warn(make_rig):
 
 def test_swapped_camera_infos_are_pointed_out(make_rig):
     rig = make_rig()
-    rig.pub_left_info.publish(camera_info(0, CX_RIGHT, -F_PX * BASELINE_M))  # the right camera's info on the left topic
+    # the right camera's info on the left topic
+    rig.pub_left_info.publish(camera_info(0, CX_RIGHT, -F_PX * BASELINE_M))
     rig.pub_right_info.publish(camera_info(0, CX_LEFT, 0.0))
     assert rig.wait_for(lambda: rig.node._infos[1] is not None)
     rig.send_pair(5 * S, *random_pair())
     assert _count(rig, "disparity", 1)
     status, _ = rig.wait_status(lambda v: v.get("pairs published") == "1")
     assert status.level == DiagnosticStatus.WARN
-    assert "/right/camera_info has P[3] = 0, but a right camera's is -fx * baseline < 0: are left and right swapped?" in status.message
+    assert (
+        "/right/camera_info has P[3] = 0, but a right camera's is -fx * baseline < 0: are left "
+        "and right swapped?" in status.message
+    )
 
 
 def test_binned_camera_info_matches_binned_images_and_a_full_size_one_warns(make_rig):
     rig = make_rig()
-    infos = [camera_info(0, CX_LEFT, 0.0), camera_info(0, CX_RIGHT, -F_PX * BASELINE_M)]  # for 640x480
+    # for 640x480
+    infos = [camera_info(0, CX_LEFT, 0.0), camera_info(0, CX_RIGHT, -F_PX * BASELINE_M)]
     for info in infos:
         info.binning_x = info.binning_y = 4
     rig.pub_left_info.publish(infos[0])
@@ -122,7 +163,11 @@ def test_binned_camera_info_matches_binned_images_and_a_full_size_one_warns(make
     rig.send_info()  # unbinned 640x480 infos for the same 160x120 images
     assert rig.wait_for(lambda: rig.node._infos[1].binning_x == 0)
     status, _ = rig.wait_status(lambda v: True)
-    assert status.level == DiagnosticStatus.WARN and "is for 640x480 images" in status.message and "160x120" in status.message
+    assert (
+        status.level == DiagnosticStatus.WARN
+        and "is for 640x480 images" in status.message
+        and "160x120" in status.message
+    )
 
 
 def test_approximate_sync_pairs_jittered_stamps(make_rig):
@@ -141,15 +186,26 @@ def test_unmatched_frames_are_counted_and_a_good_pair_still_goes_through(make_ri
     rig = make_rig(queue_size=2)
     left, right = random_pair(96, 128)
     for i in range(3):  # exact sync; the right stamps are 1 ms off
-        rig.send_pair(20 * S + i * S // 10, left, right, right_stamp_ns=20 * S + i * S // 10 + 1_000_000)
-        assert rig.wait_for(lambda: rig.node.stats.snapshot(0, 0)[:2] == (i + 1, i + 1))  # the subscription depth is 2 too
-    status, values = rig.wait_status(lambda v: v.get("left frames") == "3" and v.get("right frames") == "3")
-    assert values["pairs matched"] == "0" and values["unmatched frames"] == "2"  # queues of 2 per side
+        rig.send_pair(
+            20 * S + i * S // 10, left, right, right_stamp_ns=20 * S + i * S // 10 + 1_000_000
+        )
+        # the subscription depth is 2 too
+        assert rig.wait_for(lambda: rig.node.stats.snapshot(0, 0)[:2] == (i + 1, i + 1))
+    status, values = rig.wait_status(
+        lambda v: v.get("left frames") == "3" and v.get("right frames") == "3"
+    )
+    # queues of 2 per side
+    assert values["pairs matched"] == "0" and values["unmatched frames"] == "2"
     rig.send_pair(21 * S, left, right)
-    assert _count(rig, "disparity", 1) and ns_of(rig.messages("disparity")[0].header.stamp) == 21 * S
+    assert (
+        _count(rig, "disparity", 1) and ns_of(rig.messages("disparity")[0].header.stamp) == 21 * S
+    )
     _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
     assert values["unmatched frames"] == "6"  # the 4 waiting frames aged out by the match
-    assert any(a.status[0].level == DiagnosticStatus.WARN and "no partner" in a.status[0].message for a in rig.messages("diagnostics"))
+    assert any(
+        a.status[0].level == DiagnosticStatus.WARN and "no partner" in a.status[0].message
+        for a in rig.messages("diagnostics")
+    )
 
 
 def _mutate(msg: Image, **fields) -> Image:
@@ -159,12 +215,29 @@ def _mutate(msg: Image, **fields) -> Image:
 
 
 BAD_INPUTS = {
-    "unsupported encoding": (lambda l, s: _mutate(image_msg(l, "rgb8", s), encoding="yuv422"), "yuv422"),
+    "unsupported encoding": (
+        lambda l, s: _mutate(image_msg(l, "rgb8", s), encoding="yuv422"),  # noqa: E741
+        "yuv422",
+    ),
     "size mismatch": (None, "a stereo pair has one size"),
-    "data length": (lambda l, s: _mutate(image_msg(l, "rgb8", s), data=bytes(100)), "expected step x height"),
-    "step too small": (lambda l, s: _mutate(image_msg(l[:, :-1], "rgb8", s), width=l.shape[1]), "smaller than width x bytes per pixel"),
-    "zero size": (lambda l, s: _mutate(image_msg(l, "rgb8", s), height=0, width=0, step=0, data=b""), "empty image"),
-    "too large": (lambda l, s: image_msg(np.zeros((200, 200, 3), np.uint8), "rgb8", s), "exceeds max_image_pixels"),
+    "data length": (
+        lambda l, s: _mutate(image_msg(l, "rgb8", s), data=bytes(100)),  # noqa: E741
+        "expected step x height",
+    ),
+    "step too small": (
+        lambda l, s: _mutate(image_msg(l[:, :-1], "rgb8", s), width=l.shape[1]),  # noqa: E741
+        "smaller than width x bytes per pixel",
+    ),
+    "zero size": (
+        lambda l, s: _mutate(  # noqa: E741
+            image_msg(l, "rgb8", s), height=0, width=0, step=0, data=b""
+        ),
+        "empty image",
+    ),
+    "too large": (
+        lambda l, s: image_msg(np.zeros((200, 200, 3), np.uint8), "rgb8", s),  # noqa: E741
+        "exceeds max_image_pixels",
+    ),
 }
 
 
@@ -185,32 +258,50 @@ def test_bad_input_is_rejected_counted_and_the_next_pair_processed(make_rig, kin
     assert values["rejected inputs"] == "1"
 
 
-@pytest.mark.parametrize("encoding, pad, bigendian", [("bgr8", 7, False), ("mono16", 4, True), ("bgra8", 0, False), ("bayer_rggb8", 2, False)])
+@pytest.mark.parametrize(
+    "encoding, pad, bigendian",
+    [("bgr8", 7, False), ("mono16", 4, True), ("bgra8", 0, False), ("bayer_rggb8", 2, False)],
+)
 def test_other_encodings_and_layouts_over_dds(make_rig, encoding, pad, bigendian):
     rig = make_rig()
     left, right = random_pair(64, 96)
     if encoding == "mono16":
         left, right = (x[..., 0].astype(np.uint16) * 257 for x in (left, right))
     elif encoding == "bgra8":
-        left, right = (np.concatenate([x, np.zeros_like(x[..., :1])], axis=2) for x in (left, right))
+        left, right = (
+            np.concatenate([x, np.zeros_like(x[..., :1])], axis=2) for x in (left, right)
+        )
     elif encoding == "bayer_rggb8":
         left, right = (x[..., 1] for x in (left, right))  # any one-sample-per-pixel mosaic
-    rig.send_pair(3 * S, *(image_msg(x, encoding, 3 * S, pad=pad, bigendian=bigendian) for x in (left, right)))
+    rig.send_pair(
+        3 * S, *(image_msg(x, encoding, 3 * S, pad=pad, bigendian=bigendian) for x in (left, right))
+    )
     assert _count(rig, "disparity", 1)
-    assert (rig.messages("disparity")[0].image.width, rig.messages("disparity")[0].image.height) == (96, 64)
+    assert (
+        rig.messages("disparity")[0].image.width,
+        rig.messages("disparity")[0].image.height,
+    ) == (96, 64)
 
 
 def test_a_burst_faster_than_the_model_keeps_only_the_newest_pair(make_rig, lite_weights):
-    rig = make_rig(weights=lite_weights, qos=QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE), queue_size=50)
+    rig = make_rig(
+        weights=lite_weights,
+        qos=QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE),
+        queue_size=50,
+    )
     left, right = random_pair()
     stamps = [30 * S + i * S // 30 for i in range(20)]
     for stamp in stamps:
         rig.send_pair(stamp, left, right)
         assert rig.node.sync.pending <= 2 * rig.node.sync.queue_size
-    assert rig.wait_for(lambda: any(ns_of(m.header.stamp) == stamps[-1] for m in rig.messages("disparity")))
+    assert rig.wait_for(
+        lambda: any(ns_of(m.header.stamp) == stamps[-1] for m in rig.messages("disparity"))
+    )
     published = [ns_of(m.header.stamp) for m in rig.messages("disparity")]
     assert len(published) < len(stamps) and published == sorted(published)
-    _, values = rig.wait_status(lambda v: v.get("pairs matched") == "20" and v.get("pairs published") == str(len(published)))
+    _, values = rig.wait_status(
+        lambda v: v.get("pairs matched") == "20" and v.get("pairs published") == str(len(published))
+    )
     assert int(values["dropped pairs"]) == 20 - len(published) > 0
 
 
@@ -224,7 +315,8 @@ def test_use_sim_time_latency_follows_the_simulated_clock(make_rig):
     assert _count(rig, "disparity", 1)
     assert ns_of(rig.messages("disparity")[0].header.stamp) == sim_now - S // 2
     _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
-    assert float(values["latency ms p95"]) == pytest.approx(500.0, abs=0.5)  # the simulated clock stands still
+    # the simulated clock stands still
+    assert float(values["latency ms p95"]) == pytest.approx(500.0, abs=0.5)
 
 
 def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
@@ -232,18 +324,25 @@ def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
     refused = {
         "inference_scale": (0.05, ["inference_scale", "0.1", "1.0"]),
         "max_image_pixels": (0, ["max_image_pixels", "Min: 1"]),
-        "approximate_sync_tolerance_seconds": (-1.0, ["approximate_sync_tolerance_seconds", "Min: 0.0"]),
+        "approximate_sync_tolerance_seconds": (
+            -1.0,
+            ["approximate_sync_tolerance_seconds", "Min: 0.0"],
+        ),
     }
     for name, (value, words) in refused.items():
         result = rig.node.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful
         for word in words:
             assert word in result.reason
-    assert not rig.node.set_parameters([Parameter("weights", value="other.safetensors")])[0].successful
+    assert not rig.node.set_parameters([Parameter("weights", value="other.safetensors")])[
+        0
+    ].successful
 
     client = AsyncParameterClient(rig.peer, "edgestereo")
     assert client.wait_for_services(timeout_sec=TIMEOUT_S)
-    future = client.set_parameters([Parameter("publish_edge", value=False), Parameter("inference_scale", value=0.5)])
+    future = client.set_parameters(
+        [Parameter("publish_edge", value=False), Parameter("inference_scale", value=0.5)]
+    )
     assert rig.wait_for(future.done) and all(r.successful for r in future.result().results)
     rig.send_pair(4 * S, *random_pair(96, 128))
     assert _count(rig, "disparity", 1)
@@ -252,25 +351,65 @@ def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
 
 
 def test_invalid_startup_values_name_the_parameter(context, tiny_weights):
-    with pytest.raises(InvalidParameterValueException, match="input_qos must be one of auto, sensor_data, reliable, system_default"):
-        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("input_qos", value="fast")])
-    with pytest.raises(InvalidParameterValueException, match="backend must be one of trace, eager, got 'compile'"):
-        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("backend", value="compile")])
+    with pytest.raises(
+        InvalidParameterValueException,
+        match="input_qos must be one of auto, sensor_data, reliable, system_default",
+    ):
+        EdgeStereoNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("weights", value=str(tiny_weights)),
+                Parameter("input_qos", value="fast"),
+            ],
+        )
+    with pytest.raises(
+        InvalidParameterValueException, match="backend must be one of trace, eager, got 'compile'"
+    ):
+        EdgeStereoNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("weights", value=str(tiny_weights)),
+                Parameter("backend", value="compile"),
+            ],
+        )
     with pytest.raises(InvalidParameterValueException, match="num_threads out of range"):
-        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("num_threads", value=-1)])
+        EdgeStereoNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("weights", value=str(tiny_weights)),
+                Parameter("num_threads", value=-1),
+            ],
+        )
     with pytest.raises(InvalidParameterValueException, match="inference_workers out of range"):
-        EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("inference_workers", value=-1)])
+        EdgeStereoNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("weights", value=str(tiny_weights)),
+                Parameter("inference_workers", value=-1),
+            ],
+        )
 
 
-@pytest.mark.parametrize("cores, workers, threads", [(1, 1, 1), (2, 2, 1), (4, 4, 1), (8, MAX_AUTO_WORKERS, 2), (16, MAX_AUTO_WORKERS, 4)])
+@pytest.mark.parametrize(
+    "cores, workers, threads",
+    [(1, 1, 1), (2, 2, 1), (4, 4, 1), (8, MAX_AUTO_WORKERS, 2), (16, MAX_AUTO_WORKERS, 4)],
+)
 def test_auto_workers_and_threads_share_the_usable_cores(monkeypatch, cores, workers, threads):
     monkeypatch.setattr(workers_module.os, "sched_getaffinity", lambda pid: set(range(cores)))
     assert (default_workers(), default_threads(default_workers())) == (workers, threads)
-    assert default_threads(1) == max(1, cores - 1)  # a single worker leaves a core to DDS and the executor
+    # a single worker leaves a core to DDS and the executor
+    assert default_threads(1) == max(1, cores - 1)
 
 
-def test_inference_workers_run_pairs_side_by_side_and_publish_in_stamp_order(make_rig, lite_weights):
-    rig = make_rig(weights=lite_weights, inference_workers=2, qos=QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE), queue_size=50)
+def test_inference_workers_run_pairs_side_by_side_and_publish_in_stamp_order(
+    make_rig, lite_weights
+):
+    rig = make_rig(
+        weights=lite_weights,
+        inference_workers=2,
+        qos=QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE),
+        queue_size=50,
+    )
     _, values = rig.wait_status(lambda v: "inference workers" in v)
     assert (values["inference workers"], values["threads"]) == ("2", "1")
     predict, spans, lock = rig.node.predictor.predict, [], threading.Lock()
@@ -288,11 +427,14 @@ def test_inference_workers_run_pairs_side_by_side_and_publish_in_stamp_order(mak
     for stamp in stamps:
         rig.send_pair(stamp, left, right)
         time.sleep(0.05)
-    assert rig.wait_for(lambda: any(ns_of(m.header.stamp) == stamps[-1] for m in rig.messages("disparity")))
+    assert rig.wait_for(
+        lambda: any(ns_of(m.header.stamp) == stamps[-1] for m in rig.messages("disparity"))
+    )
     published = [ns_of(m.header.stamp) for m in rig.messages("disparity")]
     assert published == sorted(set(published)) and len(published) >= 2
     assert len({name for name, _, _ in spans}) == 2  # both workers ran pairs
-    assert any(a[0] != b[0] and a[1] < b[2] and b[1] < a[2] for a in spans for b in spans)  # ... and at the same time
+    # ... and at the same time
+    assert any(a[0] != b[0] and a[1] < b[2] and b[1] < a[2] for a in spans for b in spans)
 
 
 def test_a_pair_that_finishes_first_waits_for_the_earlier_one(make_rig):
@@ -320,13 +462,17 @@ def test_missing_or_corrupt_weights_name_the_file(context, tmp_path):
     corrupt.write_bytes(b"not a safetensors file")
     for path in (tmp_path / "missing.safetensors", corrupt):
         with pytest.raises(WeightsError, match=str(path)):
-            EdgeStereoNode(context=context, parameter_overrides=[Parameter("weights", value=str(path))])
+            EdgeStereoNode(
+                context=context, parameter_overrides=[Parameter("weights", value=str(path))]
+            )
 
 
 def test_auto_qos_follows_the_publishers(make_rig):
     rig = make_rig(input_qos="auto")
     assert rig.wait_for(lambda: rig.node.input_qos_of("left/image_rect") == "reliable/volatile")
-    best_effort = rig.peer.create_publisher(Image, "left/image_rect", QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+    best_effort = rig.peer.create_publisher(
+        Image, "left/image_rect", QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    )
     assert rig.wait_for(lambda: rig.node.input_qos_of("left/image_rect") == "best_effort/volatile")
     assert rig.node.input_qos_of("right/image_rect") == "reliable/volatile"
     rig.peer.destroy_publisher(best_effort)
@@ -338,8 +484,13 @@ def test_auto_qos_follows_the_publishers(make_rig):
 
 def test_namespace_and_node_name_remap(context, tiny_weights):
     node = EdgeStereoNode(
-        context=context, namespace="/robot/stereo", cli_args=["--ros-args", "-r", "__node:=front_stereo"],
-        parameter_overrides=[Parameter("weights", value=str(tiny_weights)), Parameter("input_qos", value="reliable")],
+        context=context,
+        namespace="/robot/stereo",
+        cli_args=["--ros-args", "-r", "__node:=front_stereo"],
+        parameter_overrides=[
+            Parameter("weights", value=str(tiny_weights)),
+            Parameter("input_qos", value="reliable"),
+        ],
     )
     assert node.pub_disparity.topic_name == "/robot/stereo/disparity"
     rig = Rig(context, node, namespace="/robot/stereo")
@@ -353,8 +504,21 @@ def test_namespace_and_node_name_remap(context, tiny_weights):
 
 
 def _start(weights) -> OutputReader:
-    command = [sys.executable, "-m", "edgestereo_ros.node", "--ros-args", "-p", f"weights:={weights}", "-p", "num_threads:=1"]
-    return OutputReader(subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=python_env()))
+    command = [
+        sys.executable,
+        "-m",
+        "edgestereo_ros.node",
+        "--ros-args",
+        "-p",
+        f"weights:={weights}",
+        "-p",
+        "num_threads:=1",
+    ]
+    return OutputReader(
+        subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=python_env()
+        )
+    )
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -378,7 +542,10 @@ def test_config_file_holds_the_declared_defaults(context, tiny_weights):
     params = REPO / "config" / "edgestereo.yaml"
     values = yaml.safe_load(params.read_text())["/**"]["ros__parameters"]
     assert values == {name: spec.default for name, spec in PARAMETERS.items()}
-    node = EdgeStereoNode(context=context, cli_args=["--ros-args", "--params-file", str(params), "-p", f"weights:={tiny_weights}"])
+    node = EdgeStereoNode(
+        context=context,
+        cli_args=["--ros-args", "--params-file", str(params), "-p", f"weights:={tiny_weights}"],
+    )
     try:
         assert node.get_parameter("queue_size").value == values["queue_size"]
         assert node.get_parameter("input_qos").value == "auto"
@@ -387,12 +554,36 @@ def test_config_file_holds_the_declared_defaults(context, tiny_weights):
 
 
 def test_demo_replays_the_motorcycle_pair_through_the_node(tmp_path, tiny_weights):
-    demo = [sys.executable, "-m", "edgestereo_ros.demo", "--out", str(tmp_path / "demo"), "--repeat", "2", "--timeout", str(TIMEOUT_S)]
-    result = subprocess.run([*demo, "--weights", str(tiny_weights)], capture_output=True, text=True, timeout=300, env=python_env(OMP_NUM_THREADS="1"))
+    demo = [
+        sys.executable,
+        "-m",
+        "edgestereo_ros.demo",
+        "--out",
+        str(tmp_path / "demo"),
+        "--repeat",
+        "2",
+        "--timeout",
+        str(TIMEOUT_S),
+    ]
+    result = subprocess.run(
+        [*demo, "--weights", str(tiny_weights)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=python_env(OMP_NUM_THREADS="1"),
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "latency" in result.stdout
-    disparity, edge, view = (cv2.imread(str(tmp_path / "demo" / name), cv2.IMREAD_UNCHANGED) for name in ("disparity.png", "edge.png", "points.png"))
-    assert disparity.shape[0] == 500 and disparity.ndim == 3 and edge.shape == (500, 741) and view.shape == (500, 2 * 741, 3)
+    disparity, edge, view = (
+        cv2.imread(str(tmp_path / "demo" / name), cv2.IMREAD_UNCHANGED)
+        for name in ("disparity.png", "edge.png", "points.png")
+    )
+    assert (
+        disparity.shape[0] == 500
+        and disparity.ndim == 3
+        and edge.shape == (500, 741)
+        and view.shape == (500, 2 * 741, 3)
+    )
     ply = (tmp_path / "demo" / "points.ply").read_bytes()
     header, _, body = ply.partition(b"end_header\n")
     vertices = int(header.split(b"element vertex ")[1].split(b"\n")[0])
@@ -400,14 +591,29 @@ def test_demo_replays_the_motorcycle_pair_through_the_node(tmp_path, tiny_weight
     assert "points in points2" in result.stdout
 
     missing = tmp_path / "missing.safetensors"
-    result = subprocess.run([*demo, "--weights", str(missing)], capture_output=True, text=True, timeout=300, env=python_env())
-    assert result.returncode != 0 and str(missing) in result.stderr and "did not start" in result.stderr
+    result = subprocess.run(
+        [*demo, "--weights", str(missing)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=python_env(),
+    )
+    assert (
+        result.returncode != 0
+        and str(missing) in result.stderr
+        and "did not start" in result.stderr
+    )
 
 
 def test_outputs_reach_reliable_and_best_effort_readers(make_rig):
     rig = make_rig()
     best_effort = []
-    rig.peer.create_subscription(DisparityImage, "disparity", best_effort.append, QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+    rig.peer.create_subscription(
+        DisparityImage,
+        "disparity",
+        best_effort.append,
+        QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT),
+    )
     assert rig.wait_for(lambda: rig.node.pub_disparity.get_subscription_count() == 2)
     rig.send_pair(8 * S, *random_pair(96, 128))
     assert _count(rig, "disparity", 1) and rig.wait_for(lambda: len(best_effort) == 1)
@@ -415,11 +621,14 @@ def test_outputs_reach_reliable_and_best_effort_readers(make_rig):
 
 def test_qos_overrides_apply_to_outputs_and_fixed_inputs(context, tiny_weights):
     overrides = {
-        "weights": str(tiny_weights), "input_qos": "reliable",
+        "weights": str(tiny_weights),
+        "input_qos": "reliable",
         "qos_overrides./disparity.publisher.depth": 1,
         "qos_overrides./left/image_rect.subscription.reliability": "best_effort",
     }
-    node = EdgeStereoNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+    node = EdgeStereoNode(
+        context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()]
+    )
     try:
         assert node.pub_disparity.qos_profile.depth == 1
         assert node.input_qos_of("left/image_rect") == "best_effort/volatile"
@@ -430,7 +639,12 @@ def test_qos_overrides_apply_to_outputs_and_fixed_inputs(context, tiny_weights):
 
 def _reader(rig, topic: str, msg_type, publisher) -> list:
     received: list = []
-    rig.peer.create_subscription(msg_type, topic, received.append, QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+    rig.peer.create_subscription(
+        msg_type,
+        topic,
+        received.append,
+        QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE),
+    )
     assert rig.wait_for(lambda: publisher.get_subscription_count() == 1)
     return received
 
@@ -438,28 +652,46 @@ def _reader(rig, topic: str, msg_type, publisher) -> list:
 def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(make_rig):
     """The shipped weights on the real Motorcycle pair (half size): depth edges exist to mark."""
     left, right, _ = stereo_motorcycle()
-    left, right = (cv2.resize(image, (370, 250), interpolation=cv2.INTER_AREA) for image in (left, right))
-    rig = make_rig(weights=DEFAULT_WEIGHTS, publish_points=True, publish_depth=True, max_disparity_spread=2.0)
+    left, right = (
+        cv2.resize(image, (370, 250), interpolation=cv2.INTER_AREA) for image in (left, right)
+    )
+    rig = make_rig(
+        weights=DEFAULT_WEIGHTS, publish_points=True, publish_depth=True, max_disparity_spread=2.0
+    )
     clouds = _reader(rig, "points2", PointCloud2, rig.node.pub_points)
     depths = _reader(rig, "depth", Image, rig.node.pub_depth)
     rig.send_info(width=370, height=250)
     assert rig.wait_for(lambda: None not in rig.node._infos)
     rig.send_pair(3 * S, left, right)
-    assert _count(rig, "disparity", 1) and rig.wait_for(lambda: len(clouds) == 1 and len(depths) == 1)
+    assert _count(rig, "disparity", 1) and rig.wait_for(
+        lambda: len(clouds) == 1 and len(depths) == 1
+    )
     cloud, disparity, depth = clouds[0], rig.messages("disparity")[0], depths[0]
-    assert depth.header == disparity.header and (depth.encoding, depth.height, depth.width) == ("32FC1", 250, 370)
-    assert cloud.header == disparity.header and (cloud.height, cloud.width, cloud.point_step, cloud.is_dense) == (250, 370, 32, False)
+    assert depth.header == disparity.header and (depth.encoding, depth.height, depth.width) == (
+        "32FC1",
+        250,
+        370,
+    )
+    assert cloud.header == disparity.header and (
+        cloud.height,
+        cloud.width,
+        cloud.point_step,
+        cloud.is_dense,
+    ) == (250, 370, 32, False)
     assert [(f.name, f.offset) for f in cloud.fields] == [("x", 0), ("y", 4), ("z", 8), ("rgb", 16)]
 
     d = np.frombuffer(disparity.image.data, np.float32).reshape(250, 370)
     valid = d >= disparity.min_disparity
-    assert 0.5 < valid.mean() < 0.99, valid.mean()  # the spread filter removed the depth edges, and only those
+    # the spread filter removed the depth edges, and only those
+    assert 0.5 < valid.mean() < 0.99, valid.mean()
     values = np.frombuffer(cloud.data, np.float32).reshape(250, 370, 8)
     assert np.isnan(values[~valid][:, :3]).all() and np.isfinite(values[valid][:, :3]).all()
     z = disparity.f * disparity.t / d[valid]
     v, u = np.nonzero(valid)
     np.testing.assert_allclose(values[valid][:, 2], z, rtol=1e-5)
-    np.testing.assert_array_equal(np.frombuffer(depth.data, np.float32).reshape(250, 370), values[..., 2])
+    np.testing.assert_array_equal(
+        np.frombuffer(depth.data, np.float32).reshape(250, 370), values[..., 2]
+    )
     np.testing.assert_allclose(values[valid][:, 0], (u - CX_LEFT) * z / F_PX, rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(values[valid][:, 1], (v - 240.0) * z / F_PX, rtol=1e-4, atol=1e-6)
     bgr = values.view(np.uint8).reshape(250, 370, 32)[..., 16:19]
@@ -476,14 +708,21 @@ def test_points2_only_when_enabled_and_camera_info_arrived(make_rig):
     assert rig.wait_for(lambda: None not in rig.node._infos)
     rig.send_pair(4 * S, *random_pair(96, 128))
     assert _count(rig, "disparity", 1)
-    rig.node.set_parameters([Parameter("publish_points", value=True), Parameter("use_color", value=False), Parameter("avoid_point_cloud_padding", value=True)])
+    rig.node.set_parameters(
+        [
+            Parameter("publish_points", value=True),
+            Parameter("use_color", value=False),
+            Parameter("avoid_point_cloud_padding", value=True),
+        ]
+    )
     rig.send_pair(5 * S, *random_pair(96, 128))
     assert _count(rig, "disparity", 2) and rig.wait_for(lambda: len(clouds) == 1)
     assert ns_of(clouds[0].header.stamp) == 5 * S  # none for the pair before the switch
     assert not depths  # publish_depth is still off
     assert [f.name for f in clouds[0].fields] == ["x", "y", "z"] and clouds[0].point_step == 12
     d = np.frombuffer(rig.messages("disparity")[1].image.data, np.float32)
-    assert (d >= rig.messages("disparity")[1].min_disparity).all()  # max_disparity_spread 0: every pixel valid
+    # max_disparity_spread 0: every pixel valid
+    assert (d >= rig.messages("disparity")[1].min_disparity).all()
 
     rig.node._infos[1] = None  # as before the right camera_info arrives
     rig.send_pair(6 * S, *random_pair(96, 128))

@@ -1,4 +1,5 @@
 """StereoSGBM baseline: Middlebury-style hole filling and recovery of a known shift."""
+
 import numpy as np
 import pytest
 
@@ -15,18 +16,29 @@ def test_fill_holes_takes_the_smaller_neighbour():
 def test_fill_holes_rows_are_independent_and_mask_is_explicit():
     disp = np.array([[1.0, 9.0, 3.0], [4.0, 4.0, 4.0], [0.0, 0.0, 0.0]], np.float32)
     valid = np.array([[True, False, True], [True, True, True], [False, False, False]])
-    np.testing.assert_array_equal(fill_holes(disp, valid, fallback=-1.0), [[1.0, 1.0, 3.0], [4.0, 4.0, 4.0], [-1.0, -1.0, -1.0]])
+    np.testing.assert_array_equal(
+        fill_holes(disp, valid, fallback=-1.0),
+        [[1.0, 1.0, 3.0], [4.0, 4.0, 4.0], [-1.0, -1.0, -1.0]],
+    )
 
 
 def test_num_disparities_for():
-    assert [num_disparities_for(d) for d in (0.0, 15.0, 15.99, 16.0, 59.9, 64.0)] == [16, 16, 16, 32, 64, 80]
+    assert [num_disparities_for(d) for d in (0.0, 15.0, 15.99, 16.0, 59.9, 64.0)] == [
+        16,
+        16,
+        16,
+        32,
+        64,
+        80,
+    ]
 
 
 def test_sgbm_recovers_a_shift():
     rng = np.random.default_rng(0)
     shift = 9
     texture = rng.integers(0, 256, (48, 112, 3), dtype=np.uint8)
-    left, right = texture[:, :96], texture[:, shift:shift + 96]  # right pixel x - d shows left pixel x
+    # right pixel x - d shows left pixel x
+    left, right = texture[:, :96], texture[:, shift : shift + 96]
     disp = sgbm_disparity(left, right, num_disparities=16)
     assert disp.shape == (48, 96) and np.isfinite(disp).all()
     assert np.median(disp) == pytest.approx(shift, abs=0.1)

@@ -1,14 +1,15 @@
 """The weights shipped in the package: they load by default and they see depth in a real pair.
 
-Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on).
-At the default inference scale (0.5): a baseline computed from the pair itself, the best
-constant disparity (the median of the ground truth), a floor (stage N: EPE 1.862 px, bad-3
-11.80 %) that every default since has stayed within (a retrained default ships by its EPE on
-held-out synthetic scenes, docs/MODEL.md; stage R2 did, 0.035 px behind stage Q here, and S 0.02 px ahead of R2), and the
-project's target (EPE <= 2.0 px, bad-3 <= 12 %), met since stage M's camera refinement. The
-target is also asserted at inference_scale 1.0, where the network runs on the camera's pixels
-itself. docs/MODEL.md records the full numbers beside StereoSGBM.
+Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on). At the
+default inference scale (0.5): a baseline computed from the pair itself, the best constant disparity
+(the median of the ground truth), a floor (stage N: EPE 1.862 px, bad-3 11.80 %) that every default
+since has stayed within (a retrained default ships by its EPE on held-out synthetic scenes,
+docs/MODEL.md; stage R2 did, 0.035 px behind stage Q here, and S 0.02 px ahead of R2), and the
+project's target (EPE <= 2.0 px, bad-3 <= 12 %), met since stage M's camera refinement. The target
+is also asserted at inference_scale 1.0, where the network runs on the camera's pixels itself.
+docs/MODEL.md records the full numbers beside StereoSGBM.
 """
+
 import numpy as np
 import pytest
 import torch
@@ -83,8 +84,13 @@ def test_uint8_uint16_and_float_inputs_give_one_disparity(motorcycle_result):
 
     predictor, _, from_uint8, _ = motorcycle_result
     left, right, _ = stereo_motorcycle()
-    from_float, _ = predictor.predict(left.astype(np.float32) / 255.0, right.astype(np.float32) / 255.0)
+    from_float, _ = predictor.predict(
+        left.astype(np.float32) / 255.0, right.astype(np.float32) / 255.0
+    )
     from_uint16, _ = predictor.predict(left.astype(np.uint16) * 257, right.astype(np.uint16) * 257)
     assert np.abs(from_uint16 - from_float).max() < 1e-3
     difference = np.abs(from_uint8 - from_float)
-    assert difference.mean() < 0.1 and np.percentile(difference, 99) < 0.5, (difference.mean(), difference.max())
+    assert difference.mean() < 0.1 and np.percentile(difference, 99) < 0.5, (
+        difference.mean(),
+        difference.max(),
+    )

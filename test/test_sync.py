@@ -1,4 +1,5 @@
 """Pairing policies and the newest-pair handoff, without ROS."""
+
 import subprocess
 import sys
 import threading
@@ -139,7 +140,10 @@ def test_in_order_turns_follow_the_numbers_whatever_order_the_threads_arrive_in(
             pass
 
     # number 3 arrives first, 0 last; number 1 fails inside its turn
-    threads = [threading.Thread(target=worker, args=(n, d, n == 1)) for n, d in ((0, 0.3), (1, 0.2), (2, 0.1), (3, 0.0))]
+    threads = [
+        threading.Thread(target=worker, args=(n, d, n == 1))
+        for n, d in ((0, 0.3), (1, 0.2), (2, 0.1), (3, 0.0))
+    ]
     for thread in threads:
         thread.start()
     for thread in threads:

@@ -1,9 +1,15 @@
 """The synthetic scene generator: geometry, labels, determinism."""
+
 import numpy as np
 import pytest
 import torch
 
-from edgestereo_ros.data.synthetic import SceneSettings, SyntheticStereo, render_scene, write_dataset
+from edgestereo_ros.data.synthetic import (
+    SceneSettings,
+    SyntheticStereo,
+    render_scene,
+    write_dataset,
+)
 from edgestereo_ros.data.textures import PHOTO_NAMES, photo_textures
 from edgestereo_ros.model.residual_pyramid import warp_right_to_left
 
@@ -26,7 +32,8 @@ def test_warping_right_by_the_label_reproduces_left_outside_occlusions(index):
     assert keep.mean() > 0.5
     assert np.median(error[keep]) < 3.0  # intensity levels out of 255
     assert np.percentile(error[keep], 90) < 20.0
-    assert np.median(error[scene["occlusion"] > 0]) > np.median(error[keep])  # the occlusion map means something
+    # the occlusion map means something
+    assert np.median(error[scene["occlusion"] > 0]) > np.median(error[keep])
 
 
 def test_scene_contents_and_ranges():
@@ -66,7 +73,11 @@ def test_motorcycle_is_never_a_texture():
 def test_write_dataset(tmp_path):
     import cv2
 
-    out = write_dataset(tmp_path / "syn", count=2, seed=0, settings=SceneSettings(height=64, width=128))
+    out = write_dataset(
+        tmp_path / "syn", count=2, seed=0, settings=SceneSettings(height=64, width=128)
+    )
     left = cv2.imread(str(out / "left" / "000001.png"))[..., ::-1]
-    np.testing.assert_array_equal(left, render_scene(0, 1, SceneSettings(height=64, width=128))["left"])
+    np.testing.assert_array_equal(
+        left, render_scene(0, 1, SceneSettings(height=64, width=128))["left"]
+    )
     assert np.load(out / "disparity" / "000000.npy").shape == (64, 128)

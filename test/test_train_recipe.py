@@ -5,6 +5,7 @@ weights the previous one wrote), that the result is a lite network with its came
 refinement trained in phase 5, and that a rerun skips finished phases and resumes an
 unfinished one from its checkpoint.
 """
+
 from __future__ import annotations
 
 import csv
@@ -16,12 +17,19 @@ from pathlib import Path
 from edgestereo_ros.model import load_weights
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_lite.sh"
-SMOKE = ["--iterations", "2", "--crop", "128", "128", "--batch-size", "1"]  # phase 5 needs crops that stay multiples of 64 at scale 0.5
+# phase 5 needs crops that stay multiples of 64 at scale 0.5
+SMOKE = ["--iterations", "2", "--crop", "128", "128", "--batch-size", "1"]
 
 
 def _run(out: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHON": sys.executable, "THREADS": "1"}
-    return subprocess.run(["bash", str(SCRIPT), str(out), *SMOKE], capture_output=True, text=True, timeout=600, env=env)
+    return subprocess.run(
+        ["bash", str(SCRIPT), str(out), *SMOKE],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
 
 
 def _log(out: Path, phase: int) -> list[dict]:
@@ -42,13 +50,20 @@ def test_the_recipe_runs_its_five_phases_in_order_and_resumes(tmp_path):
     assert model.config.preset == "lite" and model.camera_refinement is not None
     refined = load_weights(out / "phase4.safetensors")[0].camera_refinement.state_dict()
     joint = model.camera_refinement.state_dict()
-    assert any(not refined[name].equal(joint[name]) for name in joint), "phase 5 left the refinement untouched"
+    assert any(not refined[name].equal(joint[name]) for name in joint), (
+        "phase 5 left the refinement untouched"
+    )
 
-    finished = {phase: (out / f"phase{phase}.safetensors").stat().st_mtime_ns for phase in range(1, 5)}
+    finished = {
+        phase: (out / f"phase{phase}.safetensors").stat().st_mtime_ns for phase in range(1, 5)
+    }
     trained_rows = _log(out, 5)
     (out / "phase5.safetensors").unlink()
     again = _run(out)
     assert again.returncode == 0, again.stderr[-3000:]
-    assert {phase: (out / f"phase{phase}.safetensors").stat().st_mtime_ns for phase in range(1, 5)} == finished
+    assert {
+        phase: (out / f"phase{phase}.safetensors").stat().st_mtime_ns for phase in range(1, 5)
+    } == finished
     assert (out / "phase5.safetensors").is_file()
-    assert _log(out, 5) == trained_rows  # resumed at step 2 of 2: a second run would log its own seconds per step
+    # resumed at step 2 of 2: a second run would log its own seconds per step
+    assert _log(out, 5) == trained_rows

@@ -1,4 +1,5 @@
 """Training: loss goes down, checkpoints resume, phases freeze the right layers, DDP runs."""
+
 import argparse
 import csv
 import os
@@ -23,8 +24,28 @@ torch.set_num_threads(1)
 def make_args(tmp_path, init, phase=2, iterations=6, resume=False, extra=()):
     parser = argparse.ArgumentParser()
     train_module.add_arguments(parser)
-    argv = ["--phase", str(phase), "--init", str(init), "--out", str(tmp_path / "run"), "--iterations", str(iterations),
-            "--batch-size", "2", "--crop", "64", "128", "--workers", "0", "--checkpoint-every", "3", "--eval-every", "3", *extra]
+    argv = [
+        "--phase",
+        str(phase),
+        "--init",
+        str(init),
+        "--out",
+        str(tmp_path / "run"),
+        "--iterations",
+        str(iterations),
+        "--batch-size",
+        "2",
+        "--crop",
+        "64",
+        "128",
+        "--workers",
+        "0",
+        "--checkpoint-every",
+        "3",
+        "--eval-every",
+        "3",
+        *extra,
+    ]
     if resume:
         argv.append("--resume")
     return parser.parse_args(argv)
@@ -56,11 +77,18 @@ def test_a_few_steps_lower_the_loss(phase, lr):
 def test_phases_freeze_what_the_paper_freezes():
     model = tiny_model()
     set_trainable(model, 1, freeze_backbone=False)
-    assert all(p.requires_grad == n.startswith(("backbone.", "edge_branch.")) for n, p in model.named_parameters())
+    assert all(
+        p.requires_grad == n.startswith(("backbone.", "edge_branch."))
+        for n, p in model.named_parameters()
+    )
     set_trainable(model, 2, freeze_backbone=False)
-    assert all(p.requires_grad == (not n.startswith("edge_branch.")) for n, p in model.named_parameters())
+    assert all(
+        p.requires_grad == (not n.startswith("edge_branch.")) for n, p in model.named_parameters()
+    )
     set_trainable(model, 3, freeze_backbone=True)
-    assert all(p.requires_grad == (not n.startswith("backbone.")) for n, p in model.named_parameters())
+    assert all(
+        p.requires_grad == (not n.startswith("backbone.")) for n, p in model.named_parameters()
+    )
 
 
 def test_schedules():
@@ -70,8 +98,12 @@ def test_schedules():
     assert learning_rate(paper, 599_999, paper.iterations, 1e-4) == pytest.approx(2.5e-5)
     lite = RECIPES["lite"][2]
     assert learning_rate(lite, 0, 1000, 1e-3) < 1e-3  # warm-up
-    assert learning_rate(lite, 999, 1000, 1e-3) == pytest.approx(1e-3 * lite.final_lr_fraction, rel=0.05)
-    assert RECIPES["lite"][2].smoothness_weight == 0.1 and RECIPES["lite"][3].smoothness_weight == 0.0
+    assert learning_rate(lite, 999, 1000, 1e-3) == pytest.approx(
+        1e-3 * lite.final_lr_fraction, rel=0.05
+    )
+    assert (
+        RECIPES["lite"][2].smoothness_weight == 0.1 and RECIPES["lite"][3].smoothness_weight == 0.0
+    )
 
 
 def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
@@ -83,7 +115,8 @@ def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
         rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == list(range(1, 7))
     assert rows[2]["eval_epe"] and float(rows[-1]["train_epe"]) > 0
-    with open(tmp_path / "run" / "phase2_log.csv", "a", newline="") as f:  # rows a killed run wrote after its checkpoint
+    # rows a killed run wrote after its checkpoint
+    with open(tmp_path / "run" / "phase2_log.csv", "a", newline="") as f:
         csv.writer(f).writerows([[7, 2, 1.0, 1.0, 1e-3, 0.1, ""], [8, 2, 1.0, 1.0, 1e-3, 0.1, ""]])
     train_module.train_phase(make_args(tmp_path, init, iterations=9, resume=True))
     with open(tmp_path / "run" / "phase2_log.csv") as f:
@@ -107,27 +140,63 @@ def test_backbone_weights_of_wrong_width_are_refused(tmp_path):
         train_module.load_vgg16_backbone(tiny_model(), tmp_path / "vgg16.pth")
 
 
-@pytest.mark.skipif(shutil.which("torchrun", path=os.path.dirname(sys.executable)) is None, reason="torchrun not installed")
+@pytest.mark.skipif(
+    shutil.which("torchrun", path=os.path.dirname(sys.executable)) is None,
+    reason="torchrun not installed",
+)
 def test_torchrun_two_cpu_processes_with_gloo(tmp_path):
     init = save_weights(tiny_model(), tmp_path / "init.safetensors")
     torchrun = os.path.join(os.path.dirname(sys.executable), "torchrun")
-    cmd = [torchrun, "--standalone", "--nproc_per_node", "2", "-m", "edgestereo_ros.cli", "train", "--phase", "3",
-           "--init", str(init), "--out", str(tmp_path / "ddp"), "--iterations", "3", "--batch-size", "1",
-           "--crop", "64", "64", "--workers", "0", "--threads", "1", "--device", "cpu", "--eval-every", "0"]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    cmd = [
+        torchrun,
+        "--standalone",
+        "--nproc_per_node",
+        "2",
+        "-m",
+        "edgestereo_ros.cli",
+        "train",
+        "--phase",
+        "3",
+        "--init",
+        str(init),
+        "--out",
+        str(tmp_path / "ddp"),
+        "--iterations",
+        "3",
+        "--batch-size",
+        "1",
+        "--crop",
+        "64",
+        "64",
+        "--workers",
+        "0",
+        "--threads",
+        "1",
+        "--device",
+        "cpu",
+        "--eval-every",
+        "0",
+    ]
+    result = subprocess.run(
+        cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"}
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     model, meta = load_weights(tmp_path / "ddp" / "phase3.safetensors")
     assert meta["iterations"] == "3"
 
 
-def test_warm_start_from_a_pyramid_to_one_half_drops_its_half_scale_block_and_keeps_every_other_tensor(tmp_path):
+def test_warm_start_from_a_pyramid_to_one_half_drops_its_half_scale_block_and_keeps_every_other_tensor(  # noqa: E501
+    tmp_path,
+):
     """Stage R's start: Q's network (to 1/2, a local cost there) into lite's (to 1/4)."""
     torch.manual_seed(0)
     source = save_weights(tiny_model(**HALF), tmp_path / "half.safetensors")
     quarter = tiny_model()
     assert train_module.warm_start(quarter, source) == []
     kept = load_weights(source)[0].state_dict()
-    assert sorted(set(kept) - set(quarter.state_dict())) == sorted(n for n in kept if n.startswith("residual_pyramid.blocks.5."))
+    assert sorted(set(kept) - set(quarter.state_dict())) == sorted(
+        n for n in kept if n.startswith("residual_pyramid.blocks.5.")
+    )
     for name, tensor in quarter.state_dict().items():
         torch.testing.assert_close(tensor, kept[name])
 
@@ -145,7 +214,7 @@ def test_warm_start_copies_matching_tensors_and_keeps_the_rest(tmp_path):
             torch.testing.assert_close(tensor, before[name])
         elif tensor.shape != narrow[name].shape:  # the output conv of the wider block gained inputs
             torch.testing.assert_close(tensor[:, : narrow[name].shape[1]], narrow[name])
-            assert torch.all(tensor[:, narrow[name].shape[1]:] == 0)
+            assert torch.all(tensor[:, narrow[name].shape[1] :] == 0)
         else:
             torch.testing.assert_close(tensor, narrow[name])
 

@@ -10,6 +10,7 @@ coordinates; the right view samples it at x_l = (x_r + a + c*y) / (1 - b), the e
 of x_r = x_l - d(x_l, y). Each sample gives left, right, dense disparity and an edge label on
 object and depth boundaries. Deterministic by (seed, index).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -22,24 +23,29 @@ from .textures import photo_textures, procedural_texture
 
 __all__ = ["SyntheticStereo", "SceneSettings", "render_scene", "write_dataset", "HELD_OUT_SEED"]
 
-HELD_OUT_SEED = 7_000_000  # scenes for evaluation during and after training; training seeds stay far below
+# scenes for evaluation during and after training; training seeds stay far below
+HELD_OUT_SEED = 7_000_000
 
 
 @dataclass(frozen=True)
 class SceneSettings:
     height: int = 256
     width: int = 384
-    max_disparity: tuple[float, float] = (10.0, 80.0)  # the scene's largest disparity is drawn from this range
+    # the scene's largest disparity is drawn from this range
+    max_disparity: tuple[float, float] = (10.0, 80.0)
     layers: tuple[int, int] = (4, 12)
-    ground_probability: float = 0.5  # a ground plane below a horizon, rising to near d_max at the bottom
-    strong_slant_probability: float = 0.3  # foreground planes whose disparity changes by up to d across the image
+    # a ground plane below a horizon, rising to near d_max at the bottom
+    ground_probability: float = 0.5
+    # foreground planes whose disparity changes by up to d across the image
+    strong_slant_probability: float = 0.3
     photo_probability: float = 0.7
     textureless_probability: float = 0.05
     photometric: bool = True  # per-view gain, gamma, blur and noise
 
 
 def _texture(rng: np.random.Generator, h: int, w: int, settings: SceneSettings) -> np.ndarray:
-    """A textured H x W x 3 uint8 canvas: a randomly scaled, rotated crop of a photo, or a pattern."""
+    """A textured H x W x 3 uint8 canvas: a randomly scaled, rotated crop of
+    a photo, or a pattern."""
     if rng.random() < settings.textureless_probability:
         colour = rng.integers(0, 256, 3)
         return np.broadcast_to(colour.astype(np.uint8), (h, w, 3)).copy()
@@ -51,10 +57,18 @@ def _texture(rng: np.random.Generator, h: int, w: int, settings: SceneSettings) 
     angle = rng.uniform(-30, 30)
     ph, pw = photo.shape[:2]
     matrix = cv2.getRotationMatrix2D((pw / 2, ph / 2), angle, scale)
-    matrix[:, 2] += (w / 2 - pw / 2, h / 2 - ph / 2) + rng.uniform(-0.3, 0.3, 2) * (pw * scale, ph * scale)
-    out = cv2.warpAffine(photo, matrix, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+    matrix[:, 2] += (w / 2 - pw / 2, h / 2 - ph / 2) + rng.uniform(-0.3, 0.3, 2) * (
+        pw * scale,
+        ph * scale,
+    )
+    out = cv2.warpAffine(
+        photo, matrix, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101
+    )
     if rng.random() < 0.5:
-        out = cv2.cvtColor(cv2.cvtColor(out, cv2.COLOR_RGB2HSV) + np.array([rng.integers(0, 180), 0, 0], np.uint8), cv2.COLOR_HSV2RGB)
+        out = cv2.cvtColor(
+            cv2.cvtColor(out, cv2.COLOR_RGB2HSV) + np.array([rng.integers(0, 180), 0, 0], np.uint8),
+            cv2.COLOR_HSV2RGB,
+        )
     return out
 
 
@@ -63,7 +77,10 @@ def _shape_mask(rng: np.random.Generator, h: int, w: int, x_lo: int) -> np.ndarr
     mask = np.zeros((h, w), np.uint8)
     cx, cy = rng.uniform(x_lo, w), rng.uniform(0, h)
     size = rng.uniform(0.08, 0.5) * min(h, w - x_lo)
-    kind = rng.choice(["polygon", "polygon", "polygon", "ellipse", "ellipse", "bar", "pole"], p=[0.3, 0.15, 0.1, 0.15, 0.1, 0.1, 0.1])
+    kind = rng.choice(
+        ["polygon", "polygon", "polygon", "ellipse", "ellipse", "bar", "pole"],
+        p=[0.3, 0.15, 0.1, 0.15, 0.1, 0.1, 0.1],
+    )
     if kind == "polygon":
         n = rng.integers(3, 9)
         angles = np.sort(rng.uniform(0, 2 * np.pi, n))
@@ -81,11 +98,19 @@ def _shape_mask(rng: np.random.Generator, h: int, w: int, x_lo: int) -> np.ndarr
         cv2.line(mask, (int(cx - dx), int(cy - dy)), (int(cx + dx), int(cy + dy)), 1, thickness)
     if kind in ("polygon", "ellipse") and rng.random() < 0.25:
         hole = max(2, int(size * rng.uniform(0.1, 0.35)))
-        cv2.circle(mask, (int(cx + rng.uniform(-0.2, 0.2) * size), int(cy + rng.uniform(-0.2, 0.2) * size)), hole, 0, -1)
+        cv2.circle(
+            mask,
+            (int(cx + rng.uniform(-0.2, 0.2) * size), int(cy + rng.uniform(-0.2, 0.2) * size)),
+            hole,
+            0,
+            -1,
+        )
     return mask
 
 
-def _plane(rng: np.random.Generator, d_center: float, h: int, w: int, slope: float) -> tuple[float, float, float]:
+def _plane(
+    rng: np.random.Generator, d_center: float, h: int, w: int, slope: float
+) -> tuple[float, float, float]:
     """(a, b, c) of d = a + b*x + c*y with d = d_center at the image centre."""
     b = rng.uniform(-slope, slope) * d_center / w
     c = rng.uniform(-slope, slope) * d_center / h
@@ -96,7 +121,11 @@ def _plane(rng: np.random.Generator, d_center: float, h: int, w: int, slope: flo
 def _ramp(rng: np.random.Generator, h: int, w: int, strength: float) -> np.ndarray:
     """A smooth H x W gain field 1 + gx*x + gy*y with |gx|, |gy| <= ``strength`` over the image."""
     gx, gy = rng.uniform(-strength, strength, 2)
-    return (1.0 + gx * (np.arange(w, dtype=np.float32)[None] / w - 0.5) + gy * (np.arange(h, dtype=np.float32)[:, None] / h - 0.5)).astype(np.float32)
+    return (
+        1.0
+        + gx * (np.arange(w, dtype=np.float32)[None] / w - 0.5)
+        + gy * (np.arange(h, dtype=np.float32)[:, None] / h - 0.5)
+    ).astype(np.float32)
 
 
 def _shade(rng: np.random.Generator, tex: np.ndarray) -> np.ndarray:
@@ -107,7 +136,9 @@ def _shade(rng: np.random.Generator, tex: np.ndarray) -> np.ndarray:
     return np.clip(tex.astype(np.float32) * gain, 0, 255).astype(np.uint8)
 
 
-def _ground_plane(rng: np.random.Generator, wall: tuple[float, float, float], d_max: float, h: int, w: int) -> tuple[float, float, float]:
+def _ground_plane(
+    rng: np.random.Generator, wall: tuple[float, float, float], d_max: float, h: int, w: int
+) -> tuple[float, float, float]:
     """A ground plane meeting the background at a horizon row and nearest at the bottom edge."""
     a0, b0, c0 = wall
     y_horizon = rng.uniform(0.2, 0.7) * h
@@ -174,7 +205,9 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
         map_x = ((xr + a + c * ys[:, :w]) / (1.0 - b)).astype(np.float32)
         map_y = ys[:, :w]
         tex_r = cv2.remap(tex, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
-        mask_r = cv2.remap(mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+        mask_r = cv2.remap(
+            mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        ).astype(bool)
         d_seen = map_x - xr  # the plane's disparity at the left pixel this right pixel sees
         mask_r &= (d_seen > 0) & (d_seen > disp_right)
         right[mask_r] = tex_r[mask_r]
@@ -208,7 +241,13 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
 class SyntheticStereo:
     """Indexable, endless synthetic stereo set; usable as a torch Dataset (returns numpy dicts)."""
 
-    def __init__(self, seed: int = 0, length: int = 1_000_000, settings: SceneSettings | None = None, **overrides) -> None:
+    def __init__(
+        self,
+        seed: int = 0,
+        length: int = 1_000_000,
+        settings: SceneSettings | None = None,
+        **overrides,
+    ) -> None:
         self.seed = seed
         self.length = length
         self.settings = settings or SceneSettings(**overrides)
@@ -222,7 +261,9 @@ class SyntheticStereo:
         return render_scene(self.seed, index, self.settings)
 
 
-def write_dataset(out_dir: str | Path, count: int, seed: int = 0, settings: SceneSettings = SceneSettings()) -> Path:
+def write_dataset(
+    out_dir: str | Path, count: int, seed: int = 0, settings: SceneSettings = SceneSettings()
+) -> Path:
     """Write ``count`` scenes as left/right PNGs, disparity PFM-compatible .npy and edge PNGs."""
     out = Path(out_dir)
     for sub in ("left", "right", "disparity", "edge"):
@@ -230,8 +271,12 @@ def write_dataset(out_dir: str | Path, count: int, seed: int = 0, settings: Scen
     for i in range(count):
         scene = render_scene(seed, i, settings)
         name = f"{i:06d}"
-        cv2.imwrite(str(out / "left" / f"{name}.png"), cv2.cvtColor(scene["left"], cv2.COLOR_RGB2BGR))
-        cv2.imwrite(str(out / "right" / f"{name}.png"), cv2.cvtColor(scene["right"], cv2.COLOR_RGB2BGR))
+        cv2.imwrite(
+            str(out / "left" / f"{name}.png"), cv2.cvtColor(scene["left"], cv2.COLOR_RGB2BGR)
+        )
+        cv2.imwrite(
+            str(out / "right" / f"{name}.png"), cv2.cvtColor(scene["right"], cv2.COLOR_RGB2BGR)
+        )
         np.save(out / "disparity" / f"{name}.npy", scene["disparity"])
         cv2.imwrite(str(out / "edge" / f"{name}.png"), (scene["edge"] * 255).astype(np.uint8))
     return out

@@ -1,6 +1,7 @@
 """Texture sources for synthetic scenes: photographs shipped with scikit-image and
 scikit-learn, and procedural patterns. The Middlebury Motorcycle pair is never used: it is
 the real evaluation image."""
+
 from __future__ import annotations
 
 import functools
@@ -11,8 +12,24 @@ import numpy as np
 __all__ = ["photo_textures", "procedural_texture", "PHOTO_NAMES"]
 
 PHOTO_NAMES = (
-    "astronaut", "brick", "camera", "cat", "chelsea", "clock", "coffee", "coins", "colorwheel", "grass",
-    "gravel", "hubble_deep_field", "immunohistochemistry", "moon", "page", "retina", "rocket", "text",
+    "astronaut",
+    "brick",
+    "camera",
+    "cat",
+    "chelsea",
+    "clock",
+    "coffee",
+    "coins",
+    "colorwheel",
+    "grass",
+    "gravel",
+    "hubble_deep_field",
+    "immunohistochemistry",
+    "moon",
+    "page",
+    "retina",
+    "rocket",
+    "text",
 )
 
 
@@ -37,7 +54,7 @@ def _fractal_noise(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
     img = np.zeros((h, w, 3), np.float32)
     amplitude, total = 1.0, 0.0
     for octave in range(2, 8):
-        cells = 2 ** octave
+        cells = 2**octave
         small = rng.random((cells + 1, int(cells * w / h) + 2, 3), dtype=np.float32)
         img += amplitude * cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC)
         total += amplitude

@@ -1,10 +1,29 @@
 """Evaluation: disparity metrics, the StereoSGBM baseline and ``edgestereo eval``."""
+
 from .evaluate import EvaluationTable, MethodResult, evaluate_pairs, open_pairs
-from .metrics import BAD_THRESHOLDS, DisparityMetrics, ErrorCounts, disparity_metrics, error_counts, valid_mask
+from .metrics import (
+    BAD_THRESHOLDS,
+    DisparityMetrics,
+    ErrorCounts,
+    disparity_metrics,
+    error_counts,
+    valid_mask,
+)
 from .sgbm import SGBM, fill_holes, num_disparities_for, sgbm_disparity
 
 __all__ = [
-    "BAD_THRESHOLDS", "DisparityMetrics", "ErrorCounts", "disparity_metrics", "error_counts", "valid_mask",
-    "SGBM", "fill_holes", "num_disparities_for", "sgbm_disparity",
-    "EvaluationTable", "MethodResult", "evaluate_pairs", "open_pairs",
+    "BAD_THRESHOLDS",
+    "DisparityMetrics",
+    "ErrorCounts",
+    "disparity_metrics",
+    "error_counts",
+    "valid_mask",
+    "SGBM",
+    "fill_holes",
+    "num_disparities_for",
+    "sgbm_disparity",
+    "EvaluationTable",
+    "MethodResult",
+    "evaluate_pairs",
+    "open_pairs",
 ]

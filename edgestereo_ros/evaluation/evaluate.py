@@ -5,6 +5,7 @@ synthetic set; real datasets open from ``KIND:ROOT``. Metrics as in ``metrics.py
 over the pairs; time is the mean wall time of one ``predict`` call per pair, after one
 untimed warm-up call.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,7 +23,14 @@ from tqdm import tqdm
 from .metrics import DisparityMetrics, ErrorCounts, error_counts
 from .sgbm import SGBM, num_disparities_for
 
-__all__ = ["MethodResult", "EvaluationTable", "evaluate_pairs", "open_pairs", "add_arguments", "run"]
+__all__ = [
+    "MethodResult",
+    "EvaluationTable",
+    "evaluate_pairs",
+    "open_pairs",
+    "add_arguments",
+    "run",
+]
 
 DEFAULT_DATASETS = ("motorcycle", "synthetic")
 COLUMNS = ("EPE (px)", "bad-1 (%)", "bad-2 (%)", "bad-3 (%)", "D1 (%)", "time (ms/pair)")
@@ -46,20 +54,32 @@ class EvaluationTable(NamedTuple):
         """The table in GitHub markdown, one row per method."""
         first = self.rows[0]
         lines = [
-            f"### {self.dataset} ({first.pairs} pair{'s' if first.pairs != 1 else ''}, {first.metrics.valid_pixels} valid pixels)",
+            f"### {self.dataset} ({first.pairs} pair{'s' if first.pairs != 1 else ''}, "
+            f"{first.metrics.valid_pixels} valid pixels)",
             "",
             "| Method | " + " | ".join(COLUMNS) + " |",
             "|---|" + "---:|" * len(COLUMNS),
         ]
         for row in self.rows:
             m = row.metrics
-            lines.append(f"| {row.method} | {m.epe:.3f} | {m.bad1:.2f} | {m.bad2:.2f} | {m.bad3:.2f} | {m.d1:.2f} | {row.ms_per_pair:.1f} |")
+            lines.append(
+                f"| {row.method} | {m.epe:.3f} | {m.bad1:.2f} | {m.bad2:.2f} | {m.bad3:.2f} | "
+                f"{m.d1:.2f} | {row.ms_per_pair:.1f} |"
+            )
         return "\n".join(lines)
 
     def as_dict(self) -> dict:
         return {
             "dataset": self.dataset,
-            "methods": [{"method": r.method, **r.metrics._asdict(), "ms_per_pair": r.ms_per_pair, "pairs": r.pairs} for r in self.rows],
+            "methods": [
+                {
+                    "method": r.method,
+                    **r.metrics._asdict(),
+                    "ms_per_pair": r.ms_per_pair,
+                    "pairs": r.pairs,
+                }
+                for r in self.rows
+            ],
             "per_pair": list(self.per_pair),
         }
 
@@ -67,7 +87,10 @@ class EvaluationTable(NamedTuple):
 def _disparity(output: Any, method: str, shape: tuple[int, int]) -> np.ndarray:
     disp = np.asarray(output[0] if isinstance(output, tuple) else output)
     if disp.shape != shape:
-        raise ValueError(f"method {method!r} returned disparity of shape {disp.shape}; expected the input size {shape}")
+        raise ValueError(
+            f"method {method!r} returned disparity of shape {disp.shape}; expected the input size "
+            f"{shape}"
+        )
     return disp
 
 
@@ -93,16 +116,22 @@ def evaluate_pairs(
     seconds = {name: 0.0 for name in names}
     per_pair: list[dict] = []
     n_pairs = 0
-    for index, pair in enumerate(tqdm(pairs, desc=dataset, unit="pair", disable=not progress, leave=False)):
+    for index, pair in enumerate(
+        tqdm(pairs, desc=dataset, unit="pair", disable=not progress, leave=False)
+    ):
         name = str(pair.get("name", index))
         gt = pair.get("disparity")
         if gt is None:
-            raise ValueError(f"{dataset} pair {name} has no ground-truth disparity; evaluation needs it")
+            raise ValueError(
+                f"{dataset} pair {name} has no ground-truth disparity; evaluation needs it"
+            )
         left, right = pair["left"], pair["right"]
         methods: dict[str, PredictFn] = {method: predict_fn}
         if sgbm:
             finite = np.asarray(gt)[np.isfinite(gt)]
-            methods[SGBM.name] = SGBM(num_disparities or num_disparities_for(float(finite.max()) if finite.size else 0.0))
+            methods[SGBM.name] = SGBM(
+                num_disparities or num_disparities_for(float(finite.max()) if finite.size else 0.0)
+            )
         for label, fn in methods.items():
             if n_pairs == 0:
                 fn(left, right)  # warm-up, untimed
@@ -112,16 +141,32 @@ def evaluate_pairs(
             pair_counts = error_counts(disp, gt)
             counts[label] += pair_counts
             seconds[label] += elapsed
-            per_pair.append({"name": name, "method": label, **pair_counts.summary()._asdict(), "ms": 1000.0 * elapsed})
+            per_pair.append(
+                {
+                    "name": name,
+                    "method": label,
+                    **pair_counts.summary()._asdict(),
+                    "ms": 1000.0 * elapsed,
+                }
+            )
         n_pairs += 1
     if n_pairs == 0:
         raise ValueError(f"{dataset}: no pairs to evaluate")
-    rows = tuple(MethodResult(name, counts[name].summary(), 1000.0 * seconds[name] / n_pairs, n_pairs) for name in names)
+    rows = tuple(
+        MethodResult(name, counts[name].summary(), 1000.0 * seconds[name] / n_pairs, n_pairs)
+        for name in names
+    )
     return EvaluationTable(dataset, rows, tuple(per_pair))
 
 
-def open_pairs(spec: str, limit: Optional[int] = None, synthetic_count: int = 16, synthetic_size: tuple[int, int] = (256, 384)) -> Iterable[dict]:
-    """``motorcycle``, ``synthetic`` or a stereo ``KIND:ROOT`` spec -> lazily loaded pairs (the first ``limit``)."""
+def open_pairs(
+    spec: str,
+    limit: Optional[int] = None,
+    synthetic_count: int = 16,
+    synthetic_size: tuple[int, int] = (256, 384),
+) -> Iterable[dict]:
+    """``motorcycle``, ``synthetic`` or a stereo ``KIND:ROOT`` spec -> lazily loaded pairs
+    (the first ``limit``)."""
     from ..data import loaders
 
     if spec == "motorcycle":
@@ -130,10 +175,14 @@ def open_pairs(spec: str, limit: Optional[int] = None, synthetic_count: int = 16
         from ..data.synthetic import HELD_OUT_SEED, SyntheticStereo
 
         height, width = synthetic_size
-        data = SyntheticStereo(seed=HELD_OUT_SEED, length=synthetic_count, height=height, width=width)
+        data = SyntheticStereo(
+            seed=HELD_OUT_SEED, length=synthetic_count, height=height, width=width
+        )
     elif spec.partition(":")[0].lower() == "bsds500":
-        raise loaders.DatasetError(f"dataset {spec!r}: BSDS500 has no disparity; expected motorcycle, synthetic or one of "
-                                   f"{sorted(k for k in loaders.DATASETS if k != 'bsds500')} as KIND:ROOT")
+        raise loaders.DatasetError(
+            f"dataset {spec!r}: BSDS500 has no disparity; expected motorcycle, synthetic or one of "
+            f"{sorted(k for k in loaders.DATASETS if k != 'bsds500')} as KIND:ROOT"
+        )
     else:
         data = loaders.open_dataset(spec)
     count = len(data) if limit is None else min(limit, len(data))
@@ -141,19 +190,67 @@ def open_pairs(spec: str, limit: Optional[int] = None, synthetic_count: int = 16
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--weights", type=Path, metavar="FILE", help="weights file (.safetensors); default: the weights shipped in the package")
-    parser.add_argument("--dataset", action="append", metavar="SPEC",
-                        help="motorcycle | synthetic | kitti2012:ROOT | kitti2015:ROOT | middlebury:ROOT | sceneflow:ROOT; "
-                             f"repeatable (default: {' and '.join(DEFAULT_DATASETS)})")
-    parser.add_argument("--limit", type=int, metavar="N", help="evaluate only the first N pairs of each dataset")
-    parser.add_argument("--synthetic-count", type=int, default=16, metavar="N", help="held-out synthetic pairs (default 16)")
-    parser.add_argument("--synthetic-size", type=int, nargs=2, default=(256, 384), metavar=("H", "W"), help="synthetic pair size (default 256 384)")
-    parser.add_argument("--inference-scale", type=float, metavar="S", help="network input scale in [0.1, 1] (default: the weights' own)")
-    parser.add_argument("--no-camera-refinement", action="store_true",
-                        help="skip the weights' camera refinement (the network's estimate upsampled, as the node's camera_refinement false)")
-    parser.add_argument("--sgbm-num-disparities", type=int, metavar="N", help="fixed SGBM range, a multiple of 16 (default: cover each pair's ground truth)")
-    parser.add_argument("--threads", type=int, metavar="N", help="torch and OpenCV threads (default: the libraries' own)")
-    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the tables, with per-pair rows, as JSON")
+    parser.add_argument(
+        "--weights",
+        type=Path,
+        metavar="FILE",
+        help="weights file (.safetensors); default: the weights shipped in the package",
+    )
+    parser.add_argument(
+        "--dataset",
+        action="append",
+        metavar="SPEC",
+        help="motorcycle | synthetic | kitti2012:ROOT | kitti2015:ROOT | middlebury:ROOT | "
+        f"sceneflow:ROOT; repeatable (default: {' and '.join(DEFAULT_DATASETS)})",
+    )
+    parser.add_argument(
+        "--limit", type=int, metavar="N", help="evaluate only the first N pairs of each dataset"
+    )
+    parser.add_argument(
+        "--synthetic-count",
+        type=int,
+        default=16,
+        metavar="N",
+        help="held-out synthetic pairs (default 16)",
+    )
+    parser.add_argument(
+        "--synthetic-size",
+        type=int,
+        nargs=2,
+        default=(256, 384),
+        metavar=("H", "W"),
+        help="synthetic pair size (default 256 384)",
+    )
+    parser.add_argument(
+        "--inference-scale",
+        type=float,
+        metavar="S",
+        help="network input scale in [0.1, 1] (default: the weights' own)",
+    )
+    parser.add_argument(
+        "--no-camera-refinement",
+        action="store_true",
+        help="skip the weights' camera refinement (the network's estimate upsampled, as the "
+        "node's camera_refinement false)",
+    )
+    parser.add_argument(
+        "--sgbm-num-disparities",
+        type=int,
+        metavar="N",
+        help="fixed SGBM range, a multiple of 16 (default: cover each pair's ground truth)",
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        metavar="N",
+        help="torch and OpenCV threads (default: the libraries' own)",
+    )
+    parser.add_argument(
+        "--json",
+        type=Path,
+        metavar="FILE",
+        help="also write the tables, with per-pair rows, as JSON",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -166,19 +263,32 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.threads is not None:
             cv2.setNumThreads(args.threads)
-        predictor = StereoPredictor.from_pretrained(args.weights, num_threads=args.threads, inference_scale=args.inference_scale)
+        predictor = StereoPredictor.from_pretrained(
+            args.weights, num_threads=args.threads, inference_scale=args.inference_scale
+        )
         predictor.refines_on_camera_grid = not args.no_camera_refinement
         method = f"EdgeStereo {predictor.name}"
-        sgbm_range = args.sgbm_num_disparities or "the smallest multiple of 16 covering each pair's ground truth"
-        print(f"{method}: weights {Path(predictor.source).name}, inference scale {predictor.inference_scale:g}, "
-              f"camera refinement {predictor.camera_refinement_state}")
+        sgbm_range = (
+            args.sgbm_num_disparities
+            or "the smallest multiple of 16 covering each pair's ground truth"
+        )
+        print(
+            f"{method}: weights {Path(predictor.source).name}, inference scale "
+            f"{predictor.inference_scale:g}, camera refinement {predictor.camera_refinement_state}"
+        )
         print(f"{SGBM.name}: blockSize 5, numDisparities {sgbm_range}, holes filled (Middlebury)")
         print(f"threads: torch {torch.get_num_threads()}, OpenCV {cv2.getNumThreads()}\n")
         tables = []
         for spec in args.dataset or DEFAULT_DATASETS:
             pairs = open_pairs(spec, args.limit, args.synthetic_count, tuple(args.synthetic_size))
-            table = evaluate_pairs(predictor.predict, pairs, method=method, dataset=spec,
-                                   num_disparities=args.sgbm_num_disparities, progress=sys.stderr.isatty())
+            table = evaluate_pairs(
+                predictor.predict,
+                pairs,
+                method=method,
+                dataset=spec,
+                num_disparities=args.sgbm_num_disparities,
+                progress=sys.stderr.isatty(),
+            )
             print(table.markdown() + "\n", flush=True)
             tables.append(table)
     except (DatasetError, WeightsError, ValueError) as exc:
@@ -186,8 +296,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"weights": predictor.source, "inference_scale": predictor.inference_scale,
-                   "camera_refinement": predictor.refines_on_camera_grid, "tables": [t.as_dict() for t in tables]}
+        payload = {
+            "weights": predictor.source,
+            "inference_scale": predictor.inference_scale,
+            "camera_refinement": predictor.refines_on_camera_grid,
+            "tables": [t.as_dict() for t in tables],
+        }
         args.json.write_text(json.dumps(payload, indent=2))
         print(f"wrote {args.json}")
     return 0

@@ -5,6 +5,7 @@ Valid ground truth is finite and > 0. bad-t is the percentage of valid pixels wi
 (KITTI 2015, Menze and Geiger). Predictions must be dense: finite at every valid pixel.
 Several pairs pool their pixels, as the KITTI devkit does.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -12,7 +13,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["BAD_THRESHOLDS", "DisparityMetrics", "ErrorCounts", "valid_mask", "error_counts", "disparity_metrics"]
+__all__ = [
+    "BAD_THRESHOLDS",
+    "DisparityMetrics",
+    "ErrorCounts",
+    "valid_mask",
+    "error_counts",
+    "disparity_metrics",
+]
 
 BAD_THRESHOLDS = (1.0, 2.0, 3.0)
 
@@ -63,12 +71,18 @@ def error_counts(pred: np.ndarray, gt: np.ndarray) -> ErrorCounts:
     """Error sums of one dense prediction against one ground-truth map of the same H x W."""
     pred, gt = np.asarray(pred, dtype=np.float64), np.asarray(gt, dtype=np.float64)
     if pred.shape != gt.shape or pred.ndim != 2:
-        raise ValueError(f"expected prediction and ground truth of one H x W shape, got {pred.shape} and {gt.shape}")
+        raise ValueError(
+            f"expected prediction and ground truth of one H x W shape, got {pred.shape} and "
+            f"{gt.shape}"
+        )
     valid = valid_mask(gt)
     p, g = pred[valid], gt[valid]
     holes = int(np.count_nonzero(~np.isfinite(p)))
     if holes:
-        raise ValueError(f"prediction is not dense: {holes} non-finite pixels where ground truth is valid; fill holes first")
+        raise ValueError(
+            f"prediction is not dense: {holes} non-finite pixels where ground truth is valid; "
+            "fill holes first"
+        )
     err = np.abs(p - g)
     return ErrorCounts(
         valid_pixels=int(g.size),

@@ -5,6 +5,7 @@ VGG-16 (conv1_1-conv3_3) is shared by both views and by the edge branch, giving 
 features F^l and F^r at 1/4 resolution. No ImageNet weights exist here, so the backbone is
 trained from scratch (``load_torchvision_vgg16`` accepts a torchvision state dict).
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -18,7 +19,11 @@ __all__ = ["VGGBackbone", "BackboneFeatures", "vgg_stage", "TORCHVISION_VGG16_LA
 
 # torchvision vgg16().features indices of conv1_1..conv5_3.
 TORCHVISION_VGG16_LAYERS = {
-    "conv1": (0, 2), "conv2": (5, 7), "conv3": (10, 12, 14), "conv4": (17, 19, 21), "conv5": (24, 26, 28),
+    "conv1": (0, 2),
+    "conv2": (5, 7),
+    "conv3": (10, 12, 14),
+    "conv4": (17, 19, 21),
+    "conv5": (24, 26, 28),
 }
 
 

@@ -11,12 +11,13 @@ network, 1.81 px trained with it, 1.83 px for S's lighter network):
 
     d_4 = u(d) + r_4(f_4^l, c_4, u(d), E),     d_2 = u(d_4) + r_2(f_2^l, c_2, u(d_4))
 
-f_2 and f_4 are features of the camera images at 1/2 and 1/4 (a stride-2 3x3 convolution of
-the image centred by a single grey mean and spread, then a stride-2 and a plain 3x3
-convolution on f_2; each view on its own), c_s the local matching cost of the unit features at
-2 r_s + 1 shifts around the upsampled estimate (``local_correlation``), E the network's edge
-map; the residual blocks have two and one hidden layers. d_2 is upsampled bilinearly to the camera size.
+f_2 and f_4 are features of the camera images at 1/2 and 1/4 (a stride-2 3x3 convolution of the
+image centred by a single grey mean and spread, then a stride-2 and a plain 3x3 convolution on f_2;
+each view on its own), c_s the local matching cost of the unit features at 2 r_s + 1 shifts around
+the upsampled estimate (``local_correlation``), E the network's edge map; the residual blocks have
+two and one hidden layers. d_2 is upsampled bilinearly to the camera size.
 """
+
 from __future__ import annotations
 
 from typing import Optional
@@ -31,33 +32,62 @@ from .residual_pyramid import EstimationBlock
 __all__ = ["CameraRefinement"]
 
 
-GREY_MEAN, GREY_STD = 0.45, 0.225  # one scalar pair: per-channel ImageNet statistics cost a broadcast per camera pixel
+# one scalar pair: per-channel ImageNet statistics cost a broadcast per camera pixel
+GREY_MEAN, GREY_STD = 0.45, 0.225
 
 
 class CameraRefinement(nn.Module):
     """``widths`` = (f_2, f_4, r_4 block, r_2 block) channels; ``radii`` = (r at 1/4, r at 1/2)."""
 
-    def __init__(self, widths: tuple[int, int, int, int], radii: tuple[int, int], edge: bool) -> None:
+    def __init__(
+        self, widths: tuple[int, int, int, int], radii: tuple[int, int], edge: bool
+    ) -> None:
         super().__init__()
         half, quarter, block_quarter, block_half = widths
         self.radii = radii
-        self.register_buffer("grey_shift", torch.tensor(-GREY_MEAN / GREY_STD), persistent=False)  # (x - mean) / std = shift + x / std
+        # (x - mean) / std = shift + x / std
+        self.register_buffer("grey_shift", torch.tensor(-GREY_MEAN / GREY_STD), persistent=False)
         self.features_half = conv_relu(3, half, stride=2)
-        self.features_quarter = nn.Sequential(conv_relu(half, quarter, stride=2), conv_relu(quarter, quarter))
-        self.block_quarter = EstimationBlock(quarter + 2 * radii[0] + 1 + 1 + int(edge), block_quarter, depth=2)
+        self.features_quarter = nn.Sequential(
+            conv_relu(half, quarter, stride=2), conv_relu(quarter, quarter)
+        )
+        self.block_quarter = EstimationBlock(
+            quarter + 2 * radii[0] + 1 + 1 + int(edge), block_quarter, depth=2
+        )
         self.block_half = EstimationBlock(half + 2 * radii[1] + 1 + 1, block_half, depth=1)
 
-    def _scale(self, block: EstimationBlock, radius: int, feat_left, feat_right, disparity, cues) -> torch.Tensor:
+    def _scale(
+        self, block: EstimationBlock, radius: int, feat_left, feat_right, disparity, cues
+    ) -> torch.Tensor:
         """d_s = u(d_{s+1}) + r_s(f_s^l, c_s, u(d_{s+1}), cues) on the features' grid."""
         size = tuple(feat_left.shape[-2:])
         disp_up = resize_disparity(disparity, size)
-        cost = local_correlation(unit_features(feat_left), unit_features(feat_right), disp_up, radius)
-        return disp_up + block(torch.cat([feat_left, cost, disp_up] + [resize(cue, size) for cue in cues], dim=1))
+        cost = local_correlation(
+            unit_features(feat_left), unit_features(feat_right), disp_up, radius
+        )
+        return disp_up + block(
+            torch.cat([feat_left, cost, disp_up] + [resize(cue, size) for cue in cues], dim=1)
+        )
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, edge: Optional[torch.Tensor]) -> list[torch.Tensor]:
+    def forward(
+        self,
+        left: torch.Tensor,
+        right: torch.Tensor,
+        disparity: torch.Tensor,
+        edge: Optional[torch.Tensor],
+    ) -> list[torch.Tensor]:
         """Camera images [B, 3, H, W] in [0, 1], the network's estimate (any grid, its own pixel
         units) and edge probability (any grid, or None) -> [d_4, d_2], each in its own units."""
-        half = [self.features_half(torch.add(self.grey_shift, view, alpha=1.0 / GREY_STD)) for view in (left, right)]
+        half = [
+            self.features_half(torch.add(self.grey_shift, view, alpha=1.0 / GREY_STD))
+            for view in (left, right)
+        ]
         quarter = [self.features_quarter(view) for view in half]
-        d_4 = self._scale(self.block_quarter, self.radii[0], *quarter, disparity, [edge] if edge is not None else [])
+        d_4 = self._scale(
+            self.block_quarter,
+            self.radii[0],
+            *quarter,
+            disparity,
+            [edge] if edge is not None else [],
+        )
         return [d_4, self._scale(self.block_half, self.radii[1], *half, d_4, [])]

@@ -2,10 +2,11 @@
 
 Song et al., EdgeStereo (ACCV 2018), Sec. 4.1 "Model Specifications".
 """
+
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 __all__ = ["EdgeStereoConfig", "PRESETS", "preset_config", "LOCAL_COST_SCALES"]
 
@@ -37,33 +38,63 @@ class EdgeStereoConfig:
     max_displacement: int = 40
     cost_prior: bool = True
     local_cost_radius: int = 0  # > 0: local correlation around u(d_{s+1}) at 2r+1 shifts
-    local_cost_scales: tuple[int, ...] = (8, 4)  # where it is read: 1/8, 1/4 (conv3_3), 1/2 (conv2_2)
-    finest_scale: int = 1  # 1 = the pyramid refines up to full size (paper); 2 or 4 = it stops at 1/2 or 1/4
-    leaky_relu_slope: float = 0.0  # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
-    camera_refinement: tuple[int, ...] = ()  # () = none; (f_2, f_4, r_4 block, r_2 block) widths of CameraRefinement
-    camera_refinement_radii: tuple[int, int] = (4, 1)  # local-cost radii at 1/4 and 1/2 of the camera
+    # where it is read: 1/8, 1/4 (conv3_3), 1/2 (conv2_2)
+    local_cost_scales: tuple[int, ...] = (8, 4)
+    # 1 = the pyramid refines up to full size (paper); 2 or 4 = it stops at 1/2 or 1/4
+    finest_scale: int = 1
+    # 0 = ReLU as in the paper; > 0 = LeakyReLU with this negative slope
+    leaky_relu_slope: float = 0.0
+    # () = none; (f_2, f_4, r_4 block, r_2 block) widths of CameraRefinement
+    camera_refinement: tuple[int, ...] = ()
+    # local-cost radii at 1/4 and 1/2 of the camera
+    camera_refinement_radii: tuple[int, int] = (4, 1)
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
         if self.finest_scale not in (1, 2, 4):
-            raise ValueError(f"finest_scale must be 1 (refine up to full size), 2 or 4 (stop at 1/2 or 1/4), got {self.finest_scale}")
+            raise ValueError(
+                "finest_scale must be 1 (refine up to full size), 2 or 4 (stop at 1/2 or 1/4), "
+                f"got {self.finest_scale}"
+            )
         scales = self.refined_scales
         if len(self.backbone) != 5 or len(self.encoder) != 5 or len(self.decoder) != scales:
             raise ValueError(
                 "EdgeStereoConfig expects 5 backbone widths (conv1..conv5), 5 encoder widths "
-                f"(1/4..1/64) and {scales} decoder widths (1/64..1/{self.finest_scale}); got {len(self.backbone)}, "
-                f"{len(self.encoder)}, {len(self.decoder)}"
+                f"(1/4..1/64) and {scales} decoder widths (1/64..1/{self.finest_scale}); got "
+                f"{len(self.backbone)}, {len(self.encoder)}, {len(self.decoder)}"
             )
         if not 0 <= self.local_cost_radius <= self.max_displacement:
-            raise ValueError(f"local_cost_radius must lie in [0, max_displacement = {self.max_displacement}], got {self.local_cost_radius}")
-        if not set(self.local_cost_scales) <= set(LOCAL_COST_SCALES) or len(set(self.local_cost_scales)) != len(self.local_cost_scales):
-            raise ValueError(f"local_cost_scales must hold distinct values from {LOCAL_COST_SCALES} (1/8, 1/4, 1/2), got {self.local_cost_scales}")
-        if self.local_cost_radius and min(self.local_cost_scales, default=self.finest_scale) < self.finest_scale:
-            raise ValueError(f"local_cost_scales {self.local_cost_scales} reach below the pyramid's finest scale, 1/{self.finest_scale}")
+            raise ValueError(
+                f"local_cost_radius must lie in [0, max_displacement = {self.max_displacement}], "
+                f"got {self.local_cost_radius}"
+            )
+        if not set(self.local_cost_scales) <= set(LOCAL_COST_SCALES) or len(
+            set(self.local_cost_scales)
+        ) != len(self.local_cost_scales):
+            raise ValueError(
+                f"local_cost_scales must hold distinct values from {LOCAL_COST_SCALES} (1/8, 1/4, "
+                f"1/2), got {self.local_cost_scales}"
+            )
+        if (
+            self.local_cost_radius
+            and min(self.local_cost_scales, default=self.finest_scale) < self.finest_scale
+        ):
+            raise ValueError(
+                f"local_cost_scales {self.local_cost_scales} reach below the pyramid's finest "
+                f"scale, 1/{self.finest_scale}"
+            )
         if len(self.camera_refinement) not in (0, 4) or any(w < 1 for w in self.camera_refinement):
-            raise ValueError(f"camera_refinement must be () or 4 positive widths (f_2, f_4, r_4 block, r_2 block), got {self.camera_refinement}")
-        if len(self.camera_refinement_radii) != 2 or any(r < 0 for r in self.camera_refinement_radii):
-            raise ValueError(f"camera_refinement_radii must be 2 radii >= 0 (at 1/4 and 1/2), got {self.camera_refinement_radii}")
+            raise ValueError(
+                "camera_refinement must be () or 4 positive widths (f_2, f_4, r_4 block, r_2 "
+                f"block), got {self.camera_refinement}"
+            )
+        if len(self.camera_refinement_radii) != 2 or any(
+            r < 0 for r in self.camera_refinement_radii
+        ):
+            raise ValueError(
+                "camera_refinement_radii must be 2 radii >= 0 (at 1/4 and 1/2), got "
+                f"{self.camera_refinement_radii}"
+            )
         if not 0.0 <= self.leaky_relu_slope < 1.0:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
         if not 0.1 <= self.inference_scale <= 1.0:
@@ -71,7 +102,8 @@ class EdgeStereoConfig:
 
     @property
     def refined_scales(self) -> int:
-        """Residual-pyramid scales from 1/64 to 1/finest_scale: 7 (full size), 6 (1/2) or 5 (1/4)."""
+        """Residual-pyramid scales from 1/64 to 1/finest_scale: 7 (full
+        size), 6 (1/2) or 5 (1/4)."""
         return 8 - self.finest_scale.bit_length()
 
     def refines_camera_grid_at(self, scale: float) -> bool:

@@ -6,6 +6,7 @@ average pooling to n x n cells, 1x1 conv, upsampling), ``D-12_9_6_3`` (dilation:
 dilation r, then a 1x1 conv). The output is concat(F_m, four branches), the hierarchical
 scene prior.
 """
+
 from __future__ import annotations
 
 import re
@@ -56,11 +57,19 @@ class ContextPyramid(nn.Module):
         self.spec = spec
         family, values = parse_context_pyramid(spec)
         if family == "C":
-            branches = [nn.Sequential(conv_relu(in_ch, branch_ch, k), conv_relu(branch_ch, branch_ch, k)) for k in values]
+            branches = [
+                nn.Sequential(conv_relu(in_ch, branch_ch, k), conv_relu(branch_ch, branch_ch, k))
+                for k in values
+            ]
         elif family == "P":
             branches = [_PoolingBranch(n, in_ch, branch_ch) for n in values]
         else:
-            branches = [nn.Sequential(conv_relu(in_ch, branch_ch, 3, dilation=r), conv_relu(branch_ch, branch_ch, 1)) for r in values]
+            branches = [
+                nn.Sequential(
+                    conv_relu(in_ch, branch_ch, 3, dilation=r), conv_relu(branch_ch, branch_ch, 1)
+                )
+                for r in values
+            ]
         self.branches = nn.ModuleList(branches)
         self.out_channels = in_ch + 4 * branch_ch
 

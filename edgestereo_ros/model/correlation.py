@@ -8,6 +8,7 @@ every right pixel they can match (the tile shifted by 0..D) come from one batche
 all rows, and the band x - d is gathered from it. On a CPU this runs at matmul speed instead
 of D + 1 elementwise passes over the features.
 """
+
 from __future__ import annotations
 
 from contextlib import contextmanager
@@ -17,7 +18,13 @@ from typing import Iterator
 import torch
 import torch.nn.functional as F
 
-__all__ = ["correlation_1d", "local_correlation", "soft_argmin", "unit_features", "gathered_features_only"]
+__all__ = [
+    "correlation_1d",
+    "local_correlation",
+    "soft_argmin",
+    "unit_features",
+    "gathered_features_only",
+]
 
 TILE = 64  # left pixels per batched matmul; each computes TILE x (TILE + D) products per row
 # local_correlation computes whole rows of products (W + 2 per pixel) instead of gathering its
@@ -32,8 +39,9 @@ _ROW_PRODUCTS: ContextVar[bool] = ContextVar("row_products", default=True)
 
 @contextmanager
 def gathered_features_only() -> Iterator[None]:
-    """Within it (this thread only), ``local_correlation`` always gathers the right features: the
-    arithmetic the formula needs, which ``flops.py`` counts; the row products compute more to run faster."""
+    """Within it (this thread only), ``local_correlation`` always gathers the right
+    features: the arithmetic the formula needs, which ``flops.py`` counts; the row products
+    compute more to run faster."""
     token = _ROW_PRODUCTS.set(False)
     try:
         yield
@@ -42,18 +50,24 @@ def gathered_features_only() -> Iterator[None]:
 
 
 def unit_features(features: torch.Tensor) -> torch.Tensor:
-    """Per-pixel L2-normalised features scaled by sqrt(C): the channel mean of products is the cosine."""
+    """Per-pixel L2-normalised features scaled by sqrt(C): the channel mean of
+    products is the cosine."""
     return F.normalize(features, dim=1) * features.shape[1] ** 0.5
 
 
-def correlation_1d(feat_left: torch.Tensor, feat_right: torch.Tensor, max_displacement: int) -> torch.Tensor:
+def correlation_1d(
+    feat_left: torch.Tensor, feat_right: torch.Tensor, max_displacement: int
+) -> torch.Tensor:
     """Cost volume c[b, d, y, x] = mean_c  f_l[b, c, y, x] * f_r[b, c, y, x - d], d = 0..D.
 
     Zero where x < d (the right pixel would lie outside the image).
     Shapes: [B, C, H, W] x2 -> [B, D + 1, H, W] (channels_last in memory).
     """
     if feat_left.shape != feat_right.shape:
-        raise ValueError(f"correlation_1d needs equal shapes, got {tuple(feat_left.shape)} and {tuple(feat_right.shape)}")
+        raise ValueError(
+            f"correlation_1d needs equal shapes, got {tuple(feat_left.shape)} and "
+            f"{tuple(feat_right.shape)}"
+        )
     b, c, h, w = feat_left.shape
     d_count = max_displacement + 1
     rows_left = feat_left.permute(0, 2, 3, 1).reshape(b * h, w, c)  # [N, W, C], N = B*H rows
@@ -64,9 +78,11 @@ def correlation_1d(feat_left: torch.Tensor, feat_right: torch.Tensor, max_displa
         x1 = min(x0 + TILE, w)
         r0 = max(x0 - max_displacement, 0)
         products = torch.bmm(rows_left[:, x0:x1], rows_right[:, :, r0:x1]) / c  # [N, x1-x0, x1-r0]
-        x_right = torch.arange(x0, x1, device=feat_left.device).view(-1, 1) - shifts.view(1, -1)  # [T, D+1]
+        # [T, D+1]
+        x_right = torch.arange(x0, x1, device=feat_left.device).view(-1, 1) - shifts.view(1, -1)
         inside = x_right >= 0
-        index = (x_right - r0).clamp(min=0).expand(b * h, -1, -1)  # entries with x_right < 0 are masked below
+        # entries with x_right < 0 are masked below
+        index = (x_right - r0).clamp(min=0).expand(b * h, -1, -1)
         tiles.append(products.gather(2, index) * inside)
     volume = torch.cat(tiles, dim=1) if len(tiles) > 1 else tiles[0]  # [N, W, D+1]
     return volume.view(b, h, w, d_count).permute(0, 3, 1, 2)
@@ -78,14 +94,18 @@ def soft_argmin(logits: torch.Tensor) -> torch.Tensor:
     Displacements d > x (the right pixel would lie outside the image) are left out.
     """
     d_max, w = logits.shape[1], logits.shape[-1]
-    outside = torch.arange(d_max, device=logits.device).view(-1, 1) > torch.arange(w, device=logits.device).view(1, -1)
+    outside = torch.arange(d_max, device=logits.device).view(-1, 1) > torch.arange(
+        w, device=logits.device
+    ).view(1, -1)
     logits = logits.masked_fill(outside.view(1, d_max, 1, w), float("-inf"))
     prob = torch.softmax(logits, dim=1)
     disp = torch.arange(logits.shape[1], dtype=logits.dtype, device=logits.device).view(1, -1, 1, 1)
     return (prob * disp).sum(dim=1, keepdim=True)
 
 
-def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: torch.Tensor, radius: int) -> torch.Tensor:
+def local_correlation(
+    feat_left: torch.Tensor, feat_right: torch.Tensor, disp: torch.Tensor, radius: int
+) -> torch.Tensor:
     """Matching cost around an estimate (deviation, see model/edgestereo.py):
 
         c[b, k, y, x] = mean_c f_l[b, c, y, x] * f_r[b, c, y, x - disp[b, y, x] - (k - radius)],
@@ -105,15 +125,18 @@ def local_correlation(feat_left: torch.Tensor, feat_right: torch.Tensor, disp: t
     frac = disp - whole
     shifts = torch.arange(-radius, radius + 2, dtype=disp.dtype, device=disp.device)
     xs = torch.arange(w, dtype=disp.dtype, device=disp.device).view(1, 1, w, 1)
-    x_src = (xs - whole.view(b, h, w, 1) - shifts).clamp_(-1, w).long() + 1  # [B, H, W, 2r+2] in the padded row
+    # [B, H, W, 2r+2] in the padded row
+    x_src = (xs - whole.view(b, h, w, 1) - shifts).clamp_(-1, w).long() + 1
     left = feat_left.permute(0, 2, 3, 1).reshape(b * h, w, c)
     padded = F.pad(feat_right, (1, 1))  # the zero pixels at -1 and w
     if _ROW_PRODUCTS.get() and w + 2 <= ROW_PRODUCTS_MAX_RATIO * (2 * radius + 2):
-        products = torch.bmm(left, padded.permute(0, 2, 1, 3).reshape(b * h, c, w + 2))  # [B*H, W, W+2]: each pixel with its whole row
+        # [B*H, W, W+2]: each pixel with its whole row
+        products = torch.bmm(left, padded.permute(0, 2, 1, 3).reshape(b * h, c, w + 2))
         costs = products.gather(2, x_src.view(b * h, w, -1))
     else:
         rows = torch.arange(b * h, device=disp.device).view(b, h, 1, 1) * (w + 2)
-        right = padded.permute(0, 2, 3, 1).reshape(b * h * (w + 2), c)  # pixel-major: each gather copies C values
+        # pixel-major: each gather copies C values
+        right = padded.permute(0, 2, 3, 1).reshape(b * h * (w + 2), c)
         gathered = right.index_select(0, (rows + x_src).view(-1)).view(b * h * w, 2 * radius + 2, c)
         costs = torch.bmm(gathered, left.view(b * h * w, c, 1))
     costs = costs.view(b, h, w, -1).permute(0, 3, 1, 2)  # [B, 2r+2, H, W]

@@ -11,6 +11,7 @@ resizes each side feature straight from its own resolution to the requested one 
 materialising the full-size concatenation first, and hands back the parts, so each consumer
 concatenates them once together with its other inputs.
 """
+
 from __future__ import annotations
 
 import torch
@@ -25,7 +26,12 @@ __all__ = ["HEDBeta", "EdgeCues"]
 class EdgeCues:
     """Side features and edge maps of one forward pass of HED_beta."""
 
-    def __init__(self, side_features: list[torch.Tensor], side_logits: list[torch.Tensor], fused_logits: torch.Tensor) -> None:
+    def __init__(
+        self,
+        side_features: list[torch.Tensor],
+        side_logits: list[torch.Tensor],
+        fused_logits: torch.Tensor,
+    ) -> None:
         self.side_features = side_features  # five maps at 1, 1/2, 1/4, 1/8, 1/16
         self.side_logits = side_logits  # five [B, 1, H, W] logits at full size
         self.fused_logits = fused_logits  # [B, 1, H, W]
@@ -36,7 +42,8 @@ class EdgeCues:
         return torch.sigmoid(self.fused_logits)
 
     def feature(self, size: tuple[int, int]) -> list[torch.Tensor]:
-        """F_e at ``size`` as its five resized side features, in channel order (computed once per size)."""
+        """F_e at ``size`` as its five resized side features, in channel order
+        (computed once per size)."""
         if size not in self._features:
             self._features[size] = [resize(f, size) for f in self.side_features]
         return self._features[size]
@@ -55,7 +62,8 @@ class HEDBeta(nn.Module):
         self.conv4 = vgg_stage(c3, c4, 3)
         self.conv5 = vgg_stage(c4, c5, 3)
         self.side_convs = nn.ModuleList(
-            nn.Sequential(conv_relu(c, side_width), conv_relu(side_width, side_width)) for c in (c1, c2, c3, c4, c5)
+            nn.Sequential(conv_relu(c, side_width), conv_relu(side_width, side_width))
+            for c in (c1, c2, c3, c4, c5)
         )
         self.side_outputs = nn.ModuleList(nn.Conv2d(side_width, 1, 1) for _ in range(5))
         self.fuse = nn.Conv2d(5, 1, 1)

@@ -1,4 +1,5 @@
 """Small building blocks shared by the network modules."""
+
 from __future__ import annotations
 
 import torch
@@ -12,7 +13,9 @@ def conv3x3(in_ch: int, out_ch: int, stride: int = 1, dilation: int = 1) -> nn.C
     return nn.Conv2d(in_ch, out_ch, 3, stride=stride, padding=dilation, dilation=dilation)
 
 
-def conv_relu(in_ch: int, out_ch: int, kernel: int = 3, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+def conv_relu(
+    in_ch: int, out_ch: int, kernel: int = 3, stride: int = 1, dilation: int = 1
+) -> nn.Sequential:
     pad = dilation * (kernel - 1) // 2
     return nn.Sequential(
         nn.Conv2d(in_ch, out_ch, kernel, stride=stride, padding=pad, dilation=dilation),

@@ -4,6 +4,7 @@ Song et al., EdgeStereo, Sec. 3.5: masked L1 regression (Eq. 3), the edge-aware 
 loss (Eq. 2), deep supervision summed over the S scales, and the class-balanced cross-entropy
 of RCF (Liu et al., CVPR 2017) for the edge branch.
 """
+
 from __future__ import annotations
 
 from typing import Optional
@@ -14,7 +15,13 @@ import torch.nn.functional as F
 from .layers import resize, resize_disparity
 from .padding import InputPadder
 
-__all__ = ["masked_l1", "edge_aware_smoothness", "class_balanced_bce", "deep_supervision", "edge_supervision"]
+__all__ = [
+    "masked_l1",
+    "edge_aware_smoothness",
+    "class_balanced_bce",
+    "deep_supervision",
+    "edge_supervision",
+]
 
 
 def valid_mask(gt: torch.Tensor, max_disp: float = 1e4) -> torch.Tensor:
@@ -22,7 +29,9 @@ def valid_mask(gt: torch.Tensor, max_disp: float = 1e4) -> torch.Tensor:
     return torch.isfinite(gt) & (gt > 0) & (gt < max_disp)
 
 
-def masked_l1(pred: torch.Tensor, gt: torch.Tensor, mask: Optional[torch.Tensor] = None) -> torch.Tensor:
+def masked_l1(
+    pred: torch.Tensor, gt: torch.Tensor, mask: Optional[torch.Tensor] = None
+) -> torch.Tensor:
     """L_r = 1/N ||d - d_hat||_1 over the N valid pixels (Eq. 3); 0 when none is valid."""
     if mask is None:
         mask = valid_mask(gt)
@@ -47,7 +56,9 @@ def edge_aware_smoothness(disp: torch.Tensor, edge: torch.Tensor) -> torch.Tenso
     return ((dx_d * torch.exp(-dx_e)).sum() + (dy_d * torch.exp(-dy_e)).sum()) / n
 
 
-def class_balanced_bce(logits: torch.Tensor, label: torch.Tensor, balance: float = 1.1, eta: float = 0.5) -> torch.Tensor:
+def class_balanced_bce(
+    logits: torch.Tensor, label: torch.Tensor, balance: float = 1.1, eta: float = 0.5
+) -> torch.Tensor:
     """RCF class-balanced cross-entropy, averaged over pixels.
 
     Positives (label >= eta) weigh alpha = balance * |Y-| / |Y|, negatives (label == 0) weigh
@@ -63,7 +74,10 @@ def class_balanced_bce(logits: torch.Tensor, label: torch.Tensor, balance: float
     weight = torch.where(pos, balance * n_neg / total, weight)
     weight = torch.where(neg, n_pos / total, weight)
     target = pos.to(logits.dtype)
-    return F.binary_cross_entropy_with_logits(logits, target, weight=weight, reduction="sum") / label.numel()
+    return (
+        F.binary_cross_entropy_with_logits(logits, target, weight=weight, reduction="sum")
+        / label.numel()
+    )
 
 
 def edge_supervision(edge_logits: list[torch.Tensor], label: torch.Tensor) -> torch.Tensor:
@@ -90,7 +104,9 @@ def deep_supervision(
         full = resize_disparity(disp, padded)[..., :h, :w]
         total = total + masked_l1(full, gt, mask)
         if smoothness_weight > 0 and edge is not None:
-            total = total + smoothness_weight * edge_aware_smoothness(disp, edge_at(edge, disp, padded))
+            total = total + smoothness_weight * edge_aware_smoothness(
+                disp, edge_at(edge, disp, padded)
+            )
     return total
 
 

@@ -1,4 +1,5 @@
 """Pad inputs to a multiple of the network stride (64) and crop outputs back."""
+
 from __future__ import annotations
 
 import torch
@@ -8,7 +9,8 @@ __all__ = ["InputPadder"]
 
 
 class InputPadder:
-    """Replicate-pads the bottom and right edges of [B, C, H, W] tensors to a multiple of ``divisor``."""
+    """Replicate-pads the bottom and right edges of [B, C, H, W] tensors to a
+    multiple of ``divisor``."""
 
     def __init__(self, height: int, width: int, divisor: int = 64) -> None:
         self.height, self.width = height, width

@@ -1,4 +1,5 @@
 """StereoPredictor: numpy images in, numpy disparity and edge maps out."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,7 +11,14 @@ import torch.nn.functional as F
 
 from .weights import WeightsError, load_weights
 
-__all__ = ["StereoPredictor", "WeightsError", "DEFAULT_WEIGHTS", "image_to_tensor", "resize_image", "scaled_size"]
+__all__ = [
+    "StereoPredictor",
+    "WeightsError",
+    "DEFAULT_WEIGHTS",
+    "image_to_tensor",
+    "resize_image",
+    "scaled_size",
+]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
 
@@ -50,7 +58,8 @@ def image_to_tensor(image: np.ndarray) -> torch.Tensor:
 
 
 def scaled_size(height: int, width: int, scale: float) -> tuple[int, int]:
-    """The (height, width) a network runs at for an input of ``height`` x ``width`` shrunk by ``scale``."""
+    """The (height, width) a network runs at for an input of ``height`` x
+    ``width`` shrunk by ``scale``."""
     return max(1, round(height * scale)), max(1, round(width * scale))
 
 
@@ -66,30 +75,45 @@ def resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
 class StereoPredictor:
     """Runs an EdgeStereo network on rectified pairs at ``inference_scale`` of their size."""
 
-    def __init__(self, model: torch.nn.Module, num_threads: Optional[int] = None, inference_scale: Optional[float] = None, source: str = "") -> None:
+    def __init__(
+        self,
+        model: torch.nn.Module,
+        num_threads: Optional[int] = None,
+        inference_scale: Optional[float] = None,
+        source: str = "",
+    ) -> None:
         if num_threads is not None:
             if num_threads < 1:
                 raise ValueError(f"num_threads must be >= 1, got {num_threads}")
             torch.set_num_threads(num_threads)
         self.model = model.eval().to(memory_format=torch.channels_last)
-        self.inference_scale = float(inference_scale if inference_scale is not None else model.config.inference_scale)
+        self.inference_scale = float(
+            inference_scale if inference_scale is not None else model.config.inference_scale
+        )
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
         self.source = source
         self._refines = bool(model.config.camera_refinement)
 
     @classmethod
-    def from_pretrained(cls, path: Optional[str | Path] = None, num_threads: Optional[int] = None, inference_scale: Optional[float] = None) -> "StereoPredictor":
+    def from_pretrained(
+        cls,
+        path: Optional[str | Path] = None,
+        num_threads: Optional[int] = None,
+        inference_scale: Optional[float] = None,
+    ) -> "StereoPredictor":
         """Load a weights file; ``path=None`` loads the weights shipped in the package."""
         if path is None or str(path) == "":
             if not DEFAULT_WEIGHTS.is_file():
                 raise WeightsError(
-                    f"no default weights are installed (expected {DEFAULT_WEIGHTS}); train them with "
-                    "'edgestereo train' or pass the path of a weights file"
+                    f"no default weights are installed (expected {DEFAULT_WEIGHTS}); train them "
+                    "with 'edgestereo train' or pass the path of a weights file"
                 )
             path = DEFAULT_WEIGHTS
         model, _ = load_weights(path)
-        return cls(model, num_threads=num_threads, inference_scale=inference_scale, source=str(path))
+        return cls(
+            model, num_threads=num_threads, inference_scale=inference_scale, source=str(path)
+        )
 
     @property
     def name(self) -> str:
@@ -97,7 +121,8 @@ class StereoPredictor:
 
     @property
     def refines_on_camera_grid(self) -> bool:
-        """Whether the camera refinement runs where it has work (``EdgeStereoConfig.refines_camera_grid_at``; never for weights without one)."""
+        """Whether the camera refinement runs where it has work
+        (``EdgeStereoConfig.refines_camera_grid_at``; never for weights without one)."""
         return self._refines
 
     @refines_on_camera_grid.setter
@@ -120,24 +145,42 @@ class StereoPredictor:
         return scaled_size(height, width, self.inference_scale)
 
     @torch.inference_mode()
-    def predict_tensors(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
-        """[1, 3, H, W] pair (float in [0, 1], or uint8) -> disparity and edge [H, W] tensors at the input size."""
+    def predict_tensors(
+        self, left: torch.Tensor, right: torch.Tensor
+    ) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
+        """[1, 3, H, W] pair (float in [0, 1], or uint8) -> disparity and edge [H, W]
+        tensors at the input size."""
         if left.shape != right.shape:
-            raise ValueError(f"left and right images differ in size: {tuple(left.shape[-2:])} vs {tuple(right.shape[-2:])}")
+            raise ValueError(
+                f"left and right images differ in size: {tuple(left.shape[-2:])} vs "
+                f"{tuple(right.shape[-2:])}"
+            )
         h, w = left.shape[-2:]
         size = self.inference_size(h, w)
         refine = self._refines and self.model.config.refines_camera_grid_at(self.inference_scale)
-        camera = [_network_input(image) for image in (left, right)] if refine or size == (h, w) else []
-        network = camera if size == (h, w) else [_network_input(resize_image(image, size)) for image in (left, right)]
+        camera = (
+            [_network_input(image) for image in (left, right)] if refine or size == (h, w) else []
+        )
+        network = (
+            camera
+            if size == (h, w)
+            else [_network_input(resize_image(image, size)) for image in (left, right)]
+        )
         out = self.model(*network, *(camera if refine else []))
         disp, edge = out.disparity, out.edge
         if disp.shape[-2:] != (h, w):
-            disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (w / disp.shape[-1])
+            disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (
+                w / disp.shape[-1]
+            )
         if edge is not None and edge.shape[-2:] != (h, w):
             edge = F.interpolate(edge, size=(h, w), mode="bilinear", align_corners=False)
         return disp[0, 0], (edge[0, 0] if edge is not None else None)
 
-    def predict(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, Optional[np.ndarray]]:
+    def predict(
+        self, left: np.ndarray, right: np.ndarray
+    ) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """Rectified pair (H x W x 3 RGB or H x W mono) -> float32 H x W disparity and edge maps."""
         disp, edge = self.predict_tensors(_image_tensor(left), _image_tensor(right))
-        return disp.numpy().astype(np.float32, copy=False), (edge.numpy().astype(np.float32, copy=False) if edge is not None else None)
+        return disp.numpy().astype(np.float32, copy=False), (
+            edge.numpy().astype(np.float32, copy=False) if edge is not None else None
+        )

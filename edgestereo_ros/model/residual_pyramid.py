@@ -10,6 +10,7 @@ where u(.) upsamples by 2 (and doubles the values). Each scale aggregates the sk
 the resized edge feature and edge map and, except the smallest, the geometric constraints
 [I_L^s, I_R^s, u(d_{s+1}), warped I_R^s, |I_L^s - warped I_R^s|].
 """
+
 from __future__ import annotations
 
 import torch
@@ -18,7 +19,13 @@ from torch import nn
 
 from .layers import conv3x3, conv_relu, resize_disparity
 
-__all__ = ["Encoder", "EstimationBlock", "ResidualPyramid", "warp_right_to_left", "GEOMETRY_CHANNELS"]
+__all__ = [
+    "Encoder",
+    "EstimationBlock",
+    "ResidualPyramid",
+    "warp_right_to_left",
+    "GEOMETRY_CHANNELS",
+]
 
 GEOMETRY_CHANNELS = 13  # I_L (3) + I_R (3) + d (1) + warped I_R (3) + error (3)
 
@@ -52,11 +59,14 @@ class Encoder(nn.Module):
 
 
 class EstimationBlock(nn.Module):
-    """``depth`` (four in Sec. 4.1) 3x3 conv + ReLU layers and an output 3x3 conv regressing disparity or residual."""
+    """``depth`` (four in Sec. 4.1) 3x3 conv + ReLU layers and an output 3x3 conv regressing
+    disparity or residual."""
 
     def __init__(self, in_ch: int, width: int, depth: int = 4) -> None:
         super().__init__()
-        self.body = nn.Sequential(*[conv_relu(in_ch if i == 0 else width, width) for i in range(depth)])
+        self.body = nn.Sequential(
+            *[conv_relu(in_ch if i == 0 else width, width) for i in range(depth)]
+        )
         self.out = conv3x3(width, 1)
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)
@@ -69,14 +79,18 @@ class ResidualPyramid(nn.Module):
     """Decoder over one block per skip, 1/64 first (S = 7 up to full size, or 6 up to 1/2);
     returns the estimates coarsest first, each in its own pixel units.
 
-    ``skip_channels`` lists the skip-feature widths from 1/64 to the finest scale; ``extra_channels`` the
-    channels of the per-scale cues (edge feature, edge map, cost prior) added at every scale;
-    ``matching_channels`` (same order, 0 = none) those of the local matching cost, which
-    sees u(d_{s+1}) and so exists at every scale but the coarsest.
+    ``skip_channels`` lists the skip-feature widths from 1/64 to the finest scale;
+    ``extra_channels`` the channels of the per-scale cues (edge feature, edge map, cost prior) added
+    at every scale; ``matching_channels`` (same order, 0 = none) those of the local matching cost,
+    which sees u(d_{s+1}) and so exists at every scale but the coarsest.
     """
 
     def __init__(
-        self, skip_channels: list[int], extra_channels: int, widths: tuple[int, ...], matching_channels: list[int] | None = None
+        self,
+        skip_channels: list[int],
+        extra_channels: int,
+        widths: tuple[int, ...],
+        matching_channels: list[int] | None = None,
     ) -> None:
         super().__init__()
         matching_channels = matching_channels or [0] * len(skip_channels)
@@ -89,11 +103,17 @@ class ResidualPyramid(nn.Module):
         self.blocks = nn.ModuleList(blocks)
 
     def forward(
-        self, skips: list[torch.Tensor], cues, left_pyramid: list[torch.Tensor], right_pyramid: list[torch.Tensor], matching=None
+        self,
+        skips: list[torch.Tensor],
+        cues,
+        left_pyramid: list[torch.Tensor],
+        right_pyramid: list[torch.Tensor],
+        matching=None,
     ) -> list[torch.Tensor]:
-        """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to the finest scale; ``cues(size)``
-        returns the per-scale cue tensors (possibly none), concatenated here with the rest, and
-        ``matching(i, u(d_{s+1}))`` the local matching cost at scale index i (possibly none)."""
+        """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to the finest
+        scale; ``cues(size)`` returns the per-scale cue tensors (possibly none), concatenated
+        here with the rest, and ``matching(i, u(d_{s+1}))`` the local matching cost at scale
+        index i (possibly none)."""
         disparities: list[torch.Tensor] = []
         for i, (block, skip) in enumerate(zip(self.blocks, skips)):
             size = tuple(skip.shape[-2:])

@@ -1,4 +1,5 @@
 """Weights files: safetensors tensors with the architecture config stored beside them."""
+
 from __future__ import annotations
 
 import json
@@ -41,9 +42,14 @@ def _read(path: Path) -> tuple[dict[str, torch.Tensor], dict]:
             meta = handle.metadata() or {}
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError) as exc:
-        raise WeightsError(f"weights file {path} is not a readable safetensors file: {exc}") from exc
+        raise WeightsError(
+            f"weights file {path} is not a readable safetensors file: {exc}"
+        ) from exc
     if CONFIG_KEY not in meta:
-        raise WeightsError(f"weights file {path} has no '{CONFIG_KEY}' metadata: not an edgestereo_ros weights file")
+        raise WeightsError(
+            f"weights file {path} has no '{CONFIG_KEY}' metadata: not an edgestereo_ros weights "
+            "file"
+        )
     return tensors, meta
 
 
@@ -66,7 +72,11 @@ def load_weights(path: str | Path) -> tuple[EdgeStereo, dict]:
     expected = model.state_dict()
     missing = sorted(set(expected) - set(tensors))
     unexpected = sorted(set(tensors) - set(expected))
-    wrong = [f"{k}: file {tuple(tensors[k].shape)} vs network {tuple(v.shape)}" for k, v in expected.items() if k in tensors and tensors[k].shape != v.shape]
+    wrong = [
+        f"{k}: file {tuple(tensors[k].shape)} vs network {tuple(v.shape)}"
+        for k, v in expected.items()
+        if k in tensors and tensors[k].shape != v.shape
+    ]
     if missing or unexpected or wrong:
         details = []
         if missing:
@@ -75,6 +85,9 @@ def load_weights(path: str | Path) -> tuple[EdgeStereo, dict]:
             details.append(f"unexpected {unexpected[:5]}{' ...' if len(unexpected) > 5 else ''}")
         if wrong:
             details.append(f"shape mismatch {wrong[:3]}")
-        raise WeightsError(f"weights file {path} does not match its stored config ({config.preset}): " + "; ".join(details))
+        raise WeightsError(
+            f"weights file {path} does not match its stored config ({config.preset}): "
+            + "; ".join(details)
+        )
     model.load_state_dict(tensors)
     return model, meta

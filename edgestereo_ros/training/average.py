@@ -5,6 +5,7 @@ with different seeds end in one basin of the loss, and the mean of their paramet
 scores better than each of them ("model soup", Wortsman et al., ICML 2022). A mean ships
 by the same rule as every stage (docs/MODEL.md).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,18 +31,31 @@ def average_weights(paths: list[Path], out: Path) -> Path:
         if other.config != model.config:
             mine, theirs = model.config.to_dict(), other.config.to_dict()
             differs = sorted(k for k, v in mine.items() if theirs.get(k) != v)
-            raise WeightsError(f"{path} holds another network than {paths[0]} (differs in {', '.join(differs)}): only one network's weights can be averaged")
+            raise WeightsError(
+                f"{path} holds another network than {paths[0]} (differs in {', '.join(differs)}): "
+                "only one network's weights can be averaged"
+            )
     states = [m.state_dict() for m, _ in loaded]
-    mean = {name: torch.stack([s[name] for s in states]).mean(dim=0) if tensor.is_floating_point() else tensor
-            for name, tensor in states[0].items()}
+    mean = {
+        name: torch.stack([s[name] for s in states]).mean(dim=0)
+        if tensor.is_floating_point()
+        else tensor
+        for name, tensor in states[0].items()
+    }
     model.load_state_dict(mean)
-    shared = {k: v for k, v in first_meta.items() if k != CONFIG_KEY and all(meta.get(k) == v for _, meta in loaded[1:])}
+    shared = {
+        k: v
+        for k, v in first_meta.items()
+        if k != CONFIG_KEY and all(meta.get(k) == v for _, meta in loaded[1:])
+    }
     return save_weights(model, out, {**shared, "averaged": ", ".join(Path(p).name for p in paths)})
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("out", type=Path, help="weights file to write (.safetensors)")
-    parser.add_argument("weights", type=Path, nargs="+", help="two or more weights files of one network")
+    parser.add_argument(
+        "weights", type=Path, nargs="+", help="two or more weights files of one network"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,4 +1,5 @@
 """Training checkpoints: model, optimiser, step and config, resumable."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,7 +11,14 @@ from ..model.config import EdgeStereoConfig
 __all__ = ["save_checkpoint", "load_checkpoint", "latest_checkpoint"]
 
 
-def save_checkpoint(path: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer, step: int, phase: int, extra: dict | None = None) -> Path:
+def save_checkpoint(
+    path: Path,
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    step: int,
+    phase: int,
+    extra: dict | None = None,
+) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {
         "model": model.state_dict(),
@@ -33,7 +41,9 @@ def load_checkpoint(path: Path) -> dict:
         raise RuntimeError(f"checkpoint {path} cannot be read: {exc}") from exc
     for key in ("model", "optimizer", "step", "phase", "config"):
         if key not in state:
-            raise RuntimeError(f"checkpoint {path} lacks '{key}': not an edgestereo training checkpoint")
+            raise RuntimeError(
+                f"checkpoint {path} lacks '{key}': not an edgestereo training checkpoint"
+            )
     state["config"] = EdgeStereoConfig.from_dict(state["config"])
     return state
 

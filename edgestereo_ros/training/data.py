@@ -1,4 +1,5 @@
 """Training data: endless synthetic scenes or a real dataset, as tensors for a DataLoader."""
+
 from __future__ import annotations
 
 from ..data.loaders import TorchDataset, open_dataset
@@ -9,7 +10,11 @@ __all__ = ["synthetic_pairs", "training_pairs"]
 
 def synthetic_pairs(seed: int, crop: tuple[int, int], length: int = 10_000_000) -> TorchDataset:
     """Synthetic scenes rendered straight at the crop size."""
-    return TorchDataset(SyntheticStereo(seed=seed, length=length, settings=SceneSettings(height=crop[0], width=crop[1])))
+    return TorchDataset(
+        SyntheticStereo(
+            seed=seed, length=length, settings=SceneSettings(height=crop[0], width=crop[1])
+        )
+    )
 
 
 def training_pairs(spec: str, seed: int, crop: tuple[int, int]) -> TorchDataset:

@@ -1,4 +1,5 @@
 """DistributedDataParallel set-up under ``torchrun`` (NCCL on GPUs, gloo on CPUs)."""
+
 from __future__ import annotations
 
 import os

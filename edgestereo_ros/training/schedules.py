@@ -2,6 +2,7 @@
 
 Phase 4 (no counterpart in the paper) trains the camera refinement alone, the rest frozen;
 phase 5 (neither) every layer with the refinement in the loop."""
+
 from __future__ import annotations
 
 import math
@@ -35,10 +36,39 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
     },
     "lite": {
         1: PhaseRecipe(100, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
-        2: PhaseRecipe(3_000, 4, 1e-3, "cosine", warmup=100, decay_start=0.7, final_lr_fraction=0.2, smoothness_weight=0.1),
-        3: PhaseRecipe(7_250, 4, 5e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.1, edge_weight=0.5),
-        4: PhaseRecipe(8_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.7, final_lr_fraction=0.01),
-        5: PhaseRecipe(1_800, 2, 1e-4, "cosine", warmup=50, decay_start=0.3, final_lr_fraction=0.05, edge_weight=0.5),
+        2: PhaseRecipe(
+            3_000,
+            4,
+            1e-3,
+            "cosine",
+            warmup=100,
+            decay_start=0.7,
+            final_lr_fraction=0.2,
+            smoothness_weight=0.1,
+        ),
+        3: PhaseRecipe(
+            7_250,
+            4,
+            5e-4,
+            "cosine",
+            warmup=50,
+            decay_start=0.3,
+            final_lr_fraction=0.1,
+            edge_weight=0.5,
+        ),
+        4: PhaseRecipe(
+            8_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.7, final_lr_fraction=0.01
+        ),
+        5: PhaseRecipe(
+            1_800,
+            2,
+            1e-4,
+            "cosine",
+            warmup=50,
+            decay_start=0.3,
+            final_lr_fraction=0.05,
+            edge_weight=0.5,
+        ),
     },
 }
 
