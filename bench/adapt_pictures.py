@@ -4,6 +4,7 @@ For one pair writes a picture of four panels with one colour scale: the left ima
 StereoSGBM_3WAY as it comes (black where it gives no value), the base network and the adapted
 one; and prints each map's agreement with the confident SGBM pixels and its photometric error.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,27 +34,46 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("right", type=Path)
     parser.add_argument("--base", type=Path, help="base weights (default: the shipped ones)")
     parser.add_argument("--adapted", type=Path, required=True)
-    parser.add_argument("--num-disparities", type=int, default=64, help="SGBM's range (panel and scores)")
+    parser.add_argument(
+        "--num-disparities", type=int, default=64, help="SGBM's range (panel and scores)"
+    )
     parser.add_argument("--out", type=Path, required=True, help="picture to write (.png or .jpg)")
     args = parser.parse_args(argv)
     left, right = read_rgb(args.left), read_rgb(args.right)
     sgbm = SGBM(args.num_disparities, fill=False)(left, right)
-    maps = {name: StereoPredictor.from_pretrained(path).predict(left, right)[0]
-            for name, path in (("base", args.base), ("adapted", args.adapted))}
+    maps = {
+        name: StereoPredictor.from_pretrained(path).predict(left, right)[0]
+        for name, path in (("base", args.base), ("adapted", args.adapted))
+    }
     vmin, vmax = np.percentile(np.concatenate([m.ravel() for m in maps.values()]), [1, 99])
-    panels = [_panel(left, "left"), _panel(colorize_disparity(sgbm, vmin, vmax, colorbar=False), "StereoSGBM_3WAY")]
-    panels += [_panel(colorize_disparity(m, vmin, vmax, colorbar=name != "base"), name) for name, m in maps.items()]
+    panels = [
+        _panel(left, "left"),
+        _panel(colorize_disparity(sgbm, vmin, vmax, colorbar=False), "StereoSGBM_3WAY"),
+    ]
+    panels += [
+        _panel(colorize_disparity(m, vmin, vmax, colorbar=name != "base"), name)
+        for name, m in maps.items()
+    ]
     top, bottom = np.concatenate(panels[:2], axis=1), np.concatenate(panels[2:], axis=1)
-    bottom = bottom[:, : top.shape[1]] if bottom.shape[1] >= top.shape[1] else np.pad(
-        bottom, ((0, 0), (0, top.shape[1] - bottom.shape[1]), (0, 0)))
+    bottom = (
+        bottom[:, : top.shape[1]]
+        if bottom.shape[1] >= top.shape[1]
+        else np.pad(bottom, ((0, 0), (0, top.shape[1] - bottom.shape[1]), (0, 0)))
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(args.out), cv2.cvtColor(np.concatenate([top, bottom], axis=0), cv2.COLOR_RGB2BGR))
+    cv2.imwrite(
+        str(args.out), cv2.cvtColor(np.concatenate([top, bottom], axis=0), cv2.COLOR_RGB2BGR)
+    )
     confident = sgbm_proxy_labels(left, right, args.num_disparities)
-    prepared = PreparedPair(AdaptPair(left, right, args.left.stem), confident, confident, maps["base"])
+    prepared = PreparedPair(
+        AdaptPair(left, right, args.left.stem), confident, confident, maps["base"]
+    )
     for name, disp in maps.items():
         s = pair_scores([prepared], [disp])
-        print(f"{name}: EPE vs confident SGBM {s['sgbm_epe']:.3f} px, bad-1 {s['sgbm_bad1']:.2f} %, "
-              f"photometric {s['photometric']:.4f}")
+        print(
+            f"{name}: EPE vs confident SGBM {s['sgbm_epe']:.3f} px, bad-1 {s['sgbm_bad1']:.2f} %, "
+            f"photometric {s['photometric']:.4f}"
+        )
     print(f"wrote {args.out}")
     return 0
 

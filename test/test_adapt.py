@@ -1,5 +1,6 @@
 """``edgestereo adapt``: its losses on hand-made and synthetic pairs, its SGBM proxy labels, and
 a short run on a tiny synthetic bag whose weights the live node then loads."""
+
 import json
 
 import cv2
@@ -17,9 +18,17 @@ from edgestereo_ros.model import StereoPredictor, load_weights
 from edgestereo_ros.training.adaptation import AdaptPair, supported_labels
 from edgestereo_ros.evaluation.sgbm import SGBM
 from edgestereo_ros.training.proxy_labels import (
-    left_right_consistent, right_view_disparity, sgbm_proxy_labels, textured,
+    left_right_consistent,
+    right_view_disparity,
+    sgbm_proxy_labels,
+    textured,
 )
-from edgestereo_ros.training.self_supervision import occluded, out_of_view, photometric_loss, robust_loss
+from edgestereo_ros.training.self_supervision import (
+    occluded,
+    out_of_view,
+    photometric_loss,
+    robust_loss,
+)
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 LEFT, RIGHT = "/cam/left/image_rect", "/cam/right/image_rect"
@@ -59,7 +68,10 @@ def test_blank_blocks_are_not_textured():
 def test_right_view_disparity_matches_from_the_right():
     rng = np.random.default_rng(0)
     texture = rng.integers(0, 256, (64, 160 + 6, 3), dtype=np.uint8)
-    left, right = np.ascontiguousarray(texture[:, :160]), np.ascontiguousarray(texture[:, 6:])  # d = 6
+    left, right = (
+        np.ascontiguousarray(texture[:, :160]),
+        np.ascontiguousarray(texture[:, 6:]),
+    )  # d = 6
     disp = right_view_disparity(SGBM(16, fill=False), left, right)
     inner = disp[8:-8, 8:-24]  # the right view's last 6 columns have no left match
     assert np.nanmedian(inner) == pytest.approx(6.0, abs=0.1)
@@ -81,7 +93,9 @@ def test_proxy_labels_are_confident_pixels_of_a_synthetic_scene():
 def test_labels_that_disagree_with_the_base_are_kept_only_with_photometric_support():
     rng = np.random.default_rng(3)
     texture = rng.integers(0, 256, (64, 128 + 4, 3), dtype=np.uint8)
-    pair = AdaptPair(np.ascontiguousarray(texture[:, :128]), np.ascontiguousarray(texture[:, 4:]), "shift 4")
+    pair = AdaptPair(
+        np.ascontiguousarray(texture[:, :128]), np.ascontiguousarray(texture[:, 4:]), "shift 4"
+    )
     truth = np.full((64, 128), 4.0, np.float32)
     wrong = truth.copy()
     wrong[20:40, 40:60] = 12.0
@@ -96,7 +110,10 @@ def test_labels_that_disagree_with_the_base_are_kept_only_with_photometric_suppo
 def test_photometric_loss_is_zero_at_the_true_disparity():
     rng = np.random.default_rng(1)
     texture = rng.integers(0, 256, (48, 96 + 3, 3), dtype=np.uint8)
-    left, right = _tensor(np.ascontiguousarray(texture[:, :96])), _tensor(np.ascontiguousarray(texture[:, 3:]))
+    left, right = (
+        _tensor(np.ascontiguousarray(texture[:, :96])),
+        _tensor(np.ascontiguousarray(texture[:, 3:])),
+    )
     truth = torch.full((1, 1, 48, 96), 3.0)
     assert float(photometric_loss(left, right, truth)) < 1e-6
     assert float(photometric_loss(left, right, truth + 2.0)) > 0.1
@@ -117,7 +134,9 @@ def test_occlusion_and_out_of_view_masks():
     expected = np.zeros(20, bool)
     expected[6:10] = True  # background pixels landing on 4..7, where the foreground is seen
     np.testing.assert_array_equal(hidden, expected)
-    np.testing.assert_array_equal(out_of_view(_disp(disp))[0, 0, 0].numpy()[:3], [True, True, False])
+    np.testing.assert_array_equal(
+        out_of_view(_disp(disp))[0, 0, 0].numpy()[:3], [True, True, False]
+    )
 
 
 def test_robust_loss_is_linear_for_outliers_and_ignores_unlabelled_pixels():
@@ -132,22 +151,46 @@ def test_robust_loss_is_linear_for_outliers_and_ignores_unlabelled_pixels():
 def _write_bag(path, scenes: list[dict]) -> None:
     """Mono8 image pairs, as a mono camera records them, one every 100 ms."""
     with Writer(path, version=9) as writer:
-        topics = {t: writer.add_connection(t, "sensor_msgs/msg/Image", typestore=TYPESTORE) for t in (LEFT, RIGHT)}
+        topics = {
+            t: writer.add_connection(t, "sensor_msgs/msg/Image", typestore=TYPESTORE)
+            for t in (LEFT, RIGHT)
+        }
         for i, scene in enumerate(scenes):
             stamp = 10**9 + i * 10**8
             for topic, view in ((LEFT, "left"), (RIGHT, "right")):
                 grey = np.ascontiguousarray(scene[view].mean(axis=2).astype(np.uint8))
-                writer.write(topics[topic], stamp, serialize_message(image_msg(grey, "mono8", stamp)))
+                writer.write(
+                    topics[topic], stamp, serialize_message(image_msg(grey, "mono8", stamp))
+                )
 
 
-def test_a_short_run_on_a_bag_improves_its_scores_and_the_node_loads_it(tmp_path, tiny_weights, make_rig, capsys):
+def test_a_short_run_on_a_bag_improves_its_scores_and_the_node_loads_it(
+    tmp_path, tiny_weights, make_rig, capsys
+):
     scenes = [render_scene(11, i, SCENE) for i in range(4)]
     bag = tmp_path / "bag"
     _write_bag(bag, scenes)
     out = tmp_path / "adapted.safetensors"
-    args = [str(out), "--bag", str(bag), "--left", LEFT, "--right", RIGHT, "--weights", str(tiny_weights),
-            "--iterations", "60", "--lr", "2e-3", "--num-disparities", "32",
-            "--threads", "1", "--quiet"]
+    args = [
+        str(out),
+        "--bag",
+        str(bag),
+        "--left",
+        LEFT,
+        "--right",
+        RIGHT,
+        "--weights",
+        str(tiny_weights),
+        "--iterations",
+        "60",
+        "--lr",
+        "2e-3",
+        "--num-disparities",
+        "32",
+        "--threads",
+        "1",
+        "--quiet",
+    ]
     assert main(["adapt", *args]) == 0
     report = json.loads(out.with_suffix(".json").read_text())
     assert report["iterations"] == 60 and len(report["adaptation_pairs"]) == 4
@@ -180,8 +223,27 @@ def test_holdout_reports_on_the_last_pairs(tmp_path, tiny_weights, capsys):
             pair.append(str(path))
         paths += ["--pair", *pair]
     out = tmp_path / "held.safetensors"
-    assert main(["adapt", str(out), *paths, "--weights", str(tiny_weights), "--iterations", "2",
-                 "--holdout", "0.3", "--num-disparities", "32", "--threads", "1", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "adapt",
+                str(out),
+                *paths,
+                "--weights",
+                str(tiny_weights),
+                "--iterations",
+                "2",
+                "--holdout",
+                "0.3",
+                "--num-disparities",
+                "32",
+                "--threads",
+                "1",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     report = json.loads(out.with_suffix(".json").read_text())
     assert report["held_out"] and report["adaptation_pairs"] == ["0_left", "1_left"]
     assert report["report_pairs"] == ["2_left"]
@@ -193,16 +255,43 @@ def test_bad_input_gets_a_clear_error(tmp_path, tiny_weights, capsys):
     _write_bag(bag, [render_scene(13, 0, SCENE)])
     out = str(tmp_path / "x.safetensors")
     common = ["--weights", str(tiny_weights), "--iterations", "1", "--quiet"]
-    assert main(["adapt", out, "--bag", str(bag), "--left", "/nope", "--right", RIGHT, *common]) == 2
+    assert (
+        main(["adapt", out, "--bag", str(bag), "--left", "/nope", "--right", RIGHT, *common]) == 2
+    )
     assert "--left /nope" in capsys.readouterr().err
 
     flat = np.full((96, 128, 3), 128, np.uint8)
     for name, image in (("flat.png", flat), ("small.png", flat[:, :100])):
         cv2.imwrite(str(tmp_path / name), image)
-    assert main(["adapt", out, "--pair", str(tmp_path / "flat.png"), str(tmp_path / "small.png"), *common]) == 2
+    assert (
+        main(
+            [
+                "adapt",
+                out,
+                "--pair",
+                str(tmp_path / "flat.png"),
+                str(tmp_path / "small.png"),
+                *common,
+            ]
+        )
+        == 2
+    )
     assert "one size" in capsys.readouterr().err
-    assert main(["adapt", out, "--pair", str(tmp_path / "flat.png"), str(tmp_path / "flat.png"),
-                 "--num-disparities", "16", *common]) == 2
+    assert (
+        main(
+            [
+                "adapt",
+                out,
+                "--pair",
+                str(tmp_path / "flat.png"),
+                str(tmp_path / "flat.png"),
+                "--num-disparities",
+                "16",
+                *common,
+            ]
+        )
+        == 2
+    )
     assert "confident on 0.0 %" in capsys.readouterr().err
     assert main(["adapt", out, *common]) == 2
     assert "exactly one source" in capsys.readouterr().err

@@ -4,6 +4,7 @@ Thin over ``adaptation.py``: it reads the pairs (image files, the bundled exampl
 synchronized image topics), holds out the last ``--holdout`` share of them, adapts, and writes
 an ordinary weights file with a JSON report beside it (``OUT`` with ``.json``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,47 +20,117 @@ from tqdm import tqdm
 
 from ..model import WeightsError, load_weights, save_weights
 from ..model.predictor import DEFAULT_WEIGHTS
-from .adaptation import AdaptError, AdaptPair, AdaptSettings, adapt, pair_scores, prepare_pairs, settings_metadata
+from .adaptation import (
+    AdaptError,
+    AdaptPair,
+    AdaptSettings,
+    adapt,
+    pair_scores,
+    prepare_pairs,
+    settings_metadata,
+)
 
 __all__ = ["add_arguments", "run", "read_pairs", "bag_pairs", "split_holdout", "REPORT_ROWS"]
 
 DEFAULT_MAX_PAIRS = 200
-REPORT_ROWS = (("sgbm_epe", "EPE vs confident SGBM (px)"), ("sgbm_bad1", "bad-1 vs confident SGBM (%)"),
-               ("photometric", "photometric error"), ("gt_epe", "EPE (px)"), ("gt_bad1", "bad-1 (%)"),
-               ("gt_bad3", "bad-3 (%)"))
+REPORT_ROWS = (
+    ("sgbm_epe", "EPE vs confident SGBM (px)"),
+    ("sgbm_bad1", "bad-1 vs confident SGBM (%)"),
+    ("photometric", "photometric error"),
+    ("gt_epe", "EPE (px)"),
+    ("gt_bad1", "bad-1 (%)"),
+    ("gt_bad3", "bad-3 (%)"),
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("out", type=Path, metavar="OUT.safetensors", help="adapted weights to write")
+    parser.add_argument(
+        "out", type=Path, metavar="OUT.safetensors", help="adapted weights to write"
+    )
     source = parser.add_argument_group("pairs (one source)")
-    source.add_argument("--pair", nargs=2, action="append", type=Path, metavar=("LEFT", "RIGHT"),
-                        help="a rectified pair of image files; repeatable")
-    source.add_argument("--gt", action="append", type=Path, metavar="FILE",
-                        help="ground truth of each --pair in order (.pfm, KITTI .png, .npy), for the report only")
-    source.add_argument("--example", choices=("motorcycle",), help="the bundled pair (its ground truth for the report only)")
+    source.add_argument(
+        "--pair",
+        nargs=2,
+        action="append",
+        type=Path,
+        metavar=("LEFT", "RIGHT"),
+        help="a rectified pair of image files; repeatable",
+    )
+    source.add_argument(
+        "--gt",
+        action="append",
+        type=Path,
+        metavar="FILE",
+        help="ground truth of each --pair in order (.pfm, KITTI .png, .npy), for the report only",
+    )
+    source.add_argument(
+        "--example",
+        choices=("motorcycle",),
+        help="the bundled pair (its ground truth for the report only)",
+    )
     source.add_argument("--bag", type=Path, help="rosbag2 directory or file (sqlite3 or mcap)")
-    source.add_argument("--left", help="left image topic of --bag: sensor_msgs/Image or CompressedImage")
+    source.add_argument(
+        "--left", help="left image topic of --bag: sensor_msgs/Image or CompressedImage"
+    )
     source.add_argument("--right", help="right image topic of --bag")
     source.add_argument("--left-info", help="left camera_info topic (needed with --rectify)")
     source.add_argument("--right-info", help="right camera_info topic (needed with --rectify)")
-    source.add_argument("--rectify", action="store_true", help="the bag's images are image_raw: rectify them first")
-    source.add_argument("--approximate-sync", type=float, metavar="SECONDS", help="pair by nearest stamp within SECONDS")
-    source.add_argument("--max-pairs", type=int, default=DEFAULT_MAX_PAIRS,
-                        help=f"pairs taken from --bag, evenly spaced over it (default {DEFAULT_MAX_PAIRS})")
-    parser.add_argument("--weights", type=Path, metavar="BASE", help="starting weights; default: the shipped ones")
+    source.add_argument(
+        "--rectify", action="store_true", help="the bag's images are image_raw: rectify them first"
+    )
+    source.add_argument(
+        "--approximate-sync",
+        type=float,
+        metavar="SECONDS",
+        help="pair by nearest stamp within SECONDS",
+    )
+    source.add_argument(
+        "--max-pairs",
+        type=int,
+        default=DEFAULT_MAX_PAIRS,
+        help=f"pairs taken from --bag, evenly spaced over it (default {DEFAULT_MAX_PAIRS})",
+    )
+    parser.add_argument(
+        "--weights", type=Path, metavar="BASE", help="starting weights; default: the shipped ones"
+    )
     budget = parser.add_mutually_exclusive_group()
-    budget.add_argument("--minutes", type=float, default=AdaptSettings.minutes,
-                        help=f"wall-time budget of the adaptation (default {AdaptSettings.minutes:g})")
-    budget.add_argument("--iterations", type=int, help="a fixed number of iterations instead of --minutes")
-    parser.add_argument("--holdout", type=float, default=0.0, metavar="FRACTION",
-                        help="share of the pairs (the last ones) left out of the adaptation for the report; "
-                             "0 (default): report on the adaptation pairs")
+    budget.add_argument(
+        "--minutes",
+        type=float,
+        default=AdaptSettings.minutes,
+        help=f"wall-time budget of the adaptation (default {AdaptSettings.minutes:g})",
+    )
+    budget.add_argument(
+        "--iterations", type=int, help="a fixed number of iterations instead of --minutes"
+    )
+    parser.add_argument(
+        "--holdout",
+        type=float,
+        default=0.0,
+        metavar="FRACTION",
+        help="share of the pairs (the last ones) left out of the adaptation for the report; "
+        "0 (default): report on the adaptation pairs",
+    )
     parser.add_argument("--lr", type=float, default=AdaptSettings.lr)
-    parser.add_argument("--num-disparities", type=int, metavar="N",
-                        help="StereoSGBM's range for the proxy labels, a multiple of 16; default: one "
-                             "covering the base network's output")
+    parser.add_argument(
+        "--num-disparities",
+        type=int,
+        metavar="N",
+        help="StereoSGBM's range for the proxy labels, a multiple of 16; default: one "
+        "covering the base network's output",
+    )
+    parser.add_argument(
+        "--replay-every",
+        type=int,
+        default=AdaptSettings.replay_every,
+        metavar="N",
+        help="every N-th iteration rehearses a labeled synthetic scene, so that the network does "
+        f"not forget (default {AdaptSettings.replay_every}; 0: never)",
+    )
     parser.add_argument("--seed", type=int, default=AdaptSettings.seed)
-    parser.add_argument("--threads", type=int, help="torch and OpenCV threads (default: the libraries' own)")
+    parser.add_argument(
+        "--threads", type=int, help="torch and OpenCV threads (default: the libraries' own)"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -68,9 +139,15 @@ def read_pairs(paths: list[tuple[Path, Path]], gts: Optional[list[Path]]) -> lis
     from ..data.loaders import read_disparity, read_rgb
 
     if gts and len(gts) != len(paths):
-        raise AdaptError(f"--gt given {len(gts)} times for {len(paths)} --pair: give one per pair, in order")
-    return [AdaptPair(read_rgb(left), read_rgb(right), left.stem, read_disparity(gts[i]) if gts else None)
-            for i, (left, right) in enumerate(paths)]
+        raise AdaptError(
+            f"--gt given {len(gts)} times for {len(paths)} --pair: give one per pair, in order"
+        )
+    return [
+        AdaptPair(
+            read_rgb(left), read_rgb(right), left.stem, read_disparity(gts[i]) if gts else None
+        )
+        for i, (left, right) in enumerate(paths)
+    ]
 
 
 def _rgb(image: np.ndarray) -> np.ndarray:
@@ -90,24 +167,45 @@ def bag_pairs(args: argparse.Namespace) -> list[AdaptPair]:
     if not (args.left and args.right):
         raise AdaptError("--bag needs --left and --right image topics")
     if args.rectify and not (args.left_info and args.right_info):
-        raise AdaptError("--rectify needs --left-info and --right-info: each image is rectified with its camera_info")
+        raise AdaptError(
+            "--rectify needs --left-info and --right-info: "
+            "each image is rectified with its camera_info"
+        )
     topics = BagTopics(args.left, args.right, args.left_info, args.right_info)
     try:
         with Reader(args.bag) as reader:
-            pairs = PairReader(reader, topics, rectify=args.rectify, approximate_sync=args.approximate_sync,
-                               progress=not args.quiet)
-            found = [AdaptPair(_rgb(p.left), _rgb(p.right), f"{p.header.stamp.sec}.{p.header.stamp.nanosec:09d}")
-                     for p in pairs]
+            pairs = PairReader(
+                reader,
+                topics,
+                rectify=args.rectify,
+                approximate_sync=args.approximate_sync,
+                progress=not args.quiet,
+            )
+            found = [
+                AdaptPair(
+                    _rgb(p.left),
+                    _rgb(p.right),
+                    f"{p.header.stamp.sec}.{p.header.stamp.nanosec:09d}",
+                )
+                for p in pairs
+            ]
     except (BagError, ReaderError) as exc:
         raise AdaptError(f"--bag {args.bag}: {exc}") from None
     if not found:
-        raise AdaptError(f"no stereo pair matched between {args.left} and {args.right} in {args.bag} "
-                         f"({pairs.sync.unmatched} unmatched frames, {pairs.rejected} rejected); try --approximate-sync")
-    keep = np.unique(np.linspace(0, len(found) - 1, min(args.max_pairs, len(found))).round().astype(int))
+        raise AdaptError(
+            f"no stereo pair matched between {args.left} and {args.right} in {args.bag} "
+            f"({pairs.sync.unmatched} unmatched frames, {pairs.rejected} rejected); "
+            "try --approximate-sync"
+        )
+    keep = np.unique(
+        np.linspace(0, len(found) - 1, min(args.max_pairs, len(found))).round().astype(int)
+    )
     return [found[i] for i in keep]
 
 
-def split_holdout(pairs: list[AdaptPair], fraction: float) -> tuple[list[AdaptPair], list[AdaptPair]]:
+def split_holdout(
+    pairs: list[AdaptPair], fraction: float
+) -> tuple[list[AdaptPair], list[AdaptPair]]:
     """(adaptation pairs, held-out pairs): the last ``fraction`` of them, in recording order, so
     that no held-out frame sits between two adaptation frames."""
     if not 0.0 <= fraction < 1.0:
@@ -115,13 +213,20 @@ def split_holdout(pairs: list[AdaptPair], fraction: float) -> tuple[list[AdaptPa
     count = max(1, round(fraction * len(pairs))) if fraction > 0 else 0
     if count >= len(pairs):
         raise AdaptError(f"--holdout {fraction} leaves no pair of {len(pairs)} to adapt on")
-    return pairs[: len(pairs) - count], pairs[len(pairs) - count:]
+    return pairs[: len(pairs) - count], pairs[len(pairs) - count :]
 
 
 def _source(args: argparse.Namespace) -> tuple[list[AdaptPair], str]:
-    given = [name for name, on in (("--pair", args.pair), ("--example", args.example), ("--bag", args.bag)) if on]
+    given = [
+        name
+        for name, on in (("--pair", args.pair), ("--example", args.example), ("--bag", args.bag))
+        if on
+    ]
     if len(given) != 1:
-        raise AdaptError(f"give exactly one source of pairs: --pair, --example or --bag (got {', '.join(given) or 'none'})")
+        raise AdaptError(
+            "give exactly one source of pairs: --pair, --example or --bag "
+            f"(got {', '.join(given) or 'none'})"
+        )
     if args.gt and not args.pair:
         raise AdaptError("--gt goes with --pair")
     if args.pair:
@@ -130,7 +235,9 @@ def _source(args: argparse.Namespace) -> tuple[list[AdaptPair], str]:
         from ..data.loaders import motorcycle
 
         sample = motorcycle()
-        return [AdaptPair(sample["left"], sample["right"], "motorcycle", sample["disparity"])], "example motorcycle"
+        return [
+            AdaptPair(sample["left"], sample["right"], "motorcycle", sample["disparity"])
+        ], "example motorcycle"
     return bag_pairs(args), f"bag {args.bag.name} ({args.left}, {args.right})"
 
 
@@ -155,17 +262,31 @@ def run(args: argparse.Namespace) -> int:
         train_pairs, held_out = split_holdout(pairs, args.holdout)
         base_path = args.weights or DEFAULT_WEIGHTS
         model, _ = load_weights(base_path)
-        settings = AdaptSettings(minutes=args.minutes, iterations=args.iterations, lr=args.lr,
-                                 seed=args.seed, num_disparities=args.num_disparities)
+        settings = AdaptSettings(
+            minutes=args.minutes,
+            iterations=args.iterations,
+            lr=args.lr,
+            seed=args.seed,
+            replay_every=args.replay_every,
+            num_disparities=args.num_disparities,
+        )
         prepared, span = prepare_pairs(model, pairs, settings.num_disparities)
         train_prepared = prepared[: len(train_pairs)]
-        report_prepared = prepared[len(train_pairs):] or train_prepared
-        bar = tqdm(total=100, disable=args.quiet, desc="adapt", bar_format="{l_bar}{bar}| {postfix}",
-                   dynamic_ncols=True, file=sys.stderr)
+        report_prepared = prepared[len(train_pairs) :] or train_prepared
+        bar = tqdm(
+            total=100,
+            disable=args.quiet,
+            desc="adapt",
+            bar_format="{l_bar}{bar}| {postfix}",
+            dynamic_ncols=True,
+            file=sys.stderr,
+        )
 
         def on_step(step: int, done: float, losses: dict[str, float]) -> None:
             bar.n = min(100, int(100 * done))
-            bar.set_postfix({"it": step, **{k: f"{v:.3f}" for k, v in losses.items()}}, refresh=False)
+            bar.set_postfix(
+                {"it": step, **{k: f"{v:.3f}" for k, v in losses.items()}}, refresh=False
+            )
             bar.refresh()
 
         result = adapt(model, train_prepared, settings, on_step)
@@ -177,19 +298,40 @@ def run(args: argparse.Namespace) -> int:
 
     predictor = StereoPredictor(result.model)
     before = pair_scores(report_prepared, [p.base for p in report_prepared])
-    after = pair_scores(report_prepared, [predictor.predict(p.pair.left, p.pair.right)[0] for p in report_prepared])
-    metadata = {"adapted_from": str(base_path), "adapt_data": source, "adapt_iterations": result.iterations,
-                "adapt_seconds": f"{result.seconds:.0f}", "adapt_sgbm_num_disparities": span,
-                "adapt_pairs": ", ".join(p.name for p in train_pairs), **settings_metadata(settings)}
+    after = pair_scores(
+        report_prepared, [predictor.predict(p.pair.left, p.pair.right)[0] for p in report_prepared]
+    )
+    metadata = {
+        "adapted_from": str(base_path),
+        "adapt_data": source,
+        "adapt_iterations": result.iterations,
+        "adapt_seconds": f"{result.seconds:.0f}",
+        "adapt_sgbm_num_disparities": span,
+        "adapt_pairs": ", ".join(p.name for p in train_pairs),
+        **settings_metadata(settings),
+    }
     save_weights(result.model, args.out, metadata=metadata)
-    report = {"weights": str(args.out), "base": str(base_path), "data": source, "iterations": result.iterations,
-              "seconds": result.seconds, "sgbm_num_disparities": span, "held_out": bool(held_out),
-              "adaptation_pairs": [p.name for p in train_pairs], "report_pairs": [p.pair.name for p in report_prepared],
-              "final_losses": result.losses, "before": before, "after": after}
+    report = {
+        "weights": str(args.out),
+        "base": str(base_path),
+        "data": source,
+        "iterations": result.iterations,
+        "seconds": result.seconds,
+        "sgbm_num_disparities": span,
+        "held_out": bool(held_out),
+        "adaptation_pairs": [p.name for p in train_pairs],
+        "report_pairs": [p.pair.name for p in report_prepared],
+        "final_losses": result.losses,
+        "before": before,
+        "after": after,
+    }
     report_path = args.out.with_suffix(".json")
     report_path.write_text(json.dumps(report, indent=2))
     which = "held-out pairs" if held_out else "the adaptation pairs themselves (no --holdout)"
-    print(f"adapted on {len(train_pairs)} pairs for {result.iterations} iterations in {result.seconds:.0f} s; "
-          f"scored on {len(report_prepared)} {which}:\n{_table(before, after)}")
+    print(
+        f"adapted on {len(train_pairs)} pairs for {result.iterations} iterations "
+        f"in {result.seconds:.0f} s; "
+        f"scored on {len(report_prepared)} {which}:\n{_table(before, after)}"
+    )
     print(f"wrote {args.out} and {report_path}")
     return 0

@@ -18,8 +18,13 @@ pools over, and adapting on crops taught it that shift. Four terms
 - ``distillation``: a robust loss to the base network's own output where SGBM gives no label,
   so that the network keeps what it did well there (walls, holes) and does not forget.
 
+Every ``replay_every``-th iteration is instead one of ``REPLAY_SCENES`` labeled scenes of the
+training generator (L1 to their ground truth, as training phase 5): rehearsal, so that a run
+on a few pairs does not unlearn the scenes it was trained on.
+
 The learning rate decays on a cosine from ``lr`` to a tenth of it over the run's budget.
 """
+
 from __future__ import annotations
 
 import copy
@@ -36,9 +41,16 @@ from ..evaluation.metrics import ErrorCounts, error_counts
 from ..evaluation.sgbm import num_disparities_for
 from ..model import EdgeStereo, StereoPredictor
 from ..model.layers import resize_disparity
+from ..model.losses import masked_l1
 from ..model.predictor import image_to_tensor
 from .proxy_labels import sgbm_proxy_labels
-from .self_supervision import normalised_smoothness, photometric_error, photometric_loss, robust_loss
+from .self_supervision import (
+    normalised_smoothness,
+    photometric_error,
+    photometric_loss,
+    robust_loss,
+)
+from .data import synthetic_pairs
 from .train import forward_at_scale
 
 __all__ = [
@@ -52,6 +64,7 @@ __all__ = [
     "supported_labels",
     "adapt",
     "adaptation_loss",
+    "replay_loss",
     "pair_scores",
     "settings_metadata",
     "MIN_LABEL_FRACTION",
@@ -61,6 +74,9 @@ MIN_LABEL_FRACTION = 0.05  # of a pair's pixels: fewer confident SGBM pixels giv
 AGREEMENT_PX = 3.0  # labels this close to the base network's output are kept as they are
 EVIDENCE_WINDOW = 9  # px: the square over which photometric errors are compared
 EVIDENCE_RATIO = 0.6  # a disagreeing label must explain the images this much better
+REPLAY_SCENES = 32
+REPLAY_SEED = 9_000_000  # apart from the training seeds and from HELD_OUT_SEED
+REPLAY_SIZE = (256, 384)  # the generator's training size
 RANGE_MARGIN = 1.25  # SGBM's range covers the base network's 99.5th percentile disparity times this
 LR_FLOOR = 0.1  # the cosine ends at this fraction of the learning rate
 
@@ -71,7 +87,7 @@ class AdaptError(ValueError):
 
 @dataclass(frozen=True)
 class AdaptPair:
-    """A rectified pair (H x W x 3 uint8 RGB); ``disparity`` is ground truth, for the report only."""
+    """A rectified pair (H x W x 3 uint8 RGB); ``disparity``: ground truth, for the report only."""
 
     left: np.ndarray
     right: np.ndarray
@@ -96,6 +112,7 @@ class AdaptSettings:
     minutes: float = 10.0
     iterations: Optional[int] = None
     lr: float = 5e-5
+    replay_every: int = 4  # 0: no rehearsal
     seed: int = 0
     num_disparities: Optional[int] = None  # SGBM's range; None: from the base network's output
     losses: LossWeights = field(default_factory=LossWeights)
@@ -129,14 +146,19 @@ def _check_pairs(pairs: Sequence[AdaptPair]) -> None:
         raise AdaptError("no pairs to adapt on")
     for p in pairs:
         if p.left.shape != p.right.shape or p.left.ndim != 3 or p.left.dtype != np.uint8:
-            raise AdaptError(f"pair {p.name}: expected two H x W x 3 uint8 images of one size, got "
-                             f"{p.left.dtype} {p.left.shape} and {p.right.dtype} {p.right.shape}")
+            raise AdaptError(
+                f"pair {p.name}: expected two H x W x 3 uint8 images of one size, got "
+                f"{p.left.dtype} {p.left.shape} and {p.right.dtype} {p.right.shape}"
+            )
         if p.disparity is not None and p.disparity.shape != p.left.shape[:2]:
-            raise AdaptError(f"pair {p.name}: ground truth is {p.disparity.shape}, the images "
-                             f"{p.left.shape[:2]}")
+            raise AdaptError(
+                f"pair {p.name}: ground truth is {p.disparity.shape}, the images {p.left.shape[:2]}"
+            )
         if min(p.left.shape[:2]) < 64:
-            raise AdaptError(f"pair {p.name}: {p.left.shape[1]}x{p.left.shape[0]} is too small "
-                             "(at least 64 px each way)")
+            raise AdaptError(
+                f"pair {p.name}: {p.left.shape[1]}x{p.left.shape[0]} is too small "
+                "(at least 64 px each way)"
+            )
 
 
 def _range_from(base: Sequence[np.ndarray], model: EdgeStereo, scale: float) -> int:
@@ -150,8 +172,11 @@ def _range_from(base: Sequence[np.ndarray], model: EdgeStereo, scale: float) -> 
 def _window_error(pair: AdaptPair, disparity: np.ndarray) -> np.ndarray:
     """The photometric error of ``disparity`` averaged over ``EVIDENCE_WINDOW`` squares."""
     with torch.no_grad():
-        error, _ = photometric_error(image_to_tensor(pair.left), image_to_tensor(pair.right),
-                                     torch.from_numpy(np.ascontiguousarray(disparity))[None, None])
+        error, _ = photometric_error(
+            image_to_tensor(pair.left),
+            image_to_tensor(pair.right),
+            torch.from_numpy(np.ascontiguousarray(disparity))[None, None],
+        )
     return cv2.blur(error[0, 0].numpy(), (EVIDENCE_WINDOW, EVIDENCE_WINDOW))
 
 
@@ -177,7 +202,9 @@ def prepare_pairs(
     base = [predictor.predict(p.left, p.right)[0] for p in pairs]
     span = num_disparities or _range_from(base, model, predictor.inference_scale)
     sgbm = [sgbm_proxy_labels(p.left, p.right, span) for p in pairs]
-    prepared = [PreparedPair(p, c, supported_labels(p, c, b), b) for p, c, b in zip(pairs, sgbm, base)]
+    prepared = [
+        PreparedPair(p, c, supported_labels(p, c, b), b) for p, c, b in zip(pairs, sgbm, base)
+    ]
     return prepared, span
 
 
@@ -188,7 +215,8 @@ def _check_labels(prepared: Sequence[PreparedPair]) -> None:
     if fraction < MIN_LABEL_FRACTION:
         confident = 100 * float(np.mean([np.isfinite(p.sgbm).mean() for p in prepared]))
         raise AdaptError(
-            f"StereoSGBM is confident on {confident:.1f} % of the pixels and {100 * fraction:.1f} % "
+            f"StereoSGBM is confident on {confident:.1f} % of the pixels and "
+            f"{100 * fraction:.1f} % "
             f"are kept as labels; at least {100 * MIN_LABEL_FRACTION:.0f} % are needed: are the "
             "pairs rectified, textured and in left, right order?"
         )
@@ -200,13 +228,18 @@ class _Samples:
     def __init__(self, prepared: Sequence[PreparedPair], seed: int) -> None:
         self.prepared = prepared
         self.rng = np.random.default_rng(seed)
-        self.images = [(image_to_tensor(p.pair.left), image_to_tensor(p.pair.right)) for p in prepared]
+        self.images = [
+            (image_to_tensor(p.pair.left), image_to_tensor(p.pair.right)) for p in prepared
+        ]
 
     def sample(self) -> dict[str, torch.Tensor]:
         index = int(self.rng.integers(len(self.prepared)))
         item, (left, right) = self.prepared[index], self.images[index]
         gain, gamma = self.rng.uniform(0.8, 1.2), self.rng.uniform(0.8, 1.25)
-        views = [(v**gamma * gain).clamp(0, 1).contiguous(memory_format=torch.channels_last) for v in (left, right)]
+        views = [
+            (v**gamma * gain).clamp(0, 1).contiguous(memory_format=torch.channels_last)
+            for v in (left, right)
+        ]
         labels, base = (torch.from_numpy(m)[None, None] for m in (item.labels, item.base))
         return {"left": views[0], "right": views[1], "labels": labels, "base": base}
 
@@ -226,6 +259,22 @@ def adaptation_loss(net: EdgeStereo, batch: dict[str, torch.Tensor], weights: Lo
         terms["smoothness"] = normalised_smoothness(disp, out.edge.detach())
     total = sum(getattr(weights, name) * value for name, value in terms.items())
     return total, {name: float(value.detach()) for name, value in terms.items()}
+
+
+def replay_loss(net: EdgeStereo, scene: dict[str, torch.Tensor]) -> torch.Tensor:
+    """L1 of the network's output, as the predictor runs it, to a labeled scene's ground truth."""
+    out = forward_at_scale(net, scene["left"], scene["right"], net.config.inference_scale)
+    gt = scene["disparity"]
+    return masked_l1(resize_disparity(out.disparity, tuple(gt.shape[-2:])), gt)
+
+
+def _replay_scenes(count: int) -> list[dict[str, torch.Tensor]]:
+    data = synthetic_pairs(REPLAY_SEED, REPLAY_SIZE)
+    keys = ("left", "right", "disparity")
+    return [
+        {k: data[i][k][None].contiguous(memory_format=torch.channels_last) for k in keys}
+        for i in range(count)
+    ]
 
 
 def _progress(settings: AdaptSettings, step: int, elapsed: float) -> float:
@@ -248,19 +297,28 @@ def adapt(
     params = [p for p in net.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=settings.lr)
     samples = _Samples(prepared, settings.seed)
+    replay = _replay_scenes(REPLAY_SCENES) if settings.replay_every else []
     running: dict[str, float] = {}
     step, start = 0, time.perf_counter()
     while (done := _progress(settings, step, time.perf_counter() - start)) < 1.0:
         for group in optimizer.param_groups:
-            group["lr"] = settings.lr * (LR_FLOOR + (1 - LR_FLOOR) * 0.5 * (1 + math.cos(math.pi * done)))
-        loss, terms = adaptation_loss(net, samples.sample(), settings.losses)
+            group["lr"] = settings.lr * (
+                LR_FLOOR + (1 - LR_FLOOR) * 0.5 * (1 + math.cos(math.pi * done))
+            )
+        if replay and step % settings.replay_every == settings.replay_every - 1:
+            loss = replay_loss(net, replay[(step // settings.replay_every) % len(replay)])
+            terms = {"replay": float(loss.detach())}
+        else:
+            loss, terms = adaptation_loss(net, samples.sample(), settings.losses)
+            terms["total"] = float(loss.detach())
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
         optimizer.step()
         step += 1
-        terms["total"] = float(loss.detach())
-        running = {k: v if k not in running else 0.95 * running[k] + 0.05 * v for k, v in terms.items()}
+        running = {
+            k: v if k not in running else 0.95 * running[k] + 0.05 * v for k, v in terms.items()
+        }
         if on_step is not None:
             on_step(step, done, running)
     return AdaptResult(net.eval(), step, time.perf_counter() - start, running)
@@ -274,8 +332,11 @@ def _agreement(disparity: np.ndarray, labels: np.ndarray) -> ErrorCounts:
 def _photometric(pair: AdaptPair, disparity: np.ndarray) -> tuple[float, int]:
     """Sum of the photometric error over the pixels the right view sees, and their count."""
     with torch.no_grad():
-        error, mask = photometric_error(image_to_tensor(pair.left), image_to_tensor(pair.right),
-                                        torch.from_numpy(disparity)[None, None])
+        error, mask = photometric_error(
+            image_to_tensor(pair.left),
+            image_to_tensor(pair.right),
+            torch.from_numpy(disparity)[None, None],
+        )
     return float((error * mask).sum()), int(mask.sum())
 
 
@@ -291,8 +352,11 @@ def pair_scores(prepared: Sequence[PreparedPair], disparities: Sequence[np.ndarr
         if item.pair.disparity is not None:
             truth += error_counts(disp, item.pair.disparity)
     summary = agreement.summary()
-    scores = {"sgbm_epe": summary.epe, "sgbm_bad1": summary.bad1,
-              "photometric": photo_sum / max(photo_count, 1)}
+    scores = {
+        "sgbm_epe": summary.epe,
+        "sgbm_bad1": summary.bad1,
+        "photometric": photo_sum / max(photo_count, 1),
+    }
     if all(item.pair.disparity is not None for item in prepared):
         gt = truth.summary()
         scores.update(gt_epe=gt.epe, gt_bad1=gt.bad1, gt_bad3=gt.bad3)

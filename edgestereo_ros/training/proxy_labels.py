@@ -6,6 +6,7 @@ is filled), the left view's disparity agrees with a second SGBM run that matches
 right view (a left-right consistency check), and SGBM's block holds some signal: on a blank
 wall SGBM returns smooth, confident and wrong values that both tests pass.
 """
+
 from __future__ import annotations
 
 import cv2
@@ -13,15 +14,23 @@ import numpy as np
 
 from ..evaluation.sgbm import SGBM
 
-__all__ = ["LEFT_RIGHT_MAX_DIFF", "MIN_TEXTURE", "left_right_consistent", "right_view_disparity", "textured",
-           "sgbm_proxy_labels"]
+__all__ = [
+    "LEFT_RIGHT_MAX_DIFF",
+    "MIN_TEXTURE",
+    "left_right_consistent",
+    "right_view_disparity",
+    "textured",
+    "sgbm_proxy_labels",
+]
 
 LEFT_RIGHT_MAX_DIFF = 1.0  # px
 MIN_TEXTURE = 1.0  # grey levels: standard deviation of SGBM's block below which it sees no signal
 BLOCK_SIZE = 5  # SGBM's blockSize (evaluation/sgbm.py)
 
 
-def textured(image: np.ndarray, block: int = BLOCK_SIZE, min_std: float = MIN_TEXTURE) -> np.ndarray:
+def textured(
+    image: np.ndarray, block: int = BLOCK_SIZE, min_std: float = MIN_TEXTURE
+) -> np.ndarray:
     """Pixels whose ``block`` x ``block`` neighbourhood has a grey-level standard deviation of
     at least ``min_std``."""
     grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
@@ -48,7 +57,9 @@ def left_right_consistent(
 
 def right_view_disparity(matcher: SGBM, left: np.ndarray, right: np.ndarray) -> np.ndarray:
     """Disparity of the right view (right x matches left x + d): SGBM on the mirrored pair."""
-    return matcher(np.ascontiguousarray(right[:, ::-1]), np.ascontiguousarray(left[:, ::-1]))[:, ::-1]
+    return matcher(np.ascontiguousarray(right[:, ::-1]), np.ascontiguousarray(left[:, ::-1]))[
+        :, ::-1
+    ]
 
 
 def sgbm_proxy_labels(left: np.ndarray, right: np.ndarray, num_disparities: int) -> np.ndarray:

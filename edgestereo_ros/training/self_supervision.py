@@ -6,6 +6,7 @@ masked; a robust loss to proxy labels (Tonioni et al., ICCV 2017); and the paper
 smoothness (Eq. 2) on the disparity divided by its mean, so that its weight does not depend on
 the scene's depth.
 """
+
 from __future__ import annotations
 
 import torch
@@ -55,7 +56,9 @@ def occluded(disp: torch.Tensor) -> torch.Tensor:
     match x - d, so a nearer surface covers it (exact on each row for the given disparity)."""
     target = _columns(disp) - disp
     suffix_min = torch.cummin(target.flip(-1), dim=-1).values.flip(-1)
-    beyond = torch.cat((suffix_min[..., 1:], torch.full_like(suffix_min[..., :1], float("inf"))), -1)
+    beyond = torch.cat(
+        (suffix_min[..., 1:], torch.full_like(suffix_min[..., :1], float("inf"))), -1
+    )
     return beyond < target + OCCLUSION_TOLERANCE
 
 
@@ -77,7 +80,9 @@ def photometric_error(left: torch.Tensor, right: torch.Tensor, disp: torch.Tenso
     pixels it is defined on: in view, not occluded, and (for the 3 x 3 SSIM window) not beside
     a pixel that is either. Occlusion is judged on the detached disparity."""
     warped = warp_right_to_left(right, disp)
-    error = SSIM_WEIGHT * (1.0 - ssim(left, warped)) / 2.0 + (1 - SSIM_WEIGHT) * (left - warped).abs()
+    error = (
+        SSIM_WEIGHT * (1.0 - ssim(left, warped)) / 2.0 + (1 - SSIM_WEIGHT) * (left - warped).abs()
+    )
     seen = ~(out_of_view(disp) | occluded(disp.detach()))
     mask = -F.max_pool2d(-seen.to(disp.dtype), 3, 1, padding=1) > 0.5
     return error.mean(1, keepdim=True), mask
