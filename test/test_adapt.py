@@ -247,7 +247,7 @@ def test_holdout_reports_on_the_last_pairs(tmp_path, tiny_weights, capsys):
     report = json.loads(out.with_suffix(".json").read_text())
     assert report["held_out"] and report["adaptation_pairs"] == ["0_left", "1_left"]
     assert report["report_pairs"] == ["2_left"]
-    assert "held-out pairs" in capsys.readouterr().out
+    assert "scored on the 1 held-out pair(s)" in capsys.readouterr().out
 
 
 def test_bad_input_gets_a_clear_error(tmp_path, tiny_weights, capsys):

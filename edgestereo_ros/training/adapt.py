@@ -261,6 +261,7 @@ def run(args: argparse.Namespace) -> int:
         pairs, source = _source(args)
         train_pairs, held_out = split_holdout(pairs, args.holdout)
         base_path = args.weights or DEFAULT_WEIGHTS
+        base_name = str(args.weights) if args.weights else f"{DEFAULT_WEIGHTS.name} (shipped)"
         model, _ = load_weights(base_path)
         settings = AdaptSettings(
             minutes=args.minutes,
@@ -302,7 +303,7 @@ def run(args: argparse.Namespace) -> int:
         report_prepared, [predictor.predict(p.pair.left, p.pair.right)[0] for p in report_prepared]
     )
     metadata = {
-        "adapted_from": str(base_path),
+        "adapted_from": base_name,
         "adapt_data": source,
         "adapt_iterations": result.iterations,
         "adapt_seconds": f"{result.seconds:.0f}",
@@ -313,7 +314,7 @@ def run(args: argparse.Namespace) -> int:
     save_weights(result.model, args.out, metadata=metadata)
     report = {
         "weights": str(args.out),
-        "base": str(base_path),
+        "base": base_name,
         "data": source,
         "iterations": result.iterations,
         "seconds": result.seconds,
@@ -327,11 +328,11 @@ def run(args: argparse.Namespace) -> int:
     }
     report_path = args.out.with_suffix(".json")
     report_path.write_text(json.dumps(report, indent=2))
-    which = "held-out pairs" if held_out else "the adaptation pairs themselves (no --holdout)"
+    which = "held-out" if held_out else "adaptation (no --holdout: not held out)"
     print(
-        f"adapted on {len(train_pairs)} pairs for {result.iterations} iterations "
-        f"in {result.seconds:.0f} s; "
-        f"scored on {len(report_prepared)} {which}:\n{_table(before, after)}"
+        f"adapted on {len(train_pairs)} pair(s) for {result.iterations} iterations "
+        f"in {result.seconds:.0f} s; scored on the {len(report_prepared)} {which} pair(s):\n"
+        f"{_table(before, after)}"
     )
     print(f"wrote {args.out} and {report_path}")
     return 0

@@ -112,7 +112,7 @@ class AdaptSettings:
     minutes: float = 10.0
     iterations: Optional[int] = None
     lr: float = 5e-5
-    replay_every: int = 4  # 0: no rehearsal
+    replay_every: int = 2  # 0: no rehearsal
     seed: int = 0
     num_disparities: Optional[int] = None  # SGBM's range; None: from the base network's output
     losses: LossWeights = field(default_factory=LossWeights)
@@ -215,10 +215,9 @@ def _check_labels(prepared: Sequence[PreparedPair]) -> None:
     if fraction < MIN_LABEL_FRACTION:
         confident = 100 * float(np.mean([np.isfinite(p.sgbm).mean() for p in prepared]))
         raise AdaptError(
-            f"StereoSGBM is confident on {confident:.1f} % of the pixels and "
-            f"{100 * fraction:.1f} % "
-            f"are kept as labels; at least {100 * MIN_LABEL_FRACTION:.0f} % are needed: are the "
-            "pairs rectified, textured and in left, right order?"
+            f"StereoSGBM is confident on {confident:.1f} % of the pixels and {100 * fraction:.1f}"
+            f" % are kept as labels; at least {100 * MIN_LABEL_FRACTION:.0f} % are needed: are "
+            "the pairs rectified, textured and in left, right order?"
         )
 
 
@@ -292,6 +291,8 @@ def adapt(
     """Adapt a copy of ``model`` on ``prepared`` within the settings' budget; ``on_step(step,
     progress, losses)`` follows each iteration."""
     _check_labels(prepared)
+    if settings.replay_every == 1 or settings.replay_every < 0:
+        raise AdaptError(f"replay_every must be 0 (off) or at least 2, got {settings.replay_every}")
     torch.manual_seed(settings.seed)
     net = copy.deepcopy(model).train().to(memory_format=torch.channels_last)
     params = [p for p in net.parameters() if p.requires_grad]
@@ -316,9 +317,8 @@ def adapt(
         torch.nn.utils.clip_grad_norm_(params, 1.0)
         optimizer.step()
         step += 1
-        running = {
-            k: v if k not in running else 0.95 * running[k] + 0.05 * v for k, v in terms.items()
-        }
+        for name, value in terms.items():
+            running[name] = value if name not in running else 0.95 * running[name] + 0.05 * value
         if on_step is not None:
             on_step(step, done, running)
     return AdaptResult(net.eval(), step, time.perf_counter() - start, running)
@@ -364,7 +364,11 @@ def pair_scores(prepared: Sequence[PreparedPair], disparities: Sequence[np.ndarr
 
 
 def settings_metadata(settings: AdaptSettings) -> dict:
-    """The settings as flat strings for a weights file's metadata."""
+    """The settings as flat strings for a weights file's metadata (``adapt_budget``: the
+    iterations or minutes asked for)."""
     values = asdict(settings)
-    values["losses"] = ", ".join(f"{k} {v:g}" for k, v in values["losses"].items())
+    values["losses"] = ", ".join(f"{k} {v:g}" for k, v in values.pop("losses").items())
+    iterations, minutes = values.pop("iterations"), values.pop("minutes")
+    del values["num_disparities"]  # the range used is recorded by the caller
+    values["budget"] = f"{iterations} iterations" if iterations else f"{minutes:g} minutes"
     return {f"adapt_{k}": str(v) for k, v in values.items()}
