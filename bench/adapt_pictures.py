@@ -1,6 +1,6 @@
 """Before and after ``edgestereo adapt``, side by side: ``python bench/adapt_pictures.py``.
 
-For one pair writes a picture of four panels with one colour scale: the left image,
+For one pair writes a picture of four panels with one colour scale (printed): the left image,
 StereoSGBM_3WAY as it comes (black where it gives no value), the base network and the adapted
 one; and prints each map's agreement with the confident SGBM pixels and its photometric error.
 """
@@ -46,24 +46,16 @@ def main(argv: list[str] | None = None) -> int:
         for name, path in (("base", args.base), ("adapted", args.adapted))
     }
     vmin, vmax = np.percentile(np.concatenate([m.ravel() for m in maps.values()]), [1, 99])
-    panels = [
-        _panel(left, "left"),
-        _panel(colorize_disparity(sgbm, vmin, vmax, colorbar=False), "StereoSGBM_3WAY"),
+    panels = [_panel(left, "left")] + [
+        _panel(colorize_disparity(m, vmin, vmax, colorbar=False), name)
+        for name, m in (("StereoSGBM_3WAY", sgbm), *maps.items())
     ]
-    panels += [
-        _panel(colorize_disparity(m, vmin, vmax, colorbar=name != "base"), name)
-        for name, m in maps.items()
-    ]
-    top, bottom = np.concatenate(panels[:2], axis=1), np.concatenate(panels[2:], axis=1)
-    bottom = (
-        bottom[:, : top.shape[1]]
-        if bottom.shape[1] >= top.shape[1]
-        else np.pad(bottom, ((0, 0), (0, top.shape[1] - bottom.shape[1]), (0, 0)))
-    )
+    grid = np.concatenate([np.concatenate(panels[:2], 1), np.concatenate(panels[2:], 1)], 0)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(
-        str(args.out), cv2.cvtColor(np.concatenate([top, bottom], axis=0), cv2.COLOR_RGB2BGR)
+        str(args.out), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 85]
     )
+    print(f"colours: turbo from {vmin:.1f} px (blue) to {vmax:.1f} px (red), black: no value")
     confident = sgbm_proxy_labels(left, right, args.num_disparities)
     prepared = PreparedPair(
         AdaptPair(left, right, args.left.stem), confident, confident, maps["base"]

@@ -253,45 +253,19 @@ def test_holdout_reports_on_the_last_pairs(tmp_path, tiny_weights, capsys):
 def test_bad_input_gets_a_clear_error(tmp_path, tiny_weights, capsys):
     bag = tmp_path / "bag"
     _write_bag(bag, [render_scene(13, 0, SCENE)])
-    out = str(tmp_path / "x.safetensors")
     common = ["--weights", str(tiny_weights), "--iterations", "1", "--quiet"]
-    assert (
-        main(["adapt", out, "--bag", str(bag), "--left", "/nope", "--right", RIGHT, *common]) == 2
-    )
-    assert "--left /nope" in capsys.readouterr().err
 
+    def error_of(*args: str) -> str:
+        assert main(["adapt", str(tmp_path / "x.safetensors"), *args, *common]) == 2
+        return capsys.readouterr().err
+
+    assert "--left /nope" in error_of("--bag", str(bag), "--left", "/nope", "--right", RIGHT)
     flat = np.full((96, 128, 3), 128, np.uint8)
     for name, image in (("flat.png", flat), ("small.png", flat[:, :100])):
         cv2.imwrite(str(tmp_path / name), image)
-    assert (
-        main(
-            [
-                "adapt",
-                out,
-                "--pair",
-                str(tmp_path / "flat.png"),
-                str(tmp_path / "small.png"),
-                *common,
-            ]
-        )
-        == 2
+    flat_path, small_path = str(tmp_path / "flat.png"), str(tmp_path / "small.png")
+    assert "one size" in error_of("--pair", flat_path, small_path)
+    assert "confident on 0.0 %" in error_of(
+        "--pair", flat_path, flat_path, "--num-disparities", "16"
     )
-    assert "one size" in capsys.readouterr().err
-    assert (
-        main(
-            [
-                "adapt",
-                out,
-                "--pair",
-                str(tmp_path / "flat.png"),
-                str(tmp_path / "flat.png"),
-                "--num-disparities",
-                "16",
-                *common,
-            ]
-        )
-        == 2
-    )
-    assert "confident on 0.0 %" in capsys.readouterr().err
-    assert main(["adapt", out, *common]) == 2
-    assert "exactly one source" in capsys.readouterr().err
+    assert "exactly one source" in error_of()
