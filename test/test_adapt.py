@@ -194,6 +194,9 @@ def test_a_short_run_on_a_bag_improves_its_scores_and_the_node_loads_it(
     assert main(["adapt", *args]) == 0
     report = json.loads(out.with_suffix(".json").read_text())
     assert report["iterations"] == 60 and len(report["adaptation_pairs"]) == 4
+    assert main(["adapt", str(tmp_path / "two.safetensors"), *args[1:], "--max-pairs", "2"]) == 0
+    every_other = json.loads((tmp_path / "two.json").read_text())["adaptation_pairs"]
+    assert every_other == [report["adaptation_pairs"][0], report["adaptation_pairs"][2]]
     assert report["after"]["sgbm_epe"] < 0.8 * report["before"]["sgbm_epe"]
     assert report["after"]["photometric"] < report["before"]["photometric"]
     _, meta = load_weights(out)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Optional
@@ -160,6 +161,8 @@ def _rgb(image: np.ndarray) -> np.ndarray:
 
 def bag_pairs(args: argparse.Namespace) -> list[AdaptPair]:
     """Up to ``--max-pairs`` synchronized pairs of ``--bag``, evenly spaced over the recording."""
+    if args.max_pairs < 1:
+        raise AdaptError(f"--max-pairs must be >= 1, got {args.max_pairs}")
     from rosbags.rosbag2 import Reader, ReaderError
 
     from ..bag import BagError, BagTopics, PairReader
@@ -181,13 +184,16 @@ def bag_pairs(args: argparse.Namespace) -> list[AdaptPair]:
                 approximate_sync=args.approximate_sync,
                 progress=not args.quiet,
             )
+            frames = sum(c.msgcount for c in reader.connections if c.topic == args.left)
+            stride = max(1, math.ceil(frames / args.max_pairs))  # only the kept pairs in memory
             found = [
                 AdaptPair(
                     _rgb(p.left),
                     _rgb(p.right),
                     f"{p.header.stamp.sec}.{p.header.stamp.nanosec:09d}",
                 )
-                for p in pairs
+                for i, p in enumerate(pairs)
+                if i % stride == 0
             ]
     except (BagError, ReaderError) as exc:
         raise AdaptError(f"--bag {args.bag}: {exc}") from None
@@ -197,10 +203,7 @@ def bag_pairs(args: argparse.Namespace) -> list[AdaptPair]:
             f"({pairs.sync.unmatched} unmatched frames, {pairs.rejected} rejected); "
             "try --approximate-sync"
         )
-    keep = np.unique(
-        np.linspace(0, len(found) - 1, min(args.max_pairs, len(found))).round().astype(int)
-    )
-    return [found[i] for i in keep]
+    return found
 
 
 def split_holdout(
