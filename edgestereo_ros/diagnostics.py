@@ -30,6 +30,8 @@ class Snapshot(NamedTuple):
     inference_ms: tuple[float, ...]
     latency_ms: tuple[float, ...]
     inference_size: Optional[tuple[int, int]]
+    processed: int = 0  # pairs the network ran on
+    idle: int = 0  # pairs matched while nobody subscribed to an output, not run
 
 
 class NodeStats:
@@ -38,7 +40,7 @@ class NodeStats:
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._frames = [0, 0]
-        self._pairs = self._published = self._rejected = 0
+        self._pairs = self._published = self._rejected = self._processed = self._idle = 0
         self._last_rejection = ""
         self._inference_ms: deque[float] = deque(maxlen=WINDOW)
         self._latency_ms: deque[float] = deque(maxlen=WINDOW)
@@ -51,6 +53,14 @@ class NodeStats:
     def pair(self) -> None:
         with self._lock:
             self._pairs += 1
+
+    def processed(self) -> None:
+        with self._lock:
+            self._processed += 1
+
+    def idle(self) -> None:
+        with self._lock:
+            self._idle += 1
 
     def rejected(self, reason: str) -> None:
         with self._lock:
@@ -80,6 +90,8 @@ class NodeStats:
                 tuple(self._inference_ms),
                 tuple(self._latency_ms),
                 self._inference_size,
+                self._processed,
+                self._idle,
             )
 
 
@@ -131,7 +143,8 @@ class DiagnosticsReporter:
             )
         if problems and level == DiagnosticStatus.OK:
             level = DiagnosticStatus.WARN
-        if not problems:
+        idle = ["idle (no subscribers)"] if snap.idle > previous.idle and published == 0 else []
+        if not problems and not idle:
             problems.append("ok" if snap.pairs else "waiting for stereo pairs")
 
         def rate(count: int, before: int) -> str:
@@ -157,12 +170,14 @@ class DiagnosticsReporter:
             ("right frames", str(snap.right_frames)),
             ("pairs matched", str(snap.pairs)),
             ("pairs published", str(snap.published)),
+            ("processed pairs", str(snap.processed)),
+            ("idle pairs (no subscribers)", str(snap.idle)),
             *extra,
         ]
         return DiagnosticStatus(
             level=level,
             name=self.name,
-            message="; ".join(problems),
+            message="; ".join(idle + problems),
             hardware_id=self.hardware_id,
             values=[KeyValue(key=k, value=v) for k, v in values],
         )

@@ -454,6 +454,9 @@ class EdgeStereoNode(Node):
         if pair is None:
             return
         self.stats.pair()
+        if not self._outputs_wanted():
+            self.stats.idle()
+            return
         left_topic, right_topic = (self._names[topic] for topic in self.image_topics)
         try:
             if self.compressed:
@@ -473,6 +476,18 @@ class EdgeStereoNode(Node):
             self._reject(exc)
             return
         self.slot.put(Job(pair.left.header, left, right))
+
+    def _outputs_wanted(self) -> bool:
+        """Whether anyone subscribes to an output this node publishes; pairs nobody would
+        receive are counted, not run (as stereo_image_proc's DisparityNode)."""
+        wanted = [self.pub_disparity, self.pub_disparity_image]
+        wanted += [self.pub_edge] if self.publish_edge else []
+        wanted += [
+            pub
+            for key, pub in (("publish_depth", self.pub_depth), ("publish_points", self.pub_points))
+            if self.outputs_3d[key]
+        ]
+        return any(pub.get_subscription_count() > 0 for pub in wanted)
 
     def _reject(self, exc: ImageError) -> None:
         self.stats.rejected(str(exc))
@@ -541,6 +556,7 @@ class EdgeStereoNode(Node):
         start = time.perf_counter()
         disp, edge = self.predictor.predict(job.left, job.right)
         inference_ms = (time.perf_counter() - start) * 1e3
+        self.stats.processed()
         span = search_range(
             self.predictor.model.config.max_displacement, self.predictor.inference_scale
         )

@@ -732,3 +732,24 @@ def test_points2_only_when_enabled_and_camera_info_arrived(make_rig):
     rig.send_pair(7 * S, *random_pair(96, 128))
     assert _count(rig, "disparity", 4) and rig.wait_for(lambda: len(clouds) == 2)
     assert ns_of(clouds[1].header.stamp) == 7 * S
+
+
+def test_no_inference_without_subscribers_and_work_resumes_with_one(make_rig):
+    rig = make_rig()
+    for subscription in list(rig.peer.subscriptions):
+        if subscription.topic_name != "/diagnostics":
+            rig.peer.destroy_subscription(subscription)
+    outputs = (rig.node.pub_disparity, rig.node.pub_disparity_image, rig.node.pub_edge)
+    assert rig.wait_for(lambda: all(p.get_subscription_count() == 0 for p in outputs))
+    for i in range(5):
+        rig.send_pair(20 * S + i * S // 30, *random_pair(96, 128, seed=i))
+    status, values = rig.wait_status(lambda v: v["pairs matched"] == "5")
+    assert values["processed pairs"] == "0" and values["idle pairs (no subscribers)"] == "5"
+    assert status.message.startswith("idle (no subscribers)")
+
+    received = _reader(rig, "disparity", DisparityImage, rig.node.pub_disparity)
+    rig.send_pair(21 * S, *random_pair(96, 128, seed=9))  # the very next pair is run
+    assert rig.wait_for(lambda: len(received) == 1)
+    assert ns_of(received[0].header.stamp) == 21 * S
+    _, values = rig.wait_status(lambda v: v["processed pairs"] == "1")
+    assert values["idle pairs (no subscribers)"] == "5"
