@@ -24,6 +24,7 @@ __all__ = [
     "ImageError",
     "ImageLayout",
     "ENCODINGS",
+    "has_projection",
     "DELTA_D",
     "StereoGeometry",
     "Framing",
@@ -223,19 +224,20 @@ def projection(info: CameraInfo) -> Projection:
     )
 
 
+def has_projection(info: Optional[CameraInfo]) -> bool:
+    """Whether ``info`` has arrived with a usable P: fx non-zero and every entry finite."""
+    return info is not None and info.p[0] != 0.0 and bool(np.isfinite(info.p).all())
+
+
 def stereo_geometry(
     left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]
 ) -> StereoGeometry:
     """f = P_right[0], t = -P_right[3] / P_right[0] (ROI and binning applied); zeros for
-    what has not arrived."""
-    if right_info is None or right_info.p[0] == 0.0:
+    what has not arrived with a usable P."""
+    if not has_projection(right_info):
         return StereoGeometry()
     right = projection(right_info)
-    cx_offset = (
-        projection(left_info).cx - right.cx
-        if left_info is not None and left_info.p[0] != 0.0
-        else 0.0
-    )
+    cx_offset = projection(left_info).cx - right.cx if has_projection(left_info) else 0.0
     return StereoGeometry(right.fx, -right.tx / right.fx, float(cx_offset))
 
 

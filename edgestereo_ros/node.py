@@ -46,6 +46,7 @@ from .conversions import (
     MAX_IMAGE_PIXELS,
     ImageError,
     float_image,
+    has_projection,
     image_to_array,
     output_messages,
     projection,
@@ -636,10 +637,10 @@ class EdgeStereoNode(Node):
                     f"no {name} received yet"
                     + (": disparity f and t are 0" if side == RIGHT else "")
                 )
-            elif info.p[0] == 0.0:
+            elif not has_projection(info):
+                what = "no projection matrix P" if info.p[0] == 0.0 else "a non-finite P"
                 warnings.append(
-                    f"{name} has no projection matrix P"
-                    + (": disparity f and t are 0" if side == RIGHT else "")
+                    f"{name} has {what}" + (": disparity f and t are 0" if side == RIGHT else "")
                 )
             elif side == RIGHT and info.p[3] >= 0.0:
                 warnings.append(

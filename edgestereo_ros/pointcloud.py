@@ -24,7 +24,7 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from .conversions import projection
+from .conversions import has_projection, projection
 
 __all__ = [
     "StereoCamera",
@@ -54,14 +54,8 @@ def stereo_camera(
     left_info: Optional[CameraInfo], right_info: Optional[CameraInfo]
 ) -> Optional[StereoCamera]:
     """From both projection matrices P (ROI and binning applied); None until both have arrived
-    with a non-zero P and a baseline."""
-    if (
-        left_info is None
-        or right_info is None
-        or left_info.p[0] == 0.0
-        or right_info.p[0] == 0.0
-        or right_info.p[3] == 0.0
-    ):
+    with a usable P (``has_projection``) and a baseline."""
+    if not (has_projection(left_info) and has_projection(right_info)) or right_info.p[3] == 0.0:
         return None
     left, right = projection(left_info), projection(right_info)
     return StereoCamera(
