@@ -185,7 +185,7 @@ def test_torchrun_two_cpu_processes_with_gloo(tmp_path):
     assert meta["iterations"] == "3"
 
 
-def test_warm_start_from_a_pyramid_to_one_half_drops_its_half_scale_block_and_keeps_every_other_tensor(  # noqa: E501
+def test_warm_start_from_a_half_pyramid_drops_its_half_block_and_keeps_every_other_tensor(
     tmp_path,
 ):
     """Stage R's start: Q's network (to 1/2, a local cost there) into lite's (to 1/4)."""
