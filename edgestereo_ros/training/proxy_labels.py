@@ -25,7 +25,7 @@ __all__ = [
 
 LEFT_RIGHT_MAX_DIFF = 1.0  # px
 MIN_TEXTURE = 1.0  # grey levels: standard deviation of SGBM's block below which it sees no signal
-BLOCK_SIZE = 5  # SGBM's blockSize (evaluation/sgbm.py)
+BLOCK_SIZE = 5  # the matcher's blockSize, and the window the texture test looks at
 
 
 def textured(
@@ -64,7 +64,7 @@ def right_view_disparity(matcher: SGBM, left: np.ndarray, right: np.ndarray) -> 
 
 def sgbm_proxy_labels(left: np.ndarray, right: np.ndarray, num_disparities: int) -> np.ndarray:
     """float32 H x W disparity of the confident SGBM pixels, NaN elsewhere."""
-    matcher = SGBM(num_disparities, fill=False)
+    matcher = SGBM(num_disparities, BLOCK_SIZE, fill=False)
     left_disp = matcher(left, right)
     consistent = left_right_consistent(left_disp, right_view_disparity(matcher, left, right))
     return np.where(consistent & textured(left), left_disp, np.float32(np.nan)).astype(np.float32)
