@@ -1,4 +1,5 @@
-"""``edgestereo`` command line: infer | eval | train | adapt | bag | bench | average.
+"""``edgestereo`` command line: infer | eval | select | train | adapt | bag | bench | average |
+photos.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only wires them together.
@@ -20,6 +21,10 @@ SUBCOMMANDS = {
         "edgestereo_ros.evaluation.evaluate",
         "accuracy against ground truth, side by side with StereoSGBM",
     ),
+    "select": (
+        "edgestereo_ros.evaluation.selection",
+        "whether candidate weights may replace the default: Motorcycle, held-out and hard splits",
+    ),
     "train": (
         "edgestereo_ros.training.train",
         "train EdgeStereo (paper Sec. 3.5, phases 1-3; phase 4 the camera refinement)",
@@ -39,6 +44,10 @@ SUBCOMMANDS = {
     "average": (
         "edgestereo_ros.training.average",
         "the mean of several weights files of one network (a model soup of fine-tuned runs)",
+    ),
+    "photos": (
+        "edgestereo_ros.training.photos",
+        "fetch free-licensed photographs from the Debian archive for synthetic data v2",
     ),
 }
 

@@ -13,13 +13,18 @@ object and depth boundaries. Deterministic by (seed, index).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import cv2
 import numpy as np
 
-from .textures import photo_textures, procedural_texture
+from .camera import CameraEffects, apply_camera_effects
+from .shapes import solid_mask, thin_mask
+from .surfaces import Surface, curved_surface
+from .textures import photo_textures, procedural_texture, tiled_texture
 
 __all__ = ["SyntheticStereo", "SceneSettings", "render_scene", "write_dataset", "HELD_OUT_SEED"]
 
@@ -41,17 +46,27 @@ class SceneSettings:
     photo_probability: float = 0.7
     textureless_probability: float = 0.05
     photometric: bool = True  # per-view gain, gamma, blur and noise
+    # Data v2 (splits.py); the defaults below render the original scenes unchanged.
+    photo_dir: Optional[str] = None  # more photographs beside the bundled ones (photo_cache.py)
+    repetitive_probability: float = 0.0  # a layer's texture is a tiled patch
+    thin_probability: float = 0.0  # a foreground layer is a thin structure (shapes.py)
+    curved_probability: float = 0.0  # a layer's surface is bent (surfaces.py)
+    clutter: tuple[int, int] = (0, 0)  # extra small objects at random depths
+    camera: CameraEffects = CameraEffects()
 
 
 def _texture(rng: np.random.Generator, h: int, w: int, settings: SceneSettings) -> np.ndarray:
     """A textured H x W x 3 uint8 canvas: a randomly scaled, rotated crop of
-    a photo, or a pattern."""
+    a photo, a pattern, or a tile of either repeated."""
+    if settings.repetitive_probability and rng.random() < settings.repetitive_probability:
+        source = _texture(rng, 128, 128, dataclasses.replace(settings, repetitive_probability=0))
+        return tiled_texture(rng, h, w, source)
     if rng.random() < settings.textureless_probability:
         colour = rng.integers(0, 256, 3)
         return np.broadcast_to(colour.astype(np.uint8), (h, w, 3)).copy()
     if rng.random() >= settings.photo_probability:
         return procedural_texture(rng, h, w)
-    photos = photo_textures()
+    photos = photo_textures(settings.photo_dir)
     photo = photos[rng.integers(len(photos))]
     scale = rng.uniform(0.2, 1.0)  # shrink photos: natural scenes show fine detail at these sizes
     angle = rng.uniform(-30, 30)
@@ -72,40 +87,26 @@ def _texture(rng: np.random.Generator, h: int, w: int, settings: SceneSettings) 
     return out
 
 
-def _shape_mask(rng: np.random.Generator, h: int, w: int, x_lo: int) -> np.ndarray:
-    """A random foreground silhouette (uint8 0/1) on an h x w canvas, centred right of ``x_lo``."""
-    mask = np.zeros((h, w), np.uint8)
-    cx, cy = rng.uniform(x_lo, w), rng.uniform(0, h)
-    size = rng.uniform(0.08, 0.5) * min(h, w - x_lo)
-    kind = rng.choice(
-        ["polygon", "polygon", "polygon", "ellipse", "ellipse", "bar", "pole"],
-        p=[0.3, 0.15, 0.1, 0.15, 0.1, 0.1, 0.1],
-    )
-    if kind == "polygon":
-        n = rng.integers(3, 9)
-        angles = np.sort(rng.uniform(0, 2 * np.pi, n))
-        radii = size * rng.uniform(0.4, 1.0, n)
-        pts = np.stack([cx + radii * np.cos(angles), cy + radii * np.sin(angles)], 1)
-        cv2.fillPoly(mask, [np.round(pts).astype(np.int32)], 1)
-    elif kind == "ellipse":
-        axes = (int(size * rng.uniform(0.3, 1)), int(size * rng.uniform(0.3, 1)))
-        cv2.ellipse(mask, (int(cx), int(cy)), axes, rng.uniform(0, 180), 0, 360, 1, -1)
-    else:
-        thickness = int(rng.integers(2, 7)) if kind == "pole" else int(rng.integers(6, 20))
-        length = rng.uniform(0.3, 1.2) * max(h, w)
-        angle = rng.uniform(-0.4, 0.4) + (np.pi / 2 if kind == "pole" else rng.uniform(0, np.pi))
-        dx, dy = 0.5 * length * np.cos(angle), 0.5 * length * np.sin(angle)
-        cv2.line(mask, (int(cx - dx), int(cy - dy)), (int(cx + dx), int(cy + dy)), 1, thickness)
-    if kind in ("polygon", "ellipse") and rng.random() < 0.25:
-        hole = max(2, int(size * rng.uniform(0.1, 0.35)))
-        cv2.circle(
-            mask,
-            (int(cx + rng.uniform(-0.2, 0.2) * size), int(cy + rng.uniform(-0.2, 0.2) * size)),
-            hole,
-            0,
-            -1,
-        )
-    return mask
+def _surface(
+    rng: np.random.Generator,
+    plane: tuple[float, float, float],
+    h: int,
+    w: int,
+    settings: SceneSettings,
+) -> Surface:
+    """The layer's plane, bent with ``curved_probability`` (the draw happens only when on)."""
+    if settings.curved_probability and rng.random() < settings.curved_probability:
+        return curved_surface(rng, plane, h, w)
+    return Surface(*plane)
+
+
+def _foreground_mask(
+    rng: np.random.Generator, h: int, w: int, settings: SceneSettings
+) -> np.ndarray:
+    """A foreground layer's silhouette: a thin structure with ``thin_probability``, else solid."""
+    if settings.thin_probability and rng.random() < settings.thin_probability:
+        return thin_mask(rng, h, w)
+    return solid_mask(rng, h, w, x_lo=0)
 
 
 def _plane(
@@ -137,10 +138,10 @@ def _shade(rng: np.random.Generator, tex: np.ndarray) -> np.ndarray:
 
 
 def _ground_plane(
-    rng: np.random.Generator, wall: tuple[float, float, float], d_max: float, h: int, w: int
+    rng: np.random.Generator, wall: Surface, d_max: float, h: int, w: int
 ) -> tuple[float, float, float]:
     """A ground plane meeting the background at a horizon row and nearest at the bottom edge."""
-    a0, b0, c0 = wall
+    a0, b0, c0 = wall.a, wall.b, wall.c
     y_horizon = rng.uniform(0.2, 0.7) * h
     x_mid = w / 2
     d_horizon = a0 + b0 * x_mid + c0 * y_horizon
@@ -178,15 +179,20 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
     n_layers = int(rng.integers(settings.layers[0], settings.layers[1] + 1))
     background = rng.uniform(0.05, 0.6) * d_max
     depths = np.sort(rng.uniform(background, d_max, n_layers))
-    planes = [_plane(rng, max(background, 0.5), h, cw, slope=0.6)]
+    surfaces = [_surface(rng, _plane(rng, max(background, 0.5), h, cw, slope=0.6), h, cw, settings)]
     masks = [np.ones((h, cw), np.uint8)]
     if rng.random() < settings.ground_probability:
-        planes.append(_ground_plane(rng, planes[0], d_max, h, cw))
+        surfaces.append(Surface(*_ground_plane(rng, surfaces[0], d_max, h, cw)))
         masks.append(None)  # everywhere: the disparity test keeps it below its horizon
     for d_center in depths:
         slope = 1.0 if rng.random() < settings.strong_slant_probability else 0.3
-        planes.append(_plane(rng, max(d_center, 0.5), h, cw, slope=slope))
-        masks.append(_shape_mask(rng, h, cw, x_lo=0))
+        plane = _plane(rng, max(d_center, 0.5), h, cw, slope=slope)
+        surfaces.append(_surface(rng, plane, h, cw, settings))
+        masks.append(_foreground_mask(rng, h, cw, settings))
+    if settings.clutter[1] > 0:
+        for d_center in rng.uniform(background, d_max, rng.integers(*settings.clutter) + 1):
+            surfaces.append(Surface(*_plane(rng, max(d_center, 0.5), h, cw, slope=0.3)))
+            masks.append(solid_mask(rng, h, cw, x_lo=0, size_range=(0.02, 0.1)))
 
     left = np.zeros((h, cw, 3), np.uint8)
     right = np.zeros((h, w, 3), np.uint8)
@@ -194,15 +200,15 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
     disp_right = np.full((h, w), -1.0, np.float32)  # z-buffers: the larger disparity is nearer
     disp_left = np.full((h, cw), -1.0, np.float32)
     label = np.zeros((h, cw), np.int16)
-    for layer, ((a, b, c), mask) in enumerate(zip(planes, masks)):
+    for layer, (surface, mask) in enumerate(zip(surfaces, masks)):
         tex = _shade(rng, _texture(rng, h, cw, settings))
         mask = np.ones((h, cw), np.uint8) if mask is None else mask
-        d_plane = a + b * xs + c * ys
+        d_plane = surface.disparity(xs, ys)
         on = mask.astype(bool) & (d_plane > 0) & (d_plane > disp_left)
         left[on] = tex[on]
         disp_left[on] = d_plane[on]
         label[on] = layer
-        map_x = ((xr + a + c * ys[:, :w]) / (1.0 - b)).astype(np.float32)
+        map_x = surface.source_x(xr, ys[:, :w])
         map_y = ys[:, :w]
         tex_r = cv2.remap(tex, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
         mask_r = cv2.remap(
@@ -229,13 +235,14 @@ def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings(
     occluded = ~inside | (seen != label)
     if settings.photometric:
         left, right = _photometric(rng, left), _photometric(rng, right)
-    return {
+    scene = {
         "left": np.ascontiguousarray(left),
         "right": right,
         "disparity": np.ascontiguousarray(disp_left),
         "edge": edge,
         "occlusion": occluded.astype(np.float32),
     }
+    return apply_camera_effects(rng, scene, settings.camera) if settings.camera.active else scene
 
 
 class SyntheticStereo:

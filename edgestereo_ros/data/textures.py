@@ -1,15 +1,17 @@
 """Texture sources for synthetic scenes: photographs shipped with scikit-image and
-scikit-learn, and procedural patterns. The Middlebury Motorcycle pair is never used: it is
-the real evaluation image."""
+scikit-learn (or a directory of photos, see photo_cache.py), procedural patterns, and tiled
+(repetitive) textures. The Middlebury Motorcycle pair is never used: it is the real evaluation
+image."""
 
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-__all__ = ["photo_textures", "procedural_texture", "PHOTO_NAMES"]
+__all__ = ["photo_textures", "procedural_texture", "tiled_texture", "PHOTO_NAMES"]
 
 PHOTO_NAMES = (
     "astronaut",
@@ -33,9 +35,14 @@ PHOTO_NAMES = (
 )
 
 
-@functools.lru_cache(maxsize=1)
-def photo_textures() -> tuple[np.ndarray, ...]:
-    """All bundled photographs as H x W x 3 uint8 RGB (grey ones replicated), loaded once."""
+@functools.lru_cache(maxsize=2)
+def photo_textures(photo_dir: str | None = None) -> tuple[np.ndarray, ...]:
+    """All bundled photographs as H x W x 3 uint8 RGB (grey ones replicated), loaded once,
+    followed by those of ``photo_dir`` where one is given."""
+    if photo_dir is not None:
+        from .photo_cache import load_photo_dir
+
+        return photo_textures() + load_photo_dir(Path(photo_dir))
     import skimage.data
     from sklearn.datasets import load_sample_images
 
@@ -86,3 +93,21 @@ def procedural_texture(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
     else:
         img = np.broadcast_to(c0, (h, w, 3)) + 0.02 * rng.standard_normal((h, w, 3))
     return (np.clip(img, 0, 1) * 255).astype(np.uint8)
+
+
+def tiled_texture(rng: np.random.Generator, h: int, w: int, source: np.ndarray) -> np.ndarray:
+    """A tile of ``source`` (8-64 px a side, optionally mirrored) repeated over H x W and
+    slightly rotated: bricks, tiles, fences and shelves, where matching meets many equally
+    good candidates."""
+    th, tw = (int(v) for v in rng.integers(8, 65, 2))
+    sh, sw = source.shape[:2]
+    y, x = int(rng.integers(0, max(sh - th, 0) + 1)), int(rng.integers(0, max(sw - tw, 0) + 1))
+    tile = source[y : y + th, x : x + tw]
+    if rng.random() < 0.5:
+        tile = np.concatenate([tile, tile[:, ::-1]], axis=1)
+    canvas = np.tile(tile, (h // tile.shape[0] + 1, w // tile.shape[1] + 1, 1))
+    matrix = cv2.getRotationMatrix2D((w / 2, h / 2), rng.uniform(-10, 10), 1.0)
+    # whole tiles wrap seamlessly, so the rotated corners stay tiled
+    return cv2.warpAffine(
+        canvas, matrix, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP
+    )

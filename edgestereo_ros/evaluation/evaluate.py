@@ -165,13 +165,18 @@ def open_pairs(
     synthetic_count: int = 16,
     synthetic_size: tuple[int, int] = (256, 384),
 ) -> Iterable[dict]:
-    """``motorcycle``, ``synthetic`` or a stereo ``KIND:ROOT`` spec -> lazily loaded pairs
-    (the first ``limit``)."""
+    """``motorcycle``, ``synthetic`` (the original held-out scenes), ``synthetic:v2`` or
+    ``synthetic:SPLIT`` (data v2 and its hard splits, data/splits.py) or a stereo ``KIND:ROOT``
+    spec -> lazily loaded pairs (the first ``limit``)."""
     from ..data import loaders
 
     if spec == "motorcycle":
         return [loaders.motorcycle()]
-    if spec == "synthetic":
+    if spec.startswith("synthetic:"):
+        from ..data.splits import hard_split
+
+        data = hard_split(spec.partition(":")[2], synthetic_count, *synthetic_size)
+    elif spec == "synthetic":
         from ..data.synthetic import HELD_OUT_SEED, SyntheticStereo
 
         height, width = synthetic_size
@@ -200,8 +205,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--dataset",
         action="append",
         metavar="SPEC",
-        help="motorcycle | synthetic | kitti2012:ROOT | kitti2015:ROOT | middlebury:ROOT | "
-        f"sceneflow:ROOT; repeatable (default: {' and '.join(DEFAULT_DATASETS)})",
+        help="motorcycle | synthetic | synthetic:v2 | synthetic:SPLIT (thin, repetitive, "
+        "large_disparity, low_texture, photometric, mono) | kitti2012:ROOT | kitti2015:ROOT | "
+        "middlebury:ROOT | sceneflow:ROOT; repeatable (default: "
+        f"{' and '.join(DEFAULT_DATASETS)})",
     )
     parser.add_argument(
         "--limit", type=int, metavar="N", help="evaluate only the first N pairs of each dataset"

@@ -98,7 +98,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dataset",
         default="synthetic",
-        help="synthetic, or KIND:ROOT for a real dataset (see edgestereo_ros.data.loaders)",
+        help="synthetic, synthetic-v2 (data/splits.py), or KIND:ROOT for a real dataset (see "
+        "edgestereo_ros.data.loaders)",
+    )
+    parser.add_argument(
+        "--photos",
+        type=Path,
+        help="synthetic-v2: a directory of photographs used beside the bundled ones "
+        "(fill one with `edgestereo photos DIR`)",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
@@ -412,7 +419,10 @@ def train_phase(args) -> Path:
     )
 
     data = training_pairs(
-        args.dataset, args.seed * 1000 + ctx.rank * 100_003 + start, tuple(args.crop)
+        args.dataset,
+        args.seed * 1000 + ctx.rank * 100_003 + start,
+        tuple(args.crop),
+        None if args.photos is None else str(args.photos),
     )
     loader = DataLoader(
         data,

@@ -1,0 +1,153 @@
+"""``edgestereo select BASE CANDIDATE...``: the rule that decides whether weights become the
+default, scored on many sets at once so that no single pair decides.
+
+Every weights file is scored on Motorcycle, the original held-out synthetic scenes, the held-out
+v2 scenes (the aggregate) and each named hard split (data/splits.py), at the weights' default
+inference scale and at 1.0. A candidate passes only if it is better than the base on Motorcycle
+(EPE and bad-3) and on the aggregate (EPE), and no hard split got worse (EPE up by more than
+``tolerance``, a noise margin) at either scale.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Optional
+
+import torch
+
+from ..data.splits import HARD_SPLITS
+from .evaluate import evaluate_pairs, open_pairs
+
+__all__ = ["SELECTION_SETS", "Score", "Verdict", "score_weights", "verdict", "add_arguments", "run"]
+
+AGGREGATE = "synthetic:v2"
+SELECTION_SETS = ("motorcycle", "synthetic", AGGREGATE) + tuple(
+    f"synthetic:{s}" for s in HARD_SPLITS
+)
+
+
+@dataclass(frozen=True)
+class Score:
+    weights: str
+    dataset: str
+    scale: float
+    at_default: bool  # scored at the weights' own inference scale
+    epe: float
+    bad3: float
+
+
+@dataclass(frozen=True)
+class Verdict:
+    weights: str
+    passes: bool
+    reasons: tuple[str, ...]  # why it fails; empty when it passes
+
+
+def score_weights(
+    weights: Optional[Path], scales: tuple[Optional[float], ...], count: int
+) -> list[Score]:
+    """EPE and bad-3 of ``weights`` on every selection set at each scale (None = its default)."""
+    from ..model import StereoPredictor
+
+    scores = []
+    for scale in scales:
+        predictor = StereoPredictor.from_pretrained(weights, inference_scale=scale)
+        for spec in SELECTION_SETS:
+            table = evaluate_pairs(
+                predictor.predict,
+                open_pairs(spec, synthetic_count=count),
+                sgbm=False,
+                dataset=spec,
+            )
+            metrics = table.rows[0].metrics
+            scores.append(
+                Score(
+                    str(predictor.source),
+                    spec,
+                    predictor.inference_scale,
+                    scale is None,
+                    metrics.epe,
+                    metrics.bad3,
+                )
+            )
+    return scores
+
+
+def verdict(base: list[Score], candidate: list[Score], tolerance: float = 0.01) -> Verdict:
+    """Whether ``candidate`` may replace ``base`` under the rule in the module docstring."""
+    ours = {(s.dataset, s.at_default): s for s in candidate}
+    reasons = []
+    for ref in base:
+        mine = ours[(ref.dataset, ref.at_default)]
+        where = f"{ref.dataset} at scale {'default' if ref.at_default else f'{ref.scale:g}'}"
+        compared = f"EPE {mine.epe:.3f} vs {ref.epe:.3f}, bad-3 {mine.bad3:.2f} vs {ref.bad3:.2f}"
+        if ref.dataset == "motorcycle" and ref.at_default:
+            if not (mine.epe < ref.epe and mine.bad3 < ref.bad3):
+                reasons.append(f"not better on {where} ({compared})")
+        elif ref.dataset == AGGREGATE and ref.at_default and not mine.epe < ref.epe:
+            reasons.append(f"not better on {where} ({compared})")
+        elif ref.dataset.startswith("synthetic:") and mine.epe > ref.epe * (1 + tolerance):
+            reasons.append(f"worse on {where} ({compared})")
+    return Verdict(candidate[0].weights, not reasons, tuple(reasons))
+
+
+def markdown(base: list[Score], candidates: list[list[Score]]) -> str:
+    """One row per set and scale: EPE / bad-3 of the base, then of each candidate with its EPE
+    ratio to the base."""
+    header = (
+        "| set | scale | base EPE / bad-3 | "
+        + " | ".join(f"{Path(c[0].weights).name} EPE / bad-3 (EPE ratio)" for c in candidates)
+        + " |"
+    )
+    lines = [header, "|" + "---|" * (3 + len(candidates))]
+    for i, ref in enumerate(base):
+        cells = [f"{c[i].epe:.3f} / {c[i].bad3:.2f} ({c[i].epe / ref.epe:.3f})" for c in candidates]
+        lines.append(
+            f"| {ref.dataset} | {ref.scale:g} | {ref.epe:.3f} / {ref.bad3:.2f} | "
+            + " | ".join(cells)
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("base", type=Path, help="the current default weights (.safetensors)")
+    parser.add_argument("candidates", type=Path, nargs="+", help="weights to judge against it")
+    parser.add_argument("--count", type=int, default=16, help="held-out scenes per set")
+    parser.add_argument("--threads", type=int, help="torch threads")
+    parser.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.01,
+        help="a hard split counts as worse above (1 + this) x the base's EPE",
+    )
+    parser.add_argument("--json", type=Path, help="also write every score and verdict as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..model import WeightsError
+
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    try:
+        base = score_weights(args.base, (None, 1.0), args.count)
+        candidates = [score_weights(path, (None, 1.0), args.count) for path in args.candidates]
+    except (WeightsError, ValueError) as exc:
+        print(f"edgestereo select: error: {exc}", file=sys.stderr)
+        return 2
+    print(markdown(base, candidates) + "\n")
+    verdicts = [verdict(base, c, args.tolerance) for c in candidates]
+    for v in verdicts:
+        print(f"{v.weights}: " + ("PASSES" if v.passes else "fails: " + "; ".join(v.reasons)))
+    if args.json is not None:
+        payload = {
+            "base": [asdict(s) for s in base],
+            "candidates": [[asdict(s) for s in c] for c in candidates],
+            "verdicts": [asdict(v) for v in verdicts],
+        }
+        args.json.write_text(json.dumps(payload, indent=2))
+    return 0 if any(v.passes for v in verdicts) else 1

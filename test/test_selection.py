@@ -1,0 +1,62 @@
+"""The selection rule for new default weights, and the held-out sets it scores."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from edgestereo_ros.cli import main
+from edgestereo_ros.evaluation.evaluate import open_pairs
+from edgestereo_ros.evaluation.selection import SELECTION_SETS, Score, verdict
+from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
+
+
+def _scores(weights: str, epe: float = 2.0, bad3: float = 10.0) -> list[Score]:
+    return [
+        Score(weights, spec, scale, scale != 1.0, epe, bad3)
+        for scale in (0.5, 1.0)
+        for spec in SELECTION_SETS
+    ]
+
+
+def _with(scores: list[Score], dataset: str, at_default: bool, **changes) -> list[Score]:
+    return [
+        dataclasses.replace(s, **changes)
+        if (s.dataset, s.at_default) == (dataset, at_default)
+        else s
+        for s in scores
+    ]
+
+
+def test_a_candidate_better_everywhere_passes():
+    assert verdict(_scores("base"), _scores("new", epe=1.9, bad3=9.0)).passes
+
+
+def test_motorcycle_alone_or_one_worse_split_fails_it():
+    base, better = _scores("base"), _scores("new", epe=1.9, bad3=9.0)
+    worse_bad3 = _with(better, "motorcycle", True, bad3=10.5)
+    result = verdict(base, worse_bad3)
+    assert not result.passes and "motorcycle at scale default" in result.reasons[0]
+    thin_worse = _with(better, "synthetic:thin", False, epe=2.05)
+    result = verdict(base, thin_worse)
+    assert not result.passes and result.reasons == (
+        "worse on synthetic:thin at scale 1 (EPE 2.050 vs 2.000, bad-3 9.00 vs 10.00)",
+    )
+    # within the noise margin a split does not count as worse
+    assert verdict(base, _with(better, "synthetic:thin", False, epe=2.01)).passes
+
+
+def test_held_out_splits_open_for_eval():
+    pairs = list(open_pairs("synthetic:large_disparity", synthetic_count=2))
+    assert len(pairs) == 2 and all(p["disparity"].max() > 0.25 * 384 for p in pairs)
+    with pytest.raises(ValueError, match="unknown hard split"):
+        list(open_pairs("synthetic:nope"))
+
+
+def test_select_refuses_the_default_against_itself(capsys):
+    code = main(["select", str(DEFAULT_WEIGHTS), str(DEFAULT_WEIGHTS), "--count", "1"])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "| synthetic:thin | 1 |" in out
+    assert "fails: not better on motorcycle at scale default" in out
+    assert np.isfinite(float(out.split("| motorcycle | 0.5 | ")[1].split(" / ")[0]))
