@@ -32,6 +32,7 @@ setup(
     entry_points={
         "console_scripts": [
             "edgestereo_node = edgestereo_ros.node:main",
+            "edgestereo_lifecycle_node = edgestereo_ros.lifecycle_node:main",
             "edgestereo = edgestereo_ros.cli:main",
         ],
     },

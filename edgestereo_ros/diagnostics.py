@@ -122,8 +122,10 @@ class DiagnosticsReporter:
         now_s: float,
         warnings: Sequence[str] = (),
         extra: Sequence[tuple[str, str]] = (),
+        lifecycle_state: Optional[str] = None,
     ) -> DiagnosticStatus:
-        """``warnings`` from the node (camera_info missing...) raise the level to WARN."""
+        """``warnings`` from the node (camera_info missing...) raise the level to WARN; a
+        managed node's ``lifecycle_state`` other than active leads the message."""
         previous = self._previous or Snapshot(0, 0, 0, 0, 0, 0, 0, "", (), (), None)
         elapsed = now_s - self._previous_s if self._previous is not None else 0.0
         self._previous, self._previous_s = snap, now_s
@@ -144,6 +146,8 @@ class DiagnosticsReporter:
         if problems and level == DiagnosticStatus.OK:
             level = DiagnosticStatus.WARN
         idle = ["idle (no subscribers)"] if snap.idle > previous.idle and published == 0 else []
+        if lifecycle_state not in (None, "active"):
+            idle = [f"{lifecycle_state} (lifecycle): not processing"]
         if not problems and not idle:
             problems.append("ok" if snap.pairs else "waiting for stereo pairs")
 
@@ -172,6 +176,7 @@ class DiagnosticsReporter:
             ("pairs published", str(snap.published)),
             ("processed pairs", str(snap.processed)),
             ("idle pairs (no subscribers)", str(snap.idle)),
+            *([("lifecycle state", lifecycle_state)] if lifecycle_state else []),
             *extra,
         ]
         return DiagnosticStatus(

@@ -14,7 +14,7 @@ import threading
 import time
 from collections import deque
 from pathlib import Path
-from typing import Any, NamedTuple, Optional
+from typing import Any, Callable, NamedTuple, Optional
 
 import numpy as np
 import rclpy
@@ -64,7 +64,13 @@ from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
 from .workers import MAX_AUTO_WORKERS, default_threads, default_workers, describe_workers
 
-__all__ = ["EdgeStereoNode", "ResilientExecutor", "PARAMETERS", "main"]
+__all__ = [
+    "EdgeStereoNode",
+    "ResilientExecutor",
+    "PARAMETERS",
+    "spin_node",
+    "main",
+]
 
 # base topics; image_transport compressed adds /compressed
 IMAGE_TOPICS = ("left/image_rect", "right/image_rect")
@@ -272,22 +278,39 @@ class Inferred(NamedTuple):
 class EdgeStereoNode(Node):
     """The ``edgestereo`` node; ``kwargs`` go to ``Node`` (e.g. ``parameter_overrides``)."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, *, start: bool = True, **kwargs) -> None:
+        """Declare the parameters and, unless ``start`` is False (the lifecycle node), configure
+        and activate at once."""
         super().__init__("edgestereo", **kwargs)
         self.add_on_set_parameters_callback(validate_parameters)
         for name, spec in PARAMETERS.items():
             self.declare_parameter(name, spec.default, _descriptor(name, spec))
         self.add_post_set_parameters_callback(self._apply_parameters)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self.predictor = None
+        self.processing = False
+        self._workers: list[threading.Thread] = []
+        self._subscriptions_by_topic: dict[str, tuple[Any, Any, Any]] = {}
+        self._timers_made: list[Any] = []
+        self._qos_timer = None
+        # dropped pairs of earlier activations, with those waiting or in inference at the end
+        self._dropped_earlier = 0
+        if start:
+            self.configure_pipeline()
+            self.activate_pipeline()
 
-        workers = p["inference_workers"] or default_workers()
+    def configure_pipeline(self) -> None:
+        """Load and check the weights, build the synchronizer and statistics, and declare the
+        outputs and /diagnostics (a lifecycle node's configure). Raises WeightsError."""
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self._worker_count = p["inference_workers"] or default_workers()
         self.predictor = load_predictor(
             p["backend"],
             p["weights"] or None,
-            num_threads=p["num_threads"] or default_threads(workers),
+            num_threads=p["num_threads"] or default_threads(self._worker_count),
             inference_scale=p["inference_scale"] or None,
         )
         self.predictor.refines_on_camera_grid = p["camera_refinement"]
+        self._backend = p["backend"]
         self.publish_edge = p["publish_edge"]
         self.max_disparity_spread = p["max_disparity_spread"]
         self.outputs_3d = {
@@ -305,7 +328,6 @@ class EdgeStereoNode(Node):
             p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"]
         )
         self.slot: LatestSlot[Job] = LatestSlot()
-        self._order = InOrder()
         self.stats = NodeStats()
         self._throttle = Throttle()
         self._infos: list[Optional[CameraInfo]] = [None, None]
@@ -325,30 +347,53 @@ class EdgeStereoNode(Node):
         self._names = {
             topic: self.resolve_topic_name(topic) for topic in self.image_topics + INFO_TOPICS
         }
-
-        overrides = QoSOverridingOptions.with_default_policies()
-        self.pub_disparity = self.create_publisher(
-            DisparityImage, "disparity", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
-        )
-        self.pub_disparity_image = self.create_publisher(
-            Image, "disparity_image", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
-        )
-        self.pub_edge = self.create_publisher(
-            Image, "edge", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
-        )
-        self.pub_depth = self.create_publisher(
-            Image, "depth", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
-        )
-        self.pub_points = self.create_publisher(
-            PointCloud2, "points2", output_qos(OUTPUT_DEPTH), qos_overriding_options=overrides
-        )
+        self.pub_disparity = self._output(DisparityImage, "disparity")
+        self.pub_disparity_image = self._output(Image, "disparity_image")
+        self.pub_edge = self._output(Image, "edge")
+        self.pub_depth = self._output(Image, "depth")
+        self.pub_points = self._output(PointCloud2, "points2")
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-
         self.input_qos_mode = p["input_qos"]
         self._depth = p["queue_size"]
         self._inputs = MutuallyExclusiveCallbackGroup()
+        self._timer_group = MutuallyExclusiveCallbackGroup()
+        model = f"{self.predictor.name} ({Path(self.predictor.source).name})"
+        self._reporter = DiagnosticsReporter(
+            self.get_name(),
+            f"cpu {platform.machine()}",
+            model,
+            torch.get_num_threads(),
+            self._worker_count,
+        )
+        self._timers_made.append(self._wall_timer(1.0, self._publish_diagnostics))
+
+    def _output(self, msg_type, topic: str):
+        """One output publisher, through ``_make_publisher``."""
+        return self._make_publisher(
+            msg_type,
+            topic,
+            output_qos(OUTPUT_DEPTH),
+            qos_overriding_options=QoSOverridingOptions.with_default_policies(),
+        )
+
+    def _make_publisher(self, *args, **kwargs):
+        """A plain publisher (the managed node makes lifecycle publishers instead)."""
+        return self.create_publisher(*args, **kwargs)
+
+    def _destroy_output(self, pub) -> None:
+        self.destroy_publisher(pub)
+
+    def _wall_timer(self, period_s: float, callback):
+        # keeps ticking while a simulated clock is paused
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        return self.create_timer(period_s, callback, callback_group=self._timer_group, clock=wall)
+
+    def activate_pipeline(self) -> None:
+        """Subscribe to the inputs and start the inference threads (a lifecycle node's
+        activate)."""
+        self.slot = LatestSlot()
+        self._order = InOrder()
         callbacks = (self._on_left, self._on_right, self._on_left_info, self._on_right_info)
-        self._subscriptions_by_topic = {}
         image_type = CompressedImage if self.compressed else Image
         for topic, msg_type, callback in zip(
             self.image_topics + INFO_TOPICS,
@@ -356,31 +401,53 @@ class EdgeStereoNode(Node):
             callbacks,
         ):
             self._subscribe(topic, msg_type, callback, input_qos(self.input_qos_mode, self._depth))
-        timers = MutuallyExclusiveCallbackGroup()
-        # keeps ticking while a simulated clock is paused
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.input_qos_mode == "auto":
-            self.create_timer(
-                QOS_REFRESH_S, self._refresh_input_qos, callback_group=timers, clock=wall
-            )
-        model = f"{self.predictor.name} ({Path(self.predictor.source).name})"
-        self._reporter = DiagnosticsReporter(
-            self.get_name(), f"cpu {platform.machine()}", model, torch.get_num_threads(), workers
-        )
-        self.create_timer(1.0, self._publish_diagnostics, callback_group=timers, clock=wall)
-
+            self._qos_timer = self._wall_timer(QOS_REFRESH_S, self._refresh_input_qos)
+        self.processing = True
         self._workers = [
             threading.Thread(target=self._run_worker, name=f"edgestereo-inference-{i}", daemon=True)
-            for i in range(workers)
+            for i in range(self._worker_count)
         ]
         for worker in self._workers:
             worker.start()
         self.get_logger().info(
-            f"ready: {self.predictor.name} from {self.predictor.source} ({p['backend']} backend), "
-            f"inference at {self.predictor.inference_scale:g} x image size, "
-            f"{describe_workers(workers, torch.get_num_threads())}; waiting for "
+            f"ready: {self.predictor.name} from {self.predictor.source} ({self._backend} "
+            f"backend), inference at {self.predictor.inference_scale:g} x image size, "
+            f"{describe_workers(self._worker_count, torch.get_num_threads())}; waiting for "
             f"{self._names[self.image_topics[0]]} and {self._names[self.image_topics[1]]}"
         )
+
+    def deactivate_pipeline(self) -> None:
+        """Stop processing: unsubscribe, drop the waiting pair and any pair in inference (both
+        counted as dropped) and stop the inference threads; the model stays loaded."""
+        self.processing = False
+        for subscription, _, _ in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._subscriptions_by_topic = {}
+        if self._qos_timer is not None:
+            self.destroy_timer(self._qos_timer)
+            self._qos_timer = None
+        pending = self.slot.close()
+        for worker in self._workers:
+            worker.join()
+        self._workers = []
+        self._dropped_earlier += self.slot.dropped + pending
+
+    def cleanup_pipeline(self) -> None:
+        """Destroy the outputs and timers and free the model (a lifecycle node's cleanup)."""
+        for timer in self._timers_made:
+            self.destroy_timer(timer)
+        self._timers_made = []
+        for pub in (
+            self.pub_disparity,
+            self.pub_disparity_image,
+            self.pub_edge,
+            self.pub_depth,
+            self.pub_points,
+        ):
+            self._destroy_output(pub)
+        self.destroy_publisher(self.pub_diagnostics)
+        self.predictor = None
 
     def _subscribe(self, topic: str, msg_type, callback, qos) -> None:
         overrides = (
@@ -413,10 +480,13 @@ class EdgeStereoNode(Node):
 
     def input_qos_of(self, topic: str) -> str:
         """Current QoS of an input ('left/image_rect', or 'left/image_rect/compressed'...),
-        as 'reliable/volatile'."""
-        return describe(self._subscriptions_by_topic[topic][0].qos_profile)
+        as 'reliable/volatile', or 'none' while not subscribed (inactive)."""
+        subscribed = self._subscriptions_by_topic.get(topic)
+        return describe(subscribed[0].qos_profile) if subscribed else "none"
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        if self.predictor is None:  # not configured: configure reads every parameter
+            return
         values = {parameter.name: parameter.value for parameter in parameters}
         self.publish_edge = values.get("publish_edge", self.publish_edge)
         self.max_disparity_spread = values.get("max_disparity_spread", self.max_disparity_spread)
@@ -449,6 +519,8 @@ class EdgeStereoNode(Node):
         self._infos[RIGHT] = msg
 
     def _on_image(self, side: int, msg: Image | CompressedImage) -> None:
+        if not self.processing:  # a callback already under way when deactivating
+            return
         self.stats.frame(side)
         with self._sync_lock:
             pair = self.sync.add(side, _stamp_ns(msg), msg)
@@ -575,6 +647,9 @@ class EdgeStereoNode(Node):
         """disparity, disparity_image, edge, and depth and points2 where
         wanted, in the pair's turn."""
         job, infos, disp, invalid = inferred.job, inferred.infos, inferred.disp, inferred.invalid
+        if not self.processing:  # deactivated while this pair was in inference
+            self._dropped_earlier += 1
+            return
         self.pub_disparity.publish(inferred.disparity)
         self.pub_disparity_image.publish(inferred.disparity.image)
         if inferred.edge is not None:
@@ -661,7 +736,8 @@ class EdgeStereoNode(Node):
     def _publish_diagnostics(self) -> None:
         with self._sync_lock:
             unmatched = self.sync.unmatched
-        snap = self.stats.snapshot(dropped=self.slot.dropped, unmatched=unmatched)
+        dropped = self._dropped_earlier + (self.slot.dropped if self.processing else 0)
+        snap = self.stats.snapshot(dropped=dropped, unmatched=unmatched)
         refinement = self.predictor.camera_refinement_state
         refinement = "off (camera_refinement false)" if refinement == "off" else refinement
         extra = [
@@ -678,16 +754,21 @@ class EdgeStereoNode(Node):
             extra.append(
                 ("depth/points2 ms mean", f"{np.mean(self._ms_3d):.1f}" if self._ms_3d else "n/a")
             )
-        status = self._reporter.status(snap, time.monotonic(), self._camera_warnings(), extra)
+        status = self._reporter.status(
+            snap, time.monotonic(), self._camera_warnings(), extra, self.lifecycle_state()
+        )
         self.pub_diagnostics.publish(
             DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
         )
 
+    def lifecycle_state(self) -> Optional[str]:
+        """The managed state for /diagnostics; None for this unmanaged node."""
+        return None
+
     def destroy_node(self) -> None:
         """Stop the inference threads (each finishes the pair it holds), then the node."""
-        self.slot.close()
-        for worker in self._workers:
-            worker.join()
+        if self.processing:
+            self.deactivate_pipeline()
         super().destroy_node()
 
 
@@ -719,14 +800,16 @@ def _shutdown() -> None:
             raise
 
 
-def main(args: Optional[list[str]] = None) -> int:
+def spin_node(make_node: Callable[[], Node], args: Optional[list[str]] = None) -> int:
+    """Build the node with ``make_node`` and spin it until a signal or shutdown; 1 if it could
+    not start (its weights or parameters are bad), else 0."""
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     retain_freed_memory()
     rclpy.init(args=args)
     # built before the node logs "ready": a signal from then on finds it
     executor = ResilientExecutor()
     try:
-        node = EdgeStereoNode()
+        node = make_node()
     except (WeightsError, ParameterException) as exc:
         rclpy.logging.get_logger("edgestereo").fatal(f"cannot start: {exc}")
         _shutdown()
@@ -748,6 +831,10 @@ def main(args: Optional[list[str]] = None) -> int:
         node.destroy_node()
         _shutdown()
     return 0
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    return spin_node(EdgeStereoNode, args)
 
 
 if __name__ == "__main__":

@@ -146,10 +146,14 @@ class LatestSlot(Generic[T]):
             number, self._taken = self._taken, self._taken + 1
             return number, item
 
-    def close(self) -> None:
+    def close(self) -> int:
+        """Wake every consumer with None; returns 1 if an item was never taken (it is dropped),
+        else 0."""
         with self._condition:
             self._closed = True
+            pending, self._item = int(self._item is not None), None
             self._condition.notify_all()
+            return pending
 
 
 class InOrder:

@@ -162,7 +162,10 @@ class Rig:
         namespace: str = "",
         compressed: bool = False,
         raw: bool = False,
+        connect: bool = True,
     ) -> None:
+        """``connect`` False: do not wait for the node's outputs (an unconfigured lifecycle
+        node has none yet)."""
         self.node = node
         self.closed = False
         self.compressed = compressed
@@ -196,7 +199,7 @@ class Rig:
         self.executor.add_node(self.peer)
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
         self._thread.start()
-        assert self.wait_for(self._connected), (
+        assert not connect or self.wait_for(self.connected), (
             "the test peer and the node did not discover each other"
         )
 
@@ -207,7 +210,7 @@ class Rig:
 
         return record
 
-    def _connected(self) -> bool:
+    def connected(self) -> bool:
         pubs = (self.pub_left, self.pub_right, self.pub_left_info, self.pub_right_info)
         outputs = (self.node.pub_disparity, self.node.pub_disparity_image, self.node.pub_edge)
         return all(p.get_subscription_count() > 0 for p in pubs + outputs)
