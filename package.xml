@@ -22,6 +22,11 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-skimage</exec_depend>
+  <exec_depend>python3-sklearn</exec_depend>
+  <!-- not in Debian's archive for this Python: install them from requirements.txt (pip) -->
+  <exec_depend>python3-torch-pip</exec_depend>
+  <exec_depend>python3-safetensors-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-yaml</test_depend>
