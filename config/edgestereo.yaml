@@ -20,6 +20,13 @@
     # image's own grid, at every inference_scale; Motorcycle EPE 1.83 instead of 2.44 px for
     # about 1.6x the inference time). false = the network's estimate upsampled.
     camera_refinement: true
+    # Hold this output rate: lower the cost (inference_scale in steps of 0.05 down to
+    # min_inference_scale, then the camera refinement off) while the pairs cannot be processed
+    # that fast, and raise it again when there is room; never above the weights' default.
+    # 0.0 = off: inference_scale and camera_refinement apply (docs/NODE.md, "Holding a rate").
+    target_rate_hz: 0.0
+    # The lowest inference_scale target_rate_hz may choose, 0.1..1.0.
+    min_inference_scale: 0.25
     # Publish the edge probability map on 'edge'.
     publish_edge: true
     # Mark pixels whose disparity spans more than this many px in their 5x5 neighbourhood

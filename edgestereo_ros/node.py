@@ -61,6 +61,7 @@ from .invalidation import WINDOW as SPREAD_WINDOW, invalid_pixels, mark_invalid
 from .model import WeightsError
 from .pointcloud import depth, point_cloud_message, reproject, stereo_camera
 from .qos import INPUT_QOS_MODES, describe, input_qos, output_qos
+from .rate_control import OperatingPoint, RateController, operating_points
 from .rectification import StereoRectifier
 from .sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
 from .workers import MAX_AUTO_WORKERS, default_threads, default_workers, describe_workers
@@ -84,6 +85,8 @@ OUTPUT_DEPTH = 5
 # cost a whole interval. Measured on 2 cores beside one busy Python thread: traced inference
 # 76 -> 174 ms at 5 ms, 77 -> 90 ms at 0.5 ms (eager 83 -> 2102 ms and 82 -> 288 ms).
 GIL_SWITCH_INTERVAL_S = 0.0005
+# the parameters that decide the network's cost (rate_control.py)
+RATE_PARAMETERS = ("target_rate_hz", "min_inference_scale", "inference_scale", "camera_refinement")
 QOS_REFRESH_S = 0.5
 
 
@@ -139,6 +142,18 @@ PARAMETERS: dict[str, Spec] = {
         "inference_scale; two residual scales on the image's own grid; Motorcycle EPE 1.83 "
         "instead of 2.44 px for about 1.6x the inference time); false = the network's estimate "
         "upsampled",
+    ),
+    "target_rate_hz": Spec(
+        0.0,
+        "hold this output rate: lower the cost (inference_scale in steps of 0.05 down to "
+        "min_inference_scale, then the camera refinement off) while the pairs cannot be "
+        "processed that fast, raise it again when there is room; never above the weights' "
+        "default; 0.0 = off (inference_scale and camera_refinement apply)",
+        0.0,
+        1000.0,
+    ),
+    "min_inference_scale": Spec(
+        0.25, "the lowest inference_scale target_rate_hz may choose", 0.1, 1.0
     ),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(
@@ -310,7 +325,8 @@ class EdgeStereoNode(Node):
             num_threads=p["num_threads"] or default_threads(self._worker_count),
             inference_scale=p["inference_scale"] or None,
         )
-        self.predictor.refines_on_camera_grid = p["camera_refinement"]
+        self._rate_lock = threading.Lock()
+        self._configure_rate_control()
         self._backend = p["backend"]
         self.publish_edge = p["publish_edge"]
         self.max_disparity_spread = p["max_disparity_spread"]
@@ -493,12 +509,8 @@ class EdgeStereoNode(Node):
         self.max_disparity_spread = values.get("max_disparity_spread", self.max_disparity_spread)
         self.outputs_3d = {name: values.get(name, value) for name, value in self.outputs_3d.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
-        if "inference_scale" in values:
-            self.predictor.inference_scale = (
-                values["inference_scale"] or self.predictor.model.config.inference_scale
-            )
-        if "camera_refinement" in values:
-            self.predictor.refines_on_camera_grid = values["camera_refinement"]
+        if set(RATE_PARAMETERS) & set(values):
+            self._configure_rate_control()
         if {"approximate_sync", "approximate_sync_tolerance_seconds"} & set(values):
             with self._sync_lock:
                 self.sync.configure(
@@ -506,6 +518,50 @@ class EdgeStereoNode(Node):
                     self.get_parameter("approximate_sync").value,
                     self.get_parameter("approximate_sync_tolerance_seconds").value,
                 )
+
+    def _configure_rate_control(self) -> None:
+        """``target_rate_hz`` > 0: a RateController over the weights' operating points, from
+        their default; 0: none, and ``inference_scale`` and ``camera_refinement`` apply."""
+        values = {name: self.get_parameter(name).value for name in RATE_PARAMETERS}
+        config = self.predictor.model.config
+        refine = values["camera_refinement"] and bool(config.camera_refinement)
+        with self._rate_lock:
+            if values["target_rate_hz"] <= 0:
+                self.rate_control = None
+                point = OperatingPoint(values["inference_scale"] or config.inference_scale, refine)
+            else:
+                lowest = min(values["min_inference_scale"], config.inference_scale)
+                points = operating_points(config.inference_scale, lowest, refine)
+                self.rate_control = RateController(
+                    values["target_rate_hz"], points, self._worker_count
+                )
+                point = points[0]
+            self.predictor.inference_scale = point.scale
+            self.predictor.refines_on_camera_grid = point.refine
+
+    def _hold_rate(self, inference_ms: float) -> None:
+        """Feed ``target_rate_hz``'s controller one pair's time; apply a new operating point."""
+        with self._rate_lock:
+            point = self.rate_control.update(inference_ms) if self.rate_control else None
+            if point is None:
+                return
+            self.predictor.inference_scale = point.scale
+            self.predictor.refines_on_camera_grid = point.refine
+            capacity = self.rate_control.workers * 1e3 / max(inference_ms, 1e-3)
+        self.get_logger().info(
+            f"target_rate_hz {self.rate_control.target_hz:g} (about {capacity:.1f} Hz at the "
+            f"last pair): now inference_scale {point.scale:g}, camera refinement "
+            f"{'on' if point.refine else 'off'}"
+        )
+
+    def _rate_report(self) -> str:
+        control = self.rate_control
+        if control is None:
+            return "off"
+        return (
+            f"target {control.target_hz:g} Hz: point {control.level + 1} of "
+            f"{len(control.points)}, {control.changes} changes"
+        )
 
     def _on_left(self, msg: Image | CompressedImage) -> None:
         self._on_image(LEFT, msg)
@@ -663,6 +719,7 @@ class EdgeStereoNode(Node):
         self.stats.published(
             inferred.inference_ms, latency_ms, self.predictor.inference_size(*disp.shape)
         )
+        self._hold_rate(inferred.inference_ms)
         depth_wanted = (
             self.outputs_3d["publish_depth"] and self.pub_depth.get_subscription_count() > 0
         )
@@ -744,6 +801,8 @@ class EdgeStereoNode(Node):
         extra = [
             ("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)),
             ("camera refinement", refinement),
+            ("inference scale", f"{self.predictor.inference_scale:g}"),
+            ("rate control", self._rate_report()),
         ]
         for key, on, times in (
             ("decode ms mean", self.compressed, self._decode_ms),
