@@ -19,6 +19,7 @@ import sys
 import tempfile
 import threading
 import time
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Optional
@@ -157,6 +158,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--e2e", action="store_true", help="time the node end to end over loopback DDS instead"
+    )
+    parser.add_argument(
+        "--soak",
+        type=float,
+        metavar="MINUTES",
+        help="run the real node for MINUTES at --rate with malformed messages mixed in and one "
+        "input outage; report outputs per minute, memory, rejections and recovery (writes "
+        "DIR/soak.md and DIR/soak.json)",
     )
     parser.add_argument(
         "--duration",
@@ -679,7 +688,7 @@ def _serve_node(stats_path: Path, ros_args: list[str]) -> int:
         stats_path.write_text(json.dumps(records), encoding="utf-8")
 
 
-class _Peer:
+class PairFeeder:
     """Feeds the node one rgb8 pair (and camera_info) at a fixed rate; records
     outputs and diagnostics."""
 
@@ -795,14 +804,21 @@ class _Peer:
         while not self._stop.is_set():
             stamp_ns = time.time_ns()
             stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-            for publisher, msg in self.messages:
+            messages = self.next_messages()
+            for publisher, msg in messages:
                 msg.header.stamp = stamp
                 publisher.publish(msg)
-            self.sent.append(stamp_ns)
+            if messages:
+                self.sent.append(stamp_ns)
             due_ns += self._period_ns
             if due_ns < time.monotonic_ns() - self._period_ns:
                 due_ns = time.monotonic_ns()  # fell a whole period behind: skip, as a camera would
             self._stop.wait(max(0, due_ns - time.monotonic_ns()) / 1e9)
+
+    def next_messages(self) -> list:
+        """What the next period publishes, as (publisher, message): the pair and both camera
+        infos (a subclass may send other messages, or none during an outage)."""
+        return self.messages
 
     def start(self) -> None:
         self._feeder.start()
@@ -820,7 +836,7 @@ def _tail(path: Path, lines: int = 20) -> str:
     )
 
 
-def _e2e_weights(weights: Optional[Path], tmp: Path) -> tuple[str, str]:
+def node_weights(weights: Optional[Path], tmp: Path) -> tuple[str, str]:
     """(path for the node's 'weights' parameter, label); random lite weights
     when none are shipped."""
     import torch
@@ -881,26 +897,91 @@ def _cpu_shares(
     return shares
 
 
+def wait_for_node(
+    child: subprocess.Popen, log_path: Path, predicate, timeout_s: float, what: str
+) -> None:
+    """Wait until ``predicate()``; raise with the node's log tail if the node exits or the
+    wait times out (``what`` says what was awaited)."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if child.poll() is not None:
+            raise RuntimeError(
+                f"the node exited with code {child.returncode} while {what}; its log "
+                f"ends:\n{_tail(log_path)}"
+            )
+        if time.monotonic() > deadline:
+            raise RuntimeError(
+                f"timed out after {timeout_s:.0f} s {what}; the node's log ends:\n{_tail(log_path)}"
+            )
+        time.sleep(0.02)
+
+
+def start_node_process(command: list[str], log_path: Path) -> subprocess.Popen:
+    """The node as a child process, its stdout and stderr in ``log_path``."""
+    with open(log_path, "wb") as log_file:
+        return subprocess.Popen(
+            command,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            stdout=log_file,
+            stderr=subprocess.STDOUT,
+        )
+
+
+@contextmanager
+def isolated_dds():
+    """This process and its children on a random ROS_DOMAIN_ID, localhost only, with the
+    large-image Fast DDS profile; yields the domain and restores the environment after."""
+    from .qos import fastdds_profile_path
+
+    domain = random.SystemRandom().randint(*E2E_DOMAINS)
+    dds_env = {
+        "ROS_DOMAIN_ID": str(domain),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "FASTRTPS_DEFAULT_PROFILES_FILE": str(fastdds_profile_path()),
+    }
+    saved_env = {key: os.environ.get(key) for key in dds_env}
+    os.environ.update(dds_env)
+    try:
+        yield domain
+    finally:
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+@contextmanager
+def spinning_peer(domain: int, make_peer):
+    """An rclpy context on ``domain`` with ``make_peer(context)``'s node spinning on a thread;
+    yields the peer and shuts the context down after."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = Context()
+    executor = None
+    try:
+        rclpy.init(context=context, domain_id=domain)
+        peer = make_peer(context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(peer.node)
+        threading.Thread(target=executor.spin, name="edgestereo-bench-spin", daemon=True).start()
+        yield peer
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        context.try_shutdown()
+
+
 def _measure(
-    args: argparse.Namespace, peer: _Peer, child: subprocess.Popen, log_path: Path
+    args: argparse.Namespace, peer: PairFeeder, child: subprocess.Popen, log_path: Path
 ) -> dict:
     """Warm up, then measure between two diagnostics reports; returns the
     window and both reports."""
 
     def wait(predicate, timeout_s: float, what: str) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if child.poll() is not None:
-                raise RuntimeError(
-                    f"the node exited with code {child.returncode} while {what}; its log "
-                    f"ends:\n{_tail(log_path)}"
-                )
-            if time.monotonic() > deadline:
-                raise RuntimeError(
-                    f"timed out after {timeout_s:.0f} s {what}; the node's log "
-                    f"ends:\n{_tail(log_path)}"
-                )
-            time.sleep(0.02)
+        wait_for_node(child, log_path, predicate, timeout_s, what)
 
     def next_report() -> dict:
         count = len(peer.reports)
@@ -932,7 +1013,7 @@ def _measure(
     }
 
 
-def _stop_child(child: subprocess.Popen) -> None:
+def stop_node_process(child: subprocess.Popen) -> None:
     if child.poll() is None:
         child.send_signal(signal.SIGINT)
         try:
@@ -988,10 +1069,6 @@ def _node_timing(records: dict, in_window) -> Optional[dict]:
 def e2e_bench(args: argparse.Namespace) -> dict:
     """The node in a child process over loopback DDS, fed ``--rate`` pairs/s;
     returns the JSON report."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
     from .qos import fastdds_profile_path
 
     if args.duration <= 0 or args.rate <= 0 or args.e2e_warmup < 0:
@@ -1000,18 +1077,8 @@ def e2e_bench(args: argparse.Namespace) -> dict:
             f"{args.rate}, {args.e2e_warmup}"
         )
     machine = machine_info(args.threads or 0)  # 0 until the node's /diagnostics tells its own
-    domain = random.SystemRandom().randint(*E2E_DOMAINS)
-    profile = fastdds_profile_path()
-    dds_env = {
-        "ROS_DOMAIN_ID": str(domain),
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-        "FASTRTPS_DEFAULT_PROFILES_FILE": str(profile),
-    }
-    saved_env = {key: os.environ.get(key) for key in dds_env}
-    os.environ.update(dds_env)
-    context = Context()
-    with tempfile.TemporaryDirectory(prefix="edgestereo_bench_") as tmp:
-        weights, label = _e2e_weights(args.weights, Path(tmp))
+    with isolated_dds() as domain, tempfile.TemporaryDirectory(prefix="edgestereo_bench_") as tmp:
+        weights, label = node_weights(args.weights, Path(tmp))
         records_path, log_path = Path(tmp) / "node_timing.json", Path(tmp) / "node.log"
         command = [
             sys.executable,
@@ -1048,17 +1115,10 @@ def e2e_bench(args: argparse.Namespace) -> dict:
                 "-p",
                 f"avoid_point_cloud_padding:={str(args.e2e_points == 'packed').lower()}",
             ]
-        with open(log_path, "wb") as log_file:
-            child = subprocess.Popen(
-                command,
-                env={**os.environ, "PYTHONUNBUFFERED": "1"},
-                stdout=log_file,
-                stderr=subprocess.STDOUT,
-            )
-        executor = None
-        try:
-            rclpy.init(context=context, domain_id=domain)
-            peer = _Peer(
+        child = start_node_process(command, log_path)
+
+        def make_peer(context) -> PairFeeder:
+            return PairFeeder(
                 context,
                 args.e2e_size,
                 args.input_qos,
@@ -1067,22 +1127,12 @@ def e2e_bench(args: argparse.Namespace) -> dict:
                 args.e2e_transport == "compressed",
                 args.e2e_rectify,
             )
-            executor = SingleThreadedExecutor(context=context)
-            executor.add_node(peer.node)
-            threading.Thread(
-                target=executor.spin, name="edgestereo-bench-spin", daemon=True
-            ).start()
-            window = _measure(args, peer, child, log_path)
+
+        try:
+            with spinning_peer(domain, make_peer) as peer:
+                window = _measure(args, peer, child, log_path)
         finally:
-            _stop_child(child)
-            if executor is not None:
-                executor.shutdown()
-            context.try_shutdown()
-            for key, value in saved_env.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
+            stop_node_process(child)
         if not records_path.is_file():
             raise RuntimeError(
                 f"the node wrote no timing records (exit code {child.returncode}); its log "
@@ -1121,7 +1171,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
             "rectify": args.e2e_rectify,
             "camera_refinement": not args.e2e_no_refinement,
             "ros_domain_id": domain,
-            "fastdds_profile": profile.name,
+            "fastdds_profile": fastdds_profile_path().name,
             "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
         },
         "pairs_sent": len(sent),
@@ -1271,7 +1321,12 @@ def run(args: argparse.Namespace) -> int:
             )
             return 2
     try:
-        if args.e2e:
+        if args.soak is not None:
+            from .soak import soak, soak_markdown
+
+            report = soak(args.soak, args.rate, args.e2e_size, args.weights, args.threads or 0)
+            paths = _write(args.out, "soak", report, soak_markdown(report))
+        elif args.e2e:
             report = e2e_bench(args)
             paths = _write(args.out, "e2e", report, e2e_markdown(report))
         else:
