@@ -47,10 +47,16 @@ def test_install_layout(install):
     prefix = install / "edgestereo_ros"
     assert (prefix / "lib" / "edgestereo_ros" / "edgestereo_node").is_file()
     assert (prefix / "lib" / "edgestereo_ros" / "edgestereo").is_file()
+    assert (prefix / "lib" / "edgestereo_ros" / "edgestereo_lifecycle_node").is_file()
     assert (
         prefix / "share" / "ament_index" / "resource_index" / "packages" / "edgestereo_ros"
     ).is_file()
-    for name in ("package.xml", "config/edgestereo.yaml", "config/fastdds_large_images.xml"):
+    for name in (
+        "package.xml",
+        "config/edgestereo.yaml",
+        "config/fastdds_large_images.xml",
+        "launch/edgestereo.launch.py",
+    ):
         assert (prefix / "share" / "edgestereo_ros" / name).is_file(), name
 
 

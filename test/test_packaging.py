@@ -60,3 +60,37 @@ def test_licence_file_matches_package_xml():
     assert "<license>Apache-2.0</license>" in (REPO / "package.xml").read_text()
     assert "Apache License" in (REPO / "LICENSE").read_text()[:200]
     assert 'license="Apache-2.0"' in (REPO / "setup.py").read_text()
+
+
+def test_launch_file_starts_the_packages_executables_on_the_nodes_topics():
+    """launch and launch_ros are not installable here: the launch file is checked by reading
+    it, against setup.py's executables and the node's own input topics."""
+    from edgestereo_ros.node import IMAGE_TOPICS, INFO_TOPICS
+
+    tree = ast.parse((REPO / "launch" / "edgestereo.launch.py").read_text())
+    executables = {
+        kw.value.value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call)
+        for kw in node.keywords
+        if kw.arg == "executable" and isinstance(kw.value, ast.Constant)
+    }
+    executables |= {
+        node.args[0].value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call)
+        and getattr(node.func, "id", "") == "node"
+        and node.args
+        and isinstance(node.args[0], ast.Constant)
+    }
+    setup = (REPO / "setup.py").read_text()
+    assert executables == {"edgestereo_node", "edgestereo_lifecycle_node"}
+    assert all(f'"{name} = ' in setup for name in executables)
+    inputs = next(
+        node.value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "INPUTS"
+    )
+    assert {v.value for v in inputs.values} == set(IMAGE_TOPICS + INFO_TOPICS)
+    assert '"config", "edgestereo.yaml"' in ast.unparse(tree).replace("'", '"')
+    assert (REPO / "config" / "edgestereo.yaml").is_file()
