@@ -173,3 +173,14 @@ def test_photo_directory_and_the_cache_filters(tmp_path):
     cv2.imwrite(str(tmp_path / "s.png"), sheet)
     assert _readable_photo(tmp_path / "s.png", 256) is None
     assert _readable_photo(tmp_path / "a.png", 256) is not None
+
+
+def test_training_reads_v2_with_a_photo_directory(tmp_path):
+    from edgestereo_ros.training.data import training_pairs
+
+    cv2.imwrite(str(tmp_path / "p.png"), photo_textures()[2][..., ::-1])
+    data = training_pairs("synthetic-v2", 5, (128, 192), str(tmp_path))
+    sample = data[0]
+    assert sample["left"].shape == (3, 128, 192) and sample["disparity"].shape == (1, 128, 192)
+    assert data.dataset.settings.photo_dir == str(tmp_path)
+    assert data.dataset.settings.max_disparity == (8.0, 0.4 * 192)
