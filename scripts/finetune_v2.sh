@@ -16,5 +16,5 @@ resume=()
 [ -f "$out/phase5_last.pt" ] && resume=(--resume)
 $py -m edgestereo_ros.cli train --phase 5 --init "$base" --preset lite --out "$out" \
   --threads "$threads" --workers 1 --crop 256 384 --seed 20 --dataset synthetic-v2 \
-  --photos "$photos" --iterations 6000 "${resume[@]}" "$@"
+  --photos "$photos" --iterations 4000 "${resume[@]}" "$@"
 echo "trained: $out/phase5.safetensors"

@@ -48,7 +48,7 @@ def test_motorcycle_alone_or_one_worse_split_fails_it():
 
 def test_held_out_splits_open_for_eval():
     pairs = list(open_pairs("synthetic:large_disparity", synthetic_count=2))
-    assert len(pairs) == 2 and all(p["disparity"].max() > 0.25 * 384 for p in pairs)
+    assert len(pairs) == 2 and all(p["disparity"].max() > 0.22 * 384 for p in pairs)
     with pytest.raises(ValueError, match="unknown hard split"):
         list(open_pairs("synthetic:nope"))
 

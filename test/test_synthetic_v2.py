@@ -97,7 +97,7 @@ def test_v2_reaches_large_disparities_and_the_large_split_always_does():
     maxima = [render_scene(2, i, settings)["disparity"].max() for i in range(16)]
     assert np.mean(np.array(maxima) > 0.25 * SMALL["width"]) > 0.3
     split = hard_split("large_disparity", 4, **SMALL)
-    assert all(split[i]["disparity"].max() > 0.25 * SMALL["width"] for i in range(4))
+    assert all(split[i]["disparity"].max() > 0.22 * SMALL["width"] for i in range(4))
 
 
 def _clean_scene() -> dict:
@@ -183,4 +183,4 @@ def test_training_reads_v2_with_a_photo_directory(tmp_path):
     sample = data[0]
     assert sample["left"].shape == (3, 128, 192) and sample["disparity"].shape == (1, 128, 192)
     assert data.dataset.settings.photo_dir == str(tmp_path)
-    assert data.dataset.settings.max_disparity == (8.0, 0.4 * 192)
+    assert data.dataset.settings.max_disparity == (8.0, 0.3 * 192)

@@ -22,7 +22,8 @@ class CameraEffects:
 
     zoom: tuple[float, float] = (1.0, 1.0)  # scale drawn from this range (>= 1: zoom in, crop)
     stretch: float = 0.0  # x and y scales differ by up to this fraction
-    misalignment: float = 0.0  # vertical shift of the right view, |dy| <= this (px)
+    misalignment: float = 0.0  # probability of a vertical shift of the right view
+    misalignment_px: float = 1.0  # that shift's largest |dy| (px)
     vignetting: float = 0.0  # probability of a per-view radial falloff
     eraser: float = 0.0  # probability of 1-2 erased patches in the right view
     grey: float = 0.0  # probability of grey views (replicated to 3 channels)
@@ -33,8 +34,7 @@ class CameraEffects:
         return (
             self.zoom != (1.0, 1.0)
             or self.stretch > 0
-            or self.misalignment > 0
-            or max(self.vignetting, self.eraser, self.grey, self.jpeg) > 0
+            or max(self.misalignment, self.vignetting, self.eraser, self.grey, self.jpeg) > 0
         )
 
 
@@ -114,8 +114,8 @@ def apply_camera_effects(rng: np.random.Generator, scene: dict, effects: CameraE
     encoding (JPEG)."""
     out = _zoom(rng, scene, effects) if effects.zoom != (1.0, 1.0) or effects.stretch else scene
     left, right = out["left"], out["right"]
-    if effects.misalignment > 0:
-        right = _misalign(rng, right, effects.misalignment)
+    if rng.random() < effects.misalignment:
+        right = _misalign(rng, right, effects.misalignment_px)
     if rng.random() < effects.vignetting:
         left, right = _vignette(rng, left), _vignette(rng, right)
     if rng.random() < effects.eraser:

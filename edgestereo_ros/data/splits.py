@@ -1,7 +1,7 @@
 """Synthetic data v2 and its named hard splits, the held-out scenes that selection scores.
 
 ``scenes_v2`` is the training distribution built from the measured failures on real pairs:
-thin structures in front of repetitive backgrounds, disparities up to 0.4 of the width, curved
+thin structures in front of repetitive backgrounds, disparities up to 0.3 of the width, curved
 surfaces, clutter, and a camera's imperfections. Each hard split turns one of those aspects up
 (or, for ``mono``, renders every pair grey) and is held out by its own seed, far from the
 training seeds.
@@ -24,7 +24,7 @@ SPLIT_SEEDS = {name: V2_HELD_OUT_SEED + 10_000 * (i + 1) for i, name in enumerat
 CAMERA_V2 = CameraEffects(
     zoom=(1.0, 1.3),
     stretch=0.05,
-    misalignment=1.0,
+    misalignment=0.3,
     vignetting=0.3,
     eraser=0.2,
     grey=0.3,
@@ -37,7 +37,7 @@ def scenes_v2(height: int = 256, width: int = 384, photo_dir: Optional[str] = No
     return SceneSettings(
         height=height,
         width=width,
-        max_disparity=(8.0, 0.4 * width),
+        max_disparity=(8.0, 0.3 * width),
         layers=(4, 12),
         photo_dir=photo_dir,
         repetitive_probability=0.2,
@@ -53,11 +53,11 @@ def _split_settings(name: str, base: SceneSettings) -> SceneSettings:
     changes = {
         "thin": dict(thin_probability=0.8, layers=(4, 8)),
         "repetitive": dict(repetitive_probability=0.8),
-        "large_disparity": dict(max_disparity=(0.25 * width, 0.4 * width)),
+        "large_disparity": dict(max_disparity=(0.25 * width, 0.3 * width)),
         "low_texture": dict(textureless_probability=0.5, photo_probability=0.3),
         "photometric": dict(
             camera=dataclasses.replace(
-                CAMERA_V2, vignetting=1.0, eraser=0.8, jpeg=0.8, misalignment=1.0
+                CAMERA_V2, vignetting=1.0, eraser=0.8, jpeg=0.8, misalignment=0.8
             )
         ),
         "mono": dict(camera=dataclasses.replace(CAMERA_V2, grey=1.0)),

@@ -4,8 +4,8 @@ default, scored on many sets at once so that no single pair decides.
 Every weights file is scored on Motorcycle, the original held-out synthetic scenes, the held-out
 v2 scenes (the aggregate) and each named hard split (data/splits.py), at the weights' default
 inference scale and at 1.0. A candidate passes only if it is better than the base on Motorcycle
-(EPE and bad-3) and on the aggregate (EPE), and no hard split got worse (EPE up by more than
-``tolerance``, a noise margin) at either scale.
+(EPE and bad-3) and on the aggregate (EPE), and neither a hard split nor the original held-out
+scenes got worse (EPE up by more than ``tolerance``, a noise margin) at either scale.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def verdict(base: list[Score], candidate: list[Score], tolerance: float = 0.01) 
                 reasons.append(f"not better on {where} ({compared})")
         elif ref.dataset == AGGREGATE and ref.at_default and not mine.epe < ref.epe:
             reasons.append(f"not better on {where} ({compared})")
-        elif ref.dataset.startswith("synthetic:") and mine.epe > ref.epe * (1 + tolerance):
+        elif ref.dataset.startswith("synthetic") and mine.epe > ref.epe * (1 + tolerance):
             reasons.append(f"worse on {where} ({compared})")
     return Verdict(candidate[0].weights, not reasons, tuple(reasons))
 
