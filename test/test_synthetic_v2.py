@@ -184,3 +184,14 @@ def test_training_reads_v2_with_a_photo_directory(tmp_path):
     assert sample["left"].shape == (3, 128, 192) and sample["disparity"].shape == (1, 128, 192)
     assert data.dataset.settings.photo_dir == str(tmp_path)
     assert data.dataset.settings.max_disparity == (8.0, 0.3 * 192)
+
+
+def test_the_mix_alternates_original_and_v2_scenes():
+    from edgestereo_ros.training.data import training_pairs
+
+    data = training_pairs("synthetic-mix", 7, (128, 192))
+    original, v2 = data.datasets
+    assert original.dataset.settings.thin_probability == 0.0
+    assert v2.dataset.settings.thin_probability > 0.0
+    np.testing.assert_array_equal(data[0]["left"].numpy(), original[0]["left"].numpy())
+    np.testing.assert_array_equal(data[3]["left"].numpy(), v2[1]["left"].numpy())

@@ -4,11 +4,28 @@ from __future__ import annotations
 
 from typing import Optional
 
+import torch
+
 from ..data.loaders import TorchDataset, open_dataset
 from ..data.splits import scenes_v2
 from ..data.synthetic import SceneSettings, SyntheticStereo
 
-__all__ = ["synthetic_pairs", "training_pairs"]
+__all__ = ["synthetic_pairs", "training_pairs", "Alternating"]
+
+
+class Alternating(torch.utils.data.Dataset):
+    """The items of several datasets in turn: item i is item i // n of dataset i % n, so every
+    batch of n or more mixes them evenly."""
+
+    def __init__(self, datasets: list) -> None:
+        self.datasets = datasets
+
+    def __len__(self) -> int:
+        return min(len(d) for d in self.datasets) * len(self.datasets)
+
+    def __getitem__(self, index: int) -> dict:
+        n = len(self.datasets)
+        return self.datasets[index % n][index // n]
 
 
 def synthetic_pairs(seed: int, crop: tuple[int, int], length: int = 10_000_000) -> TorchDataset:
@@ -24,11 +41,14 @@ def training_pairs(
     spec: str, seed: int, crop: tuple[int, int], photo_dir: Optional[str] = None
 ) -> TorchDataset:
     """``synthetic`` (the original scenes), ``synthetic-v2`` (data/splits.py, with the photos of
-    ``photo_dir`` beside the bundled ones) or ``KIND:ROOT`` (a real dataset in its published
-    layout, randomly cropped)."""
+    ``photo_dir`` beside the bundled ones), ``synthetic-mix`` (the two in turn) or ``KIND:ROOT``
+    (a real dataset in its published layout, randomly cropped)."""
     if spec == "synthetic":
         return synthetic_pairs(seed, crop)
+    settings = scenes_v2(crop[0], crop[1], photo_dir)
+    v2 = TorchDataset(SyntheticStereo(seed=seed, length=10_000_000, settings=settings))
     if spec == "synthetic-v2":
-        settings = scenes_v2(crop[0], crop[1], photo_dir)
-        return TorchDataset(SyntheticStereo(seed=seed, length=10_000_000, settings=settings))
+        return v2
+    if spec == "synthetic-mix":
+        return Alternating([synthetic_pairs(seed, crop), v2])
     return TorchDataset(open_dataset(spec), crop_size=crop)

@@ -98,8 +98,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dataset",
         default="synthetic",
-        help="synthetic, synthetic-v2 (data/splits.py), or KIND:ROOT for a real dataset (see "
-        "edgestereo_ros.data.loaders)",
+        help="synthetic, synthetic-v2 (data/splits.py), synthetic-mix (the two in turn), or "
+        "KIND:ROOT for a real dataset (see edgestereo_ros.data.loaders)",
     )
     parser.add_argument(
         "--photos",
