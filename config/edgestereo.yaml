@@ -25,8 +25,9 @@
     # that fast, and raise it again when there is room; never above the weights' default.
     # 0.0 = off: inference_scale and camera_refinement apply (docs/NODE.md, "Holding a rate").
     target_rate_hz: 0.0
-    # The lowest inference_scale target_rate_hz may choose, 0.1..1.0.
-    min_inference_scale: 0.25
+    # The lowest inference_scale target_rate_hz may choose, 0.1..1.0 (at 640x480 the shipped
+    # lite got no faster below 0.4: the network pads its input to multiples of 64).
+    min_inference_scale: 0.4
     # Publish the edge probability map on 'edge'.
     publish_edge: true
     # Mark pixels whose disparity spans more than this many px in their 5x5 neighbourhood

@@ -153,7 +153,11 @@ PARAMETERS: dict[str, Spec] = {
         1000.0,
     ),
     "min_inference_scale": Spec(
-        0.25, "the lowest inference_scale target_rate_hz may choose", 0.1, 1.0
+        0.4,
+        "the lowest inference_scale target_rate_hz may choose (at 640x480 the shipped lite got "
+        "no faster below 0.4: the network pads its input to multiples of 64)",
+        0.1,
+        1.0,
     ),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
     "max_disparity_spread": Spec(
