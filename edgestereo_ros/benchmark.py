@@ -213,6 +213,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="--e2e: the node's inference_scale (default 0.0 = the weights' own)",
     )
     parser.add_argument(
+        "--e2e-target-rate",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="--e2e: the node's target_rate_hz (default 0.0 = off)",
+    )
+    parser.add_argument(
         "--e2e-no-refinement",
         action="store_true",
         help="--e2e: the node runs with camera_refinement false (the network's estimate "
@@ -1105,6 +1112,8 @@ def e2e_bench(args: argparse.Namespace) -> dict:
             f"rectify:={str(args.e2e_rectify).lower()}",
             "-p",
             f"camera_refinement:={str(not args.e2e_no_refinement).lower()}",
+            "-p",
+            f"target_rate_hz:={float(args.e2e_target_rate)}",
         ]
         if args.e2e_points:
             command += [
@@ -1170,6 +1179,7 @@ def e2e_bench(args: argparse.Namespace) -> dict:
             "points2": args.e2e_points,
             "rectify": args.e2e_rectify,
             "camera_refinement": not args.e2e_no_refinement,
+            "target_rate_hz": args.e2e_target_rate,
             "ros_domain_id": domain,
             "fastdds_profile": fastdds_profile_path().name,
             "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
@@ -1249,6 +1259,19 @@ def e2e_markdown(report: dict) -> str:
             "",
         ),
         ("dropped pairs (node /diagnostics)", str(report["dropped_pairs"]), ""),
+        *(
+            [
+                (
+                    "operating point at the end (target_rate_hz)",
+                    f"inference scale {report['diagnostics'].get('inference scale', 'n/a')}, "
+                    f"refinement {report['diagnostics'].get('camera refinement', 'n/a')}; "
+                    f"{report['diagnostics'].get('rate control', 'n/a')}",
+                    "",
+                )
+            ]
+            if config.get("target_rate_hz")
+            else []
+        ),
         (
             "pairs sent but not published",
             f"{report['not_published']} of {report['pairs_sent']}",
