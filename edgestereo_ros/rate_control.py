@@ -11,6 +11,7 @@ it does not oscillate between two points; it never goes above the default.
 
 from __future__ import annotations
 
+import statistics
 from collections import deque
 from typing import NamedTuple, Optional
 
@@ -51,10 +52,14 @@ def operating_points(
 class RateController:
     """Chooses the operating point from the inference times of the pairs processed.
 
-    ``window`` pairs are measured at a point before any decision, and again after each change
-    once ``settle`` pairs have passed (a new input size is traced on its first pair). It steps
-    down while ``workers`` / mean time < target x (1 + ``hold_margin``), and up when the next
-    costlier point's predicted capacity exceeds target x (1 + ``headroom``).
+    It decides once per ``window`` fresh pairs; after each change (and at the start) it first
+    lets ``settle`` pairs pass, since a new input size is traced on its first pair.
+    Capacity is ``workers`` / the window's median time. It steps down while the capacity is
+    below target x (1 + ``hold_margin``), and up when the next costlier point's predicted
+    capacity exceeds target x (1 + ``headroom``). After a step down it waits ``cooldown``
+    windows before trying a step up, and doubles that wait (up to 64 windows) whenever a step up
+    had to be taken back, so a load on the edge between two points settles instead of
+    oscillating.
     """
 
     def __init__(
@@ -62,10 +67,11 @@ class RateController:
         target_hz: float,
         points: tuple[OperatingPoint, ...],
         workers: int = 1,
-        window: int = 8,
+        window: int = 12,
         hold_margin: float = 0.05,
         headroom: float = 0.3,
         settle: int = 2,
+        cooldown: int = 4,
     ) -> None:
         if target_hz <= 0:
             raise ValueError(f"target_rate_hz must be > 0 to control the rate, got {target_hz}")
@@ -76,7 +82,10 @@ class RateController:
         self.level = 0
         self._times_s: deque[float] = deque(maxlen=window)
         self.settle = settle
-        self._to_skip = 0
+        self._to_skip = settle  # the first pairs trace the graph
+        self._cooldown_windows = cooldown
+        self._up_blocked = 0  # pairs before a step up may be tried
+        self._last_step = 0
         self.changes = 0
 
     @property
@@ -88,10 +97,23 @@ class RateController:
         window is measured)."""
         if len(self._times_s) < (self._times_s.maxlen or 1):
             return None
-        return self.workers / (sum(self._times_s) / len(self._times_s))
+        return self.workers / statistics.median(self._times_s)
+
+    def _step(self, capacity: float) -> int:
+        """+1 (cheaper), -1 (costlier) or 0 for the measured ``capacity``."""
+        if capacity < self.target_hz * (1 + self.hold_margin) and self.level < len(self.points) - 1:
+            return 1
+        if self.level == 0 or self._up_blocked > 0:
+            return 0
+        default = self.points[0]
+        ratio = self.point.relative_cost(default) / self.points[self.level - 1].relative_cost(
+            default
+        )
+        return -1 if capacity * ratio > self.target_hz * (1 + self.headroom) else 0
 
     def update(self, inference_ms: float) -> Optional[OperatingPoint]:
         """Record one pair's inference time; returns the new point when it changes."""
+        self._up_blocked = max(self._up_blocked - 1, 0)  # counted in pairs
         if self._to_skip > 0:
             self._to_skip -= 1
             return None
@@ -99,19 +121,16 @@ class RateController:
         capacity = self.capacity_hz()
         if capacity is None:
             return None
-        step = 0
-        if capacity < self.target_hz * (1 + self.hold_margin) and self.level < len(self.points) - 1:
-            step = 1
-        elif self.level > 0:
-            up = self.points[self.level - 1]
-            default = self.points[0]
-            ratio = self.point.relative_cost(default) / up.relative_cost(default)
-            if capacity * ratio > self.target_hz * (1 + self.headroom):
-                step = -1
+        self._times_s.clear()  # one decision per window of fresh pairs
+        step = self._step(capacity)
         if step == 0:
             return None
+        if step == 1:
+            if self._last_step == -1:  # the last step up did not hold: wait longer next time
+                self._cooldown_windows = min(self._cooldown_windows * 2, 64)
+            self._up_blocked = self._cooldown_windows * (self._times_s.maxlen or 1)
+        self._last_step = step
         self.level += step
         self.changes += 1
-        self._times_s.clear()
         self._to_skip = self.settle
         return self.point

@@ -79,3 +79,16 @@ def test_node_holds_a_rate_and_reports_it(make_rig, tmp_path):
     _, values = rig.wait_status(lambda v: v.get("rate control") == "off")
     assert values["inference scale"] == f"{rig.node.predictor.model.config.inference_scale:g}"
     assert values["camera refinement"] == "on"
+
+
+def test_a_load_on_the_edge_between_two_points_does_not_oscillate():
+    """2 workers at 110 ms a pair (18 Hz) against 15 Hz, with 25 % noise: the case that made an
+    earlier controller change 16 times in 30 s."""
+    controller = RateController(15.0, operating_points(0.5, 0.4, True), workers=2)
+    rng = np.random.default_rng(3)
+    for _ in range(2000):  # about 2 minutes of pairs
+        cost = controller.point.relative_cost(controller.points[0])
+        controller.update(
+            110.0 * cost * rng.uniform(0.75, 1.25) * (1.3 if rng.random() < 0.1 else 1)
+        )
+    assert controller.changes <= 6
