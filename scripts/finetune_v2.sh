@@ -2,7 +2,7 @@
 # Stage S fine-tuned on synthetic data v2 (edgestereo_ros/data/splits.py) and the original
 # scenes in turn (--dataset synthetic-mix), with the camera refinement in the loop (phase 5 on
 # 256x384 crops, learning rate 5e-5). On data v2 alone the original held-out scenes got worse. The photographs come from the Debian archive
-# into PHOTOS (fetched once: `edgestereo photos`, about 2.5 min and 75 MB). Re-running resumes
+# into PHOTOS (fetched once: `edgestereo photos`, about 75 s and 56 MB). Re-running resumes
 # from OUT_DIR/phase5_last.pt. Usage: scripts/finetune_v2.sh OUT_DIR PHOTOS [TRAIN_ARGS...]:
 # TRAIN_ARGS go after the recipe's own and override it (a smoke run: --iterations 2).
 set -euo pipefail
