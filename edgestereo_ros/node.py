@@ -310,7 +310,6 @@ class EdgeStereoNode(Node):
         self.processing = False
         self._workers: list[threading.Thread] = []
         self._subscriptions_by_topic: dict[str, tuple[Any, Any, Any]] = {}
-        self._timers_made: list[Any] = []
         self._qos_timer = None
         # dropped pairs of earlier activations, with those waiting or in inference at the end
         self._dropped_earlier = 0
@@ -348,7 +347,6 @@ class EdgeStereoNode(Node):
         self.sync = StereoSynchronizer(
             p["queue_size"], p["approximate_sync"], p["approximate_sync_tolerance_seconds"]
         )
-        self.slot: LatestSlot[Job] = LatestSlot()
         self.stats = NodeStats()
         self._throttle = Throttle()
         self._infos: list[Optional[CameraInfo]] = [None, None]
@@ -386,7 +384,7 @@ class EdgeStereoNode(Node):
             torch.get_num_threads(),
             self._worker_count,
         )
-        self._timers_made.append(self._wall_timer(1.0, self._publish_diagnostics))
+        self._diagnostics_timer = self._wall_timer(1.0, self._publish_diagnostics)
 
     def _output(self, msg_type, topic: str):
         """One output publisher, through ``_make_publisher``."""
@@ -412,7 +410,7 @@ class EdgeStereoNode(Node):
     def activate_pipeline(self) -> None:
         """Subscribe to the inputs and start the inference threads (a lifecycle node's
         activate)."""
-        self.slot = LatestSlot()
+        self.slot: LatestSlot[Job] = LatestSlot()
         self._order = InOrder()
         callbacks = (self._on_left, self._on_right, self._on_left_info, self._on_right_info)
         image_type = CompressedImage if self.compressed else Image
@@ -456,9 +454,7 @@ class EdgeStereoNode(Node):
 
     def cleanup_pipeline(self) -> None:
         """Destroy the outputs and timers and free the model (a lifecycle node's cleanup)."""
-        for timer in self._timers_made:
-            self.destroy_timer(timer)
-        self._timers_made = []
+        self.destroy_timer(self._diagnostics_timer)
         for pub in (
             self.pub_disparity,
             self.pub_disparity_image,
