@@ -16,7 +16,7 @@ $(STAMP): requirements.txt setup.py
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m edgestereo_ros.demo --out out/demo
+	$(PY) -m edgestereo_ros.tools.demo --out out/demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q test

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -35,9 +37,9 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "edgestereo_node = edgestereo_ros.node:main",
-            "edgestereo_lifecycle_node = edgestereo_ros.lifecycle_node:main",
-            "edgestereo = edgestereo_ros.cli:main",
+            "edgestereo_node = edgestereo_ros.ros.node:main",
+            "edgestereo_lifecycle_node = edgestereo_ros.ros.lifecycle_node:main",
+            "edgestereo = edgestereo_ros.tools.cli:main",
         ],
     },
 )

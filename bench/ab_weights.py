@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Weights files and backends timed pair by pair in one process: \
 ``python bench/ab_weights.py A B ...``.
 
@@ -18,18 +20,17 @@ from pathlib import Path
 
 import torch
 
-from edgestereo_ros.allocator import retain_freed_memory
-from edgestereo_ros.backends import make_predictor
-from edgestereo_ros.benchmark import (
+from edgestereo_ros.evaluation.sgbm import SGBM
+from edgestereo_ros.model import load_weights
+from edgestereo_ros.stereo.allocator import retain_freed_memory
+from edgestereo_ros.stereo.backends import make_predictor
+from edgestereo_ros.tools.bench.inputs import (
     SGBM_BLOCK_SIZE,
-    machine_info,
-    machine_line,
     motorcycle_pair,
     parse_size,
     sgbm_disparities_for,
 )
-from edgestereo_ros.evaluation.sgbm import SGBM
-from edgestereo_ros.model import load_weights
+from edgestereo_ros.tools.bench.machine import machine_info, machine_line
 
 
 def _ms(fn) -> float:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Adaptation under a domain shift, scored with ground truth.
 
 ``python bench/adapt_domain_shift.py [--domain camera|procedural]``.

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Before and after ``edgestereo adapt``, side by side: ``python bench/adapt_pictures.py``.
 
 For one pair writes a picture of four panels with one colour scale (printed): the left image,
@@ -17,9 +19,9 @@ import numpy as np
 from edgestereo_ros.data.loaders import read_rgb
 from edgestereo_ros.evaluation import SGBM
 from edgestereo_ros.model import StereoPredictor
+from edgestereo_ros.tools.visualize import colorize_disparity
 from edgestereo_ros.training.adaptation import AdaptPair, PreparedPair, pair_scores
 from edgestereo_ros.training.proxy_labels import sgbm_proxy_labels
-from edgestereo_ros.visualize import colorize_disparity
 
 
 def _panel(image: np.ndarray, title: str) -> np.ndarray:

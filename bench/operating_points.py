@@ -1,11 +1,13 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Accuracy and time at each operating point ``target_rate_hz`` can choose:
 ``python bench/operating_points.py [--weights FILE] [--min-scale 0.25]``.
 
-For every point of the ladder (edgestereo_ros/rate_control.py), from the weights' default down
-to the cheapest: Motorcycle EPE and bad-3, the held-out synthetic scenes' EPE, and the traced
-predictor's median ms on a 640x480 pair, the points timed round by round in one process (so
-their ratios, not their absolute times, are what to quote), with the relative cost the
-controller predicts beside the measured one.
+For every point of the ladder (edgestereo_ros/stereo/rate_control.py), from the weights'
+default down to the cheapest: Motorcycle EPE and bad-3, the held-out synthetic scenes' EPE,
+and the traced predictor's median ms on a 640x480 pair, the points timed round by round in
+one process (so their ratios, not their absolute times, are what to quote), with the
+relative cost the controller predicts beside the measured one.
 """
 
 from __future__ import annotations
@@ -17,12 +19,13 @@ from pathlib import Path
 
 import torch
 
-from edgestereo_ros.backends import make_predictor
-from edgestereo_ros.benchmark import machine_info, machine_line, motorcycle_pair
 from edgestereo_ros.evaluation import evaluate_pairs, open_pairs
 from edgestereo_ros.model import load_weights
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
-from edgestereo_ros.rate_control import operating_points
+from edgestereo_ros.stereo.backends import make_predictor
+from edgestereo_ros.stereo.rate_control import operating_points
+from edgestereo_ros.tools.bench.inputs import motorcycle_pair
+from edgestereo_ros.tools.bench.machine import machine_info, machine_line
 
 
 def main() -> int:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Accuracy of the kept pixels against their density: ``python bench/sparse_accuracy.py``.
 
 The node's ``max_disparity_spread`` marks depth discontinuities invalid (edgestereo_ros/
@@ -17,8 +19,8 @@ import numpy as np
 import torch
 
 from edgestereo_ros.evaluation import SGBM, num_disparities_for, open_pairs, valid_mask
-from edgestereo_ros.invalidation import discontinuities
 from edgestereo_ros.model import StereoPredictor
+from edgestereo_ros.stereo.invalidation import discontinuities
 
 
 class Kept:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Throughput of pairs run side by side: ``python bench/workers.py [--configs 1x1,1x2,2x1]``.
 
 The node's ``inference_workers`` run W pairs at once, each on its own thread with T torch
@@ -21,18 +23,17 @@ from typing import Callable, NamedTuple, Optional
 import cv2
 import torch
 
-from edgestereo_ros.allocator import retain_freed_memory
-from edgestereo_ros.backends import NODE_BACKENDS, load_predictor
-from edgestereo_ros.benchmark import (
+from edgestereo_ros.evaluation.sgbm import SGBM
+from edgestereo_ros.stereo.allocator import retain_freed_memory
+from edgestereo_ros.stereo.backends import NODE_BACKENDS, load_predictor
+from edgestereo_ros.tools.bench.inputs import (
     SGBM_BLOCK_SIZE,
-    machine_info,
-    machine_line,
     motorcycle_pair,
     parse_by,
     parse_size,
     sgbm_disparities_for,
 )
-from edgestereo_ros.evaluation.sgbm import SGBM
+from edgestereo_ros.tools.bench.machine import machine_info, machine_line
 
 
 class Config(NamedTuple):

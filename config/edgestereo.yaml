@@ -16,23 +16,20 @@
     backend: trace
     # Network input size / image size: 0.0 = the weights' own default, else 0.1..1.0.
     inference_scale: 0.0
-    # Run the weights' camera refinement where it has work (lite: two residual scales on the
-    # image's own grid, at every inference_scale; Motorcycle EPE 1.83 instead of 2.44 px for
-    # about 1.6x the inference time). false = the network's estimate upsampled.
+    # Run the weights' camera refinement on the image's own grid where it has work; false = the
+    # network's estimate upsampled (accuracy and cost: docs/NODE.md).
     camera_refinement: true
-    # Hold this output rate: lower the cost (inference_scale in steps of 0.05 down to
-    # min_inference_scale, then the camera refinement off) while the pairs cannot be processed
-    # that fast, and raise it again when there is room; never above the weights' default.
-    # 0.0 = off: inference_scale and camera_refinement apply (docs/NODE.md, "Holding a rate").
+    # Hold this output rate by lowering inference_scale to min_inference_scale, then
+    # camera_refinement; 0.0 = off: inference_scale and camera_refinement apply
+    # (docs/NODE.md, "Holding a rate").
     target_rate_hz: 0.0
-    # The lowest inference_scale target_rate_hz may choose, 0.1..1.0 (at 640x480 the shipped
-    # lite got no faster below 0.4: the network pads its input to multiples of 64).
+    # The lowest inference_scale target_rate_hz may choose, 0.1..1.0 (why 0.4: docs/NODE.md).
     min_inference_scale: 0.4
     # Publish the edge probability map on 'edge'.
     publish_edge: true
     # Mark pixels whose disparity spans more than this many px in their 5x5 neighbourhood
     # (depth discontinuities, "flying pixels") invalid: below min_disparity in 'disparity',
-    # NaN in 'points2'. 0.0 = every pixel valid; 2.0 keeps ~90 % of the pixels (docs/NODE.md).
+    # NaN in 'depth' and 'points2'. 0.0 = every pixel valid (docs/NODE.md).
     max_disparity_spread: 0.0
     # Publish the depth image 'depth' (32FC1, metres, NaN where invalid; REP 118).
     publish_depth: false
@@ -56,5 +53,6 @@
     # The images are unrectified (left/image_raw, right/image_raw): rectify each with its
     # camera_info (D, K, R, P), as image_proc does, before matching. Read-only.
     rectify: false
-    # Input QoS: auto (match the publishers, like rosbag2), sensor_data, reliable, system_default. Read-only.
+    # Input QoS: auto (match the publishers, like rosbag2), sensor_data, reliable,
+    # system_default. Read-only.
     input_qos: auto

@@ -1,7 +1,10 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Launch the edgestereo node: ``ros2 launch edgestereo_ros edgestereo.launch.py``.
 
 Arguments: ``namespace`` (default ``stereo``), ``params_file`` (default the package's
-config/edgestereo.yaml), ``managed`` (``true`` starts edgestereo_lifecycle_node, left
+config/edgestereo.yaml), ``use_sim_time`` (``true`` when replaying a bag with ``--clock``),
+``managed`` (``true`` starts edgestereo_lifecycle_node, left
 unconfigured for a lifecycle manager), and the camera topics ``left_image``, ``right_image``,
 ``left_info`` and ``right_info`` to remap the inputs onto a driver's names.
 """
@@ -9,11 +12,13 @@ unconfigured for a lifecycle manager), and the camera topics ``left_image``, ``r
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+from launch import LaunchDescription
 
 INPUTS = {
     "left_image": "left/image_rect",
@@ -30,6 +35,7 @@ def generate_launch_description() -> LaunchDescription:
     arguments = [
         DeclareLaunchArgument("namespace", default_value="stereo"),
         DeclareLaunchArgument("params_file", default_value=params),
+        DeclareLaunchArgument("use_sim_time", default_value="false"),
         DeclareLaunchArgument("managed", default_value="false"),
         *(DeclareLaunchArgument(name, default_value=topic) for name, topic in INPUTS.items()),
     ]
@@ -41,7 +47,14 @@ def generate_launch_description() -> LaunchDescription:
             executable=executable,
             name="edgestereo",
             namespace=LaunchConfiguration("namespace"),
-            parameters=[LaunchConfiguration("params_file")],
+            parameters=[
+                LaunchConfiguration("params_file"),
+                {
+                    "use_sim_time": ParameterValue(
+                        LaunchConfiguration("use_sim_time"), value_type=bool
+                    )
+                },
+            ],
             remappings=remappings,
             output="screen",
             condition=condition,

@@ -1,4 +1,6 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 # The lite recipe from scratch: the three phases of edgestereo_ros/training/schedules.py on
 # synthetic scenes, then phase 4, the camera refinement alone, and phase 5, every layer with the
 # refinement in the loop on 256x384 crops. On 2 CPU cores: phase 1 (100 iterations) about 2 min,
@@ -16,9 +18,9 @@ py=${PYTHON:-python3}
 threads=${THREADS:-2}
 common=(--preset lite --out "$out" --threads "$threads" --workers 1 --crop 192 384 --seed 0)
 resume() { [ -f "$out/phase$1_last.pt" ] && echo --resume || true; }
-[ -f "$out/phase1.safetensors" ] || $py -m edgestereo_ros.cli train --phase 1 "${common[@]}" $(resume 1) "$@"
-[ -f "$out/phase2.safetensors" ] || $py -m edgestereo_ros.cli train --phase 2 --init "$out/phase1.safetensors" "${common[@]}" $(resume 2) "$@"
-[ -f "$out/phase3.safetensors" ] || $py -m edgestereo_ros.cli train --phase 3 --init "$out/phase2.safetensors" "${common[@]}" $(resume 3) "$@"
-[ -f "$out/phase4.safetensors" ] || $py -m edgestereo_ros.cli train --phase 4 --init "$out/phase3.safetensors" "${common[@]}" $(resume 4) "$@"
-[ -f "$out/phase5.safetensors" ] || $py -m edgestereo_ros.cli train --phase 5 --init "$out/phase4.safetensors" "${common[@]}" --crop 256 384 $(resume 5) "$@"
+[ -f "$out/phase1.safetensors" ] || $py -m edgestereo_ros.tools.cli train --phase 1 "${common[@]}" $(resume 1) "$@"
+[ -f "$out/phase2.safetensors" ] || $py -m edgestereo_ros.tools.cli train --phase 2 --init "$out/phase1.safetensors" "${common[@]}" $(resume 2) "$@"
+[ -f "$out/phase3.safetensors" ] || $py -m edgestereo_ros.tools.cli train --phase 3 --init "$out/phase2.safetensors" "${common[@]}" $(resume 3) "$@"
+[ -f "$out/phase4.safetensors" ] || $py -m edgestereo_ros.tools.cli train --phase 4 --init "$out/phase3.safetensors" "${common[@]}" $(resume 4) "$@"
+[ -f "$out/phase5.safetensors" ] || $py -m edgestereo_ros.tools.cli train --phase 5 --init "$out/phase4.safetensors" "${common[@]}" --crop 256 384 $(resume 5) "$@"
 echo "trained: $out/phase5.safetensors"

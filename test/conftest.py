@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Shared fixtures: an isolated DDS domain per session, a private rclpy Context per test, weights.
 
 Every test talks over real DDS on the loopback interface: a random ROS_DOMAIN_ID for the
@@ -30,15 +32,15 @@ import rclpy  # noqa: E402  (after the DDS environment is set)
 import torch  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from model_fixtures import TINY  # noqa: E402
 from rclpy.context import Context  # noqa: E402
-from edgestereo_ros.node import ResilientExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image  # noqa: E402
 from stereo_msgs.msg import DisparityImage  # noqa: E402
 
 from edgestereo_ros.model import build_model, save_weights  # noqa: E402
-from model_fixtures import TINY  # noqa: E402
+from edgestereo_ros.ros.node import ResilientExecutor  # noqa: E402
 
 torch.set_num_threads(1)
 
@@ -295,7 +297,7 @@ class Rig:
 @pytest.fixture
 def make_rig(context, tiny_weights):
     """``make_rig(**parameters)`` starts an EdgeStereoNode (tiny weights, 1 thread) and its peer."""
-    from edgestereo_ros.node import EdgeStereoNode
+    from edgestereo_ros.ros.node import EdgeStereoNode
 
     rigs: list[Rig] = []
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Tiny network configs shared by the model tests."""
 
 from edgestereo_ros.model import build_model

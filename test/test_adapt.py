@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo adapt``: its losses on hand-made and synthetic pairs, its SGBM proxy labels, and
 a short run on a tiny synthetic bag whose weights the live node then loads."""
 
@@ -12,11 +14,11 @@ from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
-from edgestereo_ros.cli import main
 from edgestereo_ros.data.synthetic import SceneSettings, render_scene
-from edgestereo_ros.model import StereoPredictor, load_weights
-from edgestereo_ros.training.adaptation import AdaptPair, supported_labels
 from edgestereo_ros.evaluation.sgbm import SGBM
+from edgestereo_ros.model import StereoPredictor, load_weights
+from edgestereo_ros.tools.cli import main
+from edgestereo_ros.training.adaptation import AdaptPair, supported_labels
 from edgestereo_ros.training.proxy_labels import (
     left_right_consistent,
     right_view_disparity,

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """retain_freed_memory: freed blocks stay in the heap instead of going back to the kernel."""
 
 import subprocess
@@ -6,7 +8,7 @@ import sys
 PROBE = r"""
 import ctypes, sys
 import numpy as np
-from edgestereo_ros.allocator import retain_freed_memory
+from edgestereo_ros.stereo.allocator import retain_freed_memory
 
 class MallInfo2(ctypes.Structure):
     _fields_ = [(name, ctypes.c_size_t) for name in

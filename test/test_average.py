@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo average``: the mean of weights files of one network, through
 the real CLI and files."""
 
@@ -6,11 +8,10 @@ from __future__ import annotations
 import re
 
 import torch
-
-from edgestereo_ros.cli import main
-from edgestereo_ros.model import load_weights, save_weights
-
 from model_fixtures import HALF, tiny_model
+
+from edgestereo_ros.model import load_weights, save_weights
+from edgestereo_ros.tools.cli import main
 
 
 def _saved(tmp_path, name, seed, **overrides):

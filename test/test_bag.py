@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo bag`` round trips on bags the tests write (sqlite3 and mcap), and
 the live node agrees."""
 
@@ -21,9 +23,9 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 
-from edgestereo_ros import bag
 from edgestereo_ros.model import StereoPredictor
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
+from edgestereo_ros.tools import bag
 
 S, MS = 1_000_000_000, 1_000_000
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

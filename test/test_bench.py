@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo bench``: the harness runs on tiny inputs and writes its reports
 (no timing assertions)."""
 
@@ -12,13 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
-from edgestereo_ros.backends import BACKENDS, make_predictor
-from edgestereo_ros.benchmark import thread_cpu_seconds
-from edgestereo_ros.cli import main
-from edgestereo_ros.model import build_model, save_weights
-
 from model_fixtures import FULL_SIZE, REFINED, TINY
+
+from edgestereo_ros.model import build_model, save_weights
+from edgestereo_ros.stereo.backends import BACKENDS, make_predictor
+from edgestereo_ros.tools.bench.cpu import thread_cpu_seconds
+from edgestereo_ros.tools.cli import main
 
 torch.set_num_threads(1)
 QUICK = ["--threads", "1", "--warmup", "1", "--repeats", "1", "--matmul-size", "64"]
@@ -198,7 +199,7 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
                 "1",
                 "--e2e-transport",
                 transport,
-                "--e2e-workers",
+                "--workers",
                 str(workers),
                 *(["--e2e-rectify"] if rectify else []),
                 "--duration",
@@ -291,7 +292,7 @@ def test_e2e_bench_switches_the_nodes_camera_refinement(refined_weights, tmp_pat
                 "0.5",
                 "--e2e-size",
                 "96x64",
-                *(["--e2e-no-refinement"] if off else []),
+                *(["--no-camera-refinement"] if off else []),
             ]
         )
         == 0

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The camera refinement: residual scales at 1/4 and 1/2 of the camera image
 (model/camera_refinement.py)."""
 
@@ -6,15 +8,14 @@ import argparse
 import numpy as np
 import pytest
 import torch
+from model_fixtures import HALF, REFINED, tiny_model, with_random_outputs
 
-from edgestereo_ros.backends import make_predictor
 from edgestereo_ros.model import StereoPredictor, count_gflops, load_weights, save_weights
 from edgestereo_ros.model.config import preset_config
+from edgestereo_ros.stereo.backends import make_predictor
 from edgestereo_ros.training import train as train_module
 from edgestereo_ros.training.data import synthetic_pairs
 from edgestereo_ros.training.train import phase_loss, set_trainable
-
-from model_fixtures import HALF, REFINED, tiny_model, with_random_outputs
 
 torch.set_num_threads(1)
 
@@ -157,7 +158,7 @@ def test_phase_5_refuses_a_crop_the_shrunk_network_input_would_pad(tmp_path):
         ValueError,
         match="--phase 5 --crop 64 128: the crop shrunk by the network's inference_scale",
     ):
-        train_module.train_phase(args)
+        train_module.train_phase(train_module.train_options(args))
 
 
 def test_phases_1_to_3_leave_the_refinement_frozen():
@@ -204,7 +205,7 @@ def test_phase_4_from_the_command_line_writes_weights_and_a_held_out_score(tmp_p
             "2",
         ]
     )
-    weights = train_module.train_phase(args)
+    weights = train_module.train_phase(train_module.train_options(args))
     model, meta = load_weights(weights)
     assert meta["phase"] == "4" and model.config.camera_refinement == REFINED["camera_refinement"]
     rows = (tmp_path / "run" / "phase4_log.csv").read_text().splitlines()

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``colcon build`` of the package into a temporary workspace, and its installed executable."""
 
 import shlex
@@ -62,7 +64,7 @@ def test_install_layout(install):
 
 def test_the_installed_package_is_found_through_the_ament_index(install):
     code = (
-        "import edgestereo_ros, edgestereo_ros.qos as q; print(edgestereo_ros.__file__); "
+        "import edgestereo_ros, edgestereo_ros.ros.qos as q; print(edgestereo_ros.__file__); "
         "print(q.fastdds_profile_path())"
     )
     command = _sourced(install, f"{shlex.quote(sys.executable)} -c {shlex.quote(code)}")

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """image_transport ``compressed`` input: decoding (jpeg, png, mono, 16 bit), the checks made before
 decoding, the node over DDS and ``edgestereo bag`` on CompressedImage topics."""
 
@@ -25,10 +27,10 @@ from sensor_msgs.msg import CompressedImage
 from skimage.data import stereo_motorcycle
 from test_bag import TYPESTORE, _floats, read_output
 
-from edgestereo_ros import bag
-from edgestereo_ros.compressed import compressed_to_array, encoded_size
-from edgestereo_ros.conversions import ImageError
 from edgestereo_ros.model import StereoPredictor
+from edgestereo_ros.ros.compressed import compressed_to_array, encoded_size
+from edgestereo_ros.stereo.camera import ImageError
+from edgestereo_ros.tools import bag
 
 S, MS = 1_000_000_000, 1_000_000
 TOPIC = "/stereo/left/image_rect/compressed"
@@ -227,7 +229,7 @@ def test_node_refuses_an_unknown_transport(context, tiny_weights):
     from rclpy.exceptions import InvalidParameterValueException
     from rclpy.parameter import Parameter
 
-    from edgestereo_ros.node import EdgeStereoNode
+    from edgestereo_ros.ros.node import EdgeStereoNode
 
     with pytest.raises(
         InvalidParameterValueException, match="image_transport must be one of raw, compressed"

@@ -1,22 +1,22 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Image <-> numpy for every supported encoding and layout; DisparityImage fields."""
 
 import cv2
 import numpy as np
 import pytest
-from skimage.data import stereo_motorcycle
 from conftest import BASELINE_M, CX_LEFT, CX_RIGHT, F_PX, camera_info, image_msg
+from skimage.data import stereo_motorcycle
 from std_msgs.msg import Header
 
-from edgestereo_ros.conversions import (
+from edgestereo_ros.ros.conversions import (
     DELTA_D,
-    ImageError,
-    StereoGeometry,
     disparity_message,
     float_image,
     image_to_array,
-    stereo_geometry,
     validate_pair,
 )
+from edgestereo_ros.stereo.camera import ImageError, StereoGeometry, stereo_geometry
 
 TOPIC = "/stereo/left/image_rect"
 RNG = np.random.default_rng(0)
@@ -164,8 +164,8 @@ def test_disparity_message_fields_and_principal_point_correction():
 def test_binning_and_roi_scale_the_projection_as_image_geometry_does():
     from sensor_msgs.msg import RegionOfInterest
 
-    from edgestereo_ros.conversions import projection
-    from edgestereo_ros.pointcloud import stereo_camera
+    from edgestereo_ros.stereo.camera import projection
+    from edgestereo_ros.stereo.reprojection import stereo_camera
 
     left, right = camera_info(0, CX_LEFT, 0.0), camera_info(0, CX_RIGHT, -F_PX * BASELINE_M)
     assert projection(left) == (F_PX, F_PX, CX_LEFT, 240.0, 0.0, 640, 480)

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo eval`` and evaluate_pairs: plumbing on tiny random weights
 (accuracy not asserted)."""
 
@@ -6,12 +8,11 @@ import json
 import numpy as np
 import pytest
 import torch
+from model_fixtures import REFINED, tiny_model, with_random_outputs
 
-from edgestereo_ros.cli import main
 from edgestereo_ros.evaluation.evaluate import evaluate_pairs
 from edgestereo_ros.model import build_model, save_weights
-
-from model_fixtures import REFINED, tiny_model, with_random_outputs
+from edgestereo_ros.tools.cli import main
 
 torch.set_num_threads(1)
 

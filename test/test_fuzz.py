@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Seeded fuzzing of every input path: each malformed input ends in an ``ImageError`` (the
 node's counted rejection with a reason) or a valid result, never in another exception.
 
@@ -13,10 +15,11 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
-from edgestereo_ros.compressed import compressed_to_array
-from edgestereo_ros.conversions import ENCODINGS, ImageError, image_to_array, stereo_geometry
-from edgestereo_ros.rectification import Rectifier
-from edgestereo_ros.sync import StereoSynchronizer
+from edgestereo_ros.ros.compressed import compressed_to_array
+from edgestereo_ros.ros.conversions import ENCODINGS, image_to_array
+from edgestereo_ros.stereo.camera import ImageError, stereo_geometry
+from edgestereo_ros.stereo.rectification import Rectifier
+from edgestereo_ros.stereo.sync import StereoSynchronizer
 
 MAX_PIXELS = 4096
 CASES = 400

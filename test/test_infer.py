@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo infer`` and the visualisation helpers."""
 
 import cv2
@@ -5,16 +7,16 @@ import numpy as np
 import pytest
 import torch
 
-from edgestereo_ros.cli import main
 from edgestereo_ros.data.loaders import (
     MOTORCYCLE_CALIB,
     read_kitti_disparity,
     read_middlebury_calib,
 )
 from edgestereo_ros.data.pfm import read_pfm, write_pfm
-from edgestereo_ros.infer import write_outputs
 from edgestereo_ros.model import build_model, save_weights
-from edgestereo_ros.visualize import colorize_disparity, disparity_range, edge_to_png
+from edgestereo_ros.tools.cli import main
+from edgestereo_ros.tools.infer import write_outputs
+from edgestereo_ros.tools.visualize import colorize_disparity, disparity_range, edge_to_png
 
 torch.set_num_threads(1)
 H, W = 40, 72

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The managed node, driven through every transition by a manager over DDS: the standard
 ``edgestereo/change_state`` and ``edgestereo/get_state`` services of lifecycle_msgs."""
 
@@ -5,13 +7,13 @@ import time
 
 import numpy as np
 import pytest
+from conftest import Rig, random_pair
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.parameter import Parameter
 
-from conftest import Rig, random_pair
-from edgestereo_ros.lifecycle_node import EdgeStereoLifecycleNode
 from edgestereo_ros.model import StereoPredictor
+from edgestereo_ros.ros.lifecycle_node import EdgeStereoLifecycleNode
 
 
 class Manager:

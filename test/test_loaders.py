@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Real-dataset loaders: small files written in each published format, read back."""
 
 from pathlib import Path

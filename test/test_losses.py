@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The training objectives on hand-computed cases (paper Eq. 2, Eq. 3, RCF loss, Sec. 3.5)."""
 
 import math

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Disparity metrics on hand-made cases with known answers."""
 
 import numpy as np

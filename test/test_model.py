@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The composed network, presets, weights files and the predictor."""
 
 import json
@@ -7,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 import torch
+from model_fixtures import FULL_SIZE, HALF, tiny_model
 from safetensors.torch import load_file, save_file
 
 from edgestereo_ros.model import (
@@ -23,8 +26,6 @@ from edgestereo_ros.model import predictor as predictor_module
 from edgestereo_ros.model.correlation import local_correlation
 from edgestereo_ros.model.edgestereo import IMAGE_MEAN, IMAGE_STD
 from edgestereo_ros.model.weights import CONFIG_KEY
-
-from model_fixtures import FULL_SIZE, HALF, tiny_model
 
 torch.set_num_threads(1)
 

@@ -1,10 +1,13 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Correlation, warp, context pyramids and the residual-pyramid sum (paper Sec. 3-4.1)."""
 
 import pytest
 import torch
+from model_fixtures import FULL_SIZE, tiny_model
 
-from edgestereo_ros.model.context_pyramid import ContextPyramid, parse_context_pyramid
 from edgestereo_ros.model import correlation
+from edgestereo_ros.model.context_pyramid import ContextPyramid, parse_context_pyramid
 from edgestereo_ros.model.correlation import (
     correlation_1d,
     gathered_features_only,
@@ -13,8 +16,6 @@ from edgestereo_ros.model.correlation import (
 )
 from edgestereo_ros.model.layers import resize_disparity
 from edgestereo_ros.model.residual_pyramid import warp_right_to_left
-
-from model_fixtures import FULL_SIZE, tiny_model
 
 torch.set_num_threads(1)
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """EdgeStereoNode over loopback DDS: outputs, sync, bad input, backpressure,
 parameters, QoS, shutdown."""
 
@@ -39,9 +41,9 @@ from stereo_msgs.msg import DisparityImage
 
 from edgestereo_ros.model import WeightsError
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
-from edgestereo_ros import workers as workers_module
-from edgestereo_ros.node import PARAMETERS, EdgeStereoNode
-from edgestereo_ros.workers import MAX_AUTO_WORKERS, default_threads, default_workers
+from edgestereo_ros.ros.node import PARAMETERS, EdgeStereoNode
+from edgestereo_ros.stereo import workers as workers_module
+from edgestereo_ros.stereo.workers import MAX_AUTO_WORKERS, default_threads, default_workers
 
 KEYS = [
     "input rate Hz",
@@ -507,7 +509,7 @@ def _start(weights) -> OutputReader:
     command = [
         sys.executable,
         "-m",
-        "edgestereo_ros.node",
+        "edgestereo_ros.ros.node",
         "--ros-args",
         "-p",
         f"weights:={weights}",
@@ -557,7 +559,7 @@ def test_demo_replays_the_motorcycle_pair_through_the_node(tmp_path, tiny_weight
     demo = [
         sys.executable,
         "-m",
-        "edgestereo_ros.demo",
+        "edgestereo_ros.tools.demo",
         "--out",
         str(tmp_path / "demo"),
         "--repeat",

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Packaging: every third-party module the package imports is declared where installers look,
 and the package carries its licence."""
 
@@ -65,7 +67,7 @@ def test_licence_file_matches_package_xml():
 def test_launch_file_starts_the_packages_executables_on_the_nodes_topics():
     """launch and launch_ros are not installable here: the launch file is checked by reading
     it, against setup.py's executables and the node's own input topics."""
-    from edgestereo_ros.node import IMAGE_TOPICS, INFO_TOPICS
+    from edgestereo_ros.ros.node import IMAGE_TOPICS, INFO_TOPICS
 
     tree = ast.parse((REPO / "launch" / "edgestereo.launch.py").read_text())
     executables = {
@@ -94,3 +96,14 @@ def test_launch_file_starts_the_packages_executables_on_the_nodes_topics():
     assert {v.value for v in inputs.values} == set(IMAGE_TOPICS + INFO_TOPICS)
     assert '"config", "edgestereo.yaml"' in ast.unparse(tree).replace("'", '"')
     assert (REPO / "config" / "edgestereo.yaml").is_file()
+    declared = {
+        node.args[0].value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call)
+        and getattr(node.func, "id", "") == "DeclareLaunchArgument"
+        and isinstance(node.args[0], ast.Constant)
+    }
+    assert {"namespace", "params_file", "use_sim_time", "managed"} <= declared
+    assert '{"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time")' in ast.unparse(
+        tree
+    ).replace("'", '"')

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """points2 geometry and layout against OpenCV's reprojection; discontinuity
 marking on hand-made maps."""
 
@@ -7,18 +9,16 @@ import pytest
 from sensor_msgs.msg import CameraInfo, PointField
 from std_msgs.msg import Header
 
-from edgestereo_ros.invalidation import INVALID_DISPARITY, discontinuities, mark_invalid
-from edgestereo_ros.pointcloud import (
+from edgestereo_ros.ros.pointcloud import cloud_arrays, point_cloud_message, point_layout
+from edgestereo_ros.stereo.invalidation import INVALID_DISPARITY, discontinuities, mark_invalid
+from edgestereo_ros.stereo.reprojection import (
     StereoCamera,
-    cloud_arrays,
     depth,
-    point_cloud_message,
-    point_layout,
     reproject,
     stereo_camera,
     write_ply,
 )
-from edgestereo_ros.visualize import render_points
+from edgestereo_ros.tools.visualize import render_points
 
 CAMERA = StereoCamera(fx=500.0, fy=500.0, cx=320.5, cy=240.25, baseline=0.12, cx_offset=-10.0)
 

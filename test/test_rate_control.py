@@ -1,16 +1,17 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """target_rate_hz: the operating points, the controller against a simulated load, and the node
 holding a rate over DDS."""
 
 import numpy as np
 import pytest
+import torch
+from conftest import random_pair
+from model_fixtures import REFINED, tiny_model
 from rclpy.parameter import Parameter
 
-import torch
-
-from conftest import random_pair
 from edgestereo_ros.model import save_weights
-from model_fixtures import REFINED, tiny_model
-from edgestereo_ros.rate_control import OperatingPoint, RateController, operating_points
+from edgestereo_ros.stereo.rate_control import OperatingPoint, RateController, operating_points
 
 DEFAULT = OperatingPoint(0.5, True)
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Rectification from CameraInfo: raw images synthesised from a rectified one through a known
 distortion and rotation (with OpenCV's point undistortion, not the code under test's maps)
 come back to the rectified image."""
@@ -14,10 +16,10 @@ from sensor_msgs.msg import CameraInfo
 from skimage.data import stereo_motorcycle
 from test_bag import TYPESTORE, _floats, read_output
 
-from edgestereo_ros import bag
-from edgestereo_ros.conversions import ImageError, projection
 from edgestereo_ros.model import StereoPredictor
-from edgestereo_ros.rectification import Rectifier, calibration
+from edgestereo_ros.stereo.camera import ImageError, projection
+from edgestereo_ros.stereo.rectification import Rectifier, calibration
+from edgestereo_ros.tools import bag
 
 H, W = 500, 741
 K = np.array([[600.0, 0.0, 371.0], [0.0, 600.0, 249.0], [0.0, 0.0, 1.0]])

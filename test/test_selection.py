@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The selection rule for new default weights, and the held-out sets it scores."""
 
 import dataclasses
@@ -5,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from edgestereo_ros.cli import main
 from edgestereo_ros.evaluation.evaluate import open_pairs
 from edgestereo_ros.evaluation.selection import SELECTION_SETS, Score, verdict
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
+from edgestereo_ros.tools.cli import main
 
 
 def _scores(weights: str, epe: float = 2.0, bad3: float = 10.0) -> list[Score]:

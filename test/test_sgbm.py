@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """StereoSGBM baseline: Middlebury-style hole filling and recovery of a known shift."""
 
 import numpy as np

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The weights shipped in the package: they load by default and they see depth in a real pair.
 
 Measured on the Middlebury 2014 Motorcycle pair that scikit-image ships (never trained on). At the

@@ -1,10 +1,12 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo bench --soak``: the real node process fed at 30 Hz with malformed left images
 and one outage; every malformed image the node received is rejected, and it recovers."""
 
 import pytest
 
-from edgestereo_ros.cli import main
-from edgestereo_ros.soak import MALFORMED_KINDS, soak
+from edgestereo_ros.tools.bench.soak import MALFORMED_KINDS, soak
+from edgestereo_ros.tools.cli import main
 
 
 def test_soak_rejects_every_malformed_image_and_recovers(tiny_weights):

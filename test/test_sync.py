@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Pairing policies and the newest-pair handoff, without ROS."""
 
 import subprocess
@@ -7,7 +9,7 @@ import time
 
 import pytest
 
-from edgestereo_ros.sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
+from edgestereo_ros.stereo.sync import LEFT, RIGHT, InOrder, LatestSlot, StereoSynchronizer
 
 MS = 1_000_000
 
@@ -170,5 +172,5 @@ def test_in_order_turn_waits_for_the_earlier_number():
 
 
 def test_sync_does_not_import_ros():
-    code = "import sys, edgestereo_ros.sync; sys.exit('rclpy' in sys.modules)"
+    code = "import sys, edgestereo_ros.stereo.sync; sys.exit('rclpy' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The synthetic scene generator: geometry, labels, determinism."""
 
 import numpy as np

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Synthetic data v2: each aspect (surfaces, thin structures, tiling, large disparities, camera
 effects, hard splits, the photo cache) does what it claims, on rendered scenes."""
 
@@ -16,7 +18,7 @@ from edgestereo_ros.data.photo_cache import (
     _seen,
     load_photo_dir,
 )
-from edgestereo_ros.data.shapes import THIN_KINDS, _THIN, thin_mask
+from edgestereo_ros.data.shapes import _THIN, THIN_KINDS, thin_mask
 from edgestereo_ros.data.splits import HARD_SPLITS, hard_split, scenes_v2
 from edgestereo_ros.data.surfaces import Surface, curved_surface
 from edgestereo_ros.data.synthetic import SceneSettings, render_scene

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """scripts/train_lite.sh, the lite recipe from scratch, run end to end at two iterations a phase.
 
 The real recipe takes hours; this proves that its five phases chain (each starts from the

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Training: loss goes down, checkpoints resume, phases freeze the right layers, DDP runs."""
 
 import argparse
@@ -9,6 +11,7 @@ import sys
 
 import pytest
 import torch
+from model_fixtures import HALF, tiny_model
 
 from edgestereo_ros.model import load_weights, save_weights
 from edgestereo_ros.training import train as train_module
@@ -16,12 +19,10 @@ from edgestereo_ros.training.data import synthetic_pairs
 from edgestereo_ros.training.schedules import RECIPES, learning_rate
 from edgestereo_ros.training.train import phase_loss, set_trainable
 
-from model_fixtures import HALF, tiny_model
-
 torch.set_num_threads(1)
 
 
-def make_args(tmp_path, init, phase=2, iterations=6, resume=False, extra=()):
+def make_options(tmp_path, init, phase=2, iterations=6, resume=False, extra=()):
     parser = argparse.ArgumentParser()
     train_module.add_arguments(parser)
     argv = [
@@ -48,7 +49,7 @@ def make_args(tmp_path, init, phase=2, iterations=6, resume=False, extra=()):
     ]
     if resume:
         argv.append("--resume")
-    return parser.parse_args(argv)
+    return train_module.train_options(parser.parse_args(argv))
 
 
 def batch_of(count, crop=(64, 128)):
@@ -108,7 +109,7 @@ def test_schedules():
 
 def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
     init = save_weights(tiny_model(), tmp_path / "init.safetensors")
-    weights = train_module.train_phase(make_args(tmp_path, init, iterations=6))
+    weights = train_module.train_phase(make_options(tmp_path, init, iterations=6))
     model, meta = load_weights(weights)
     assert meta["iterations"] == "6" and meta["phase"] == "2"
     with open(tmp_path / "run" / "phase2_log.csv") as f:
@@ -118,7 +119,7 @@ def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
     # rows a killed run wrote after its checkpoint
     with open(tmp_path / "run" / "phase2_log.csv", "a", newline="") as f:
         csv.writer(f).writerows([[7, 2, 1.0, 1.0, 1e-3, 0.1, ""], [8, 2, 1.0, 1.0, 1e-3, 0.1, ""]])
-    train_module.train_phase(make_args(tmp_path, init, iterations=9, resume=True))
+    train_module.train_phase(make_options(tmp_path, init, iterations=9, resume=True))
     with open(tmp_path / "run" / "phase2_log.csv") as f:
         steps = [int(r["step"]) for r in csv.DictReader(f)]
     assert steps == list(range(1, 10))  # continued from step 6, not restarted, no duplicate rows
@@ -129,7 +130,7 @@ def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
     init = save_weights(tiny_model(), tmp_path / "init.safetensors")
     with pytest.raises(FileNotFoundError, match="phase2_last.pt"):
-        train_module.train_phase(make_args(tmp_path, init, resume=True))
+        train_module.train_phase(make_options(tmp_path, init, resume=True))
 
 
 def test_backbone_weights_of_wrong_width_are_refused(tmp_path):
@@ -153,7 +154,7 @@ def test_torchrun_two_cpu_processes_with_gloo(tmp_path):
         "--nproc_per_node",
         "2",
         "-m",
-        "edgestereo_ros.cli",
+        "edgestereo_ros.tools.cli",
         "train",
         "--phase",
         "3",

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Camera realism for synthetic pairs: what a real rig adds on top of a clean rendering.
 
 Zoom and stretch (the pair and its labels resampled, disparity scaled with x), a vertical

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Real stereo and edge datasets, read from their published file layouts.
 
 Every stereo dataset yields ``StereoSample`` dicts, keyed like the synthetic scenes:

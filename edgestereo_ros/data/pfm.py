@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """PFM (Portable Float Map) files, as Scene Flow and Middlebury store disparity.
 
 Format (http://www.pauldebevec.com/Research/HDR/PFM/): a text header ``PF`` (3 channels) or

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """A cache of free-licensed photographs and textures from the Debian archive, for synthetic scenes.
 
 Wallpaper packages hold landscape and nature photos; game data packages hold surface textures

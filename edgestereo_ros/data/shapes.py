@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Foreground silhouettes for synthetic scenes: solid shapes, and the thin structures that the
 measured failures show (tapered curved strips, branches, cables, spokes, rails).
 

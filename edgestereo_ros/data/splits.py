@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Synthetic data v2 and its named hard splits, the held-out scenes that selection scores.
 
 ``scenes_v2`` is the training distribution built from the measured failures on real pairs:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Disparity surfaces of synthetic layers: planes, and curved surfaces (bowls, domes, bent walls).
 
 A layer's left-view disparity is d(x, y) = a + b*x + c*y + qx*(x - x0)^2 + qy*(y - y0)^2. The

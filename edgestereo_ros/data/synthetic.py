@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Layered synthetic stereo scenes (FlyingThings-like, 2.5-D) generated on the fly.
 
 A slanted background plane, often a ground plane below a horizon (disparity rising towards the

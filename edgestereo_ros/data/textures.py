@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Texture sources for synthetic scenes: photographs shipped with scikit-image and
 scikit-learn (or a directory of photos, see photo_cache.py), procedural patterns, and tiled
 (repetitive) textures. The Middlebury Motorcycle pair is never used: it is the real evaluation

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Evaluation: disparity metrics, the StereoSGBM baseline and ``edgestereo eval``."""
 
 from .evaluate import EvaluationTable, MethodResult, evaluate_pairs, open_pairs

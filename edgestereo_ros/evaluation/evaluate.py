@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo eval``: EdgeStereo and StereoSGBM_3WAY side by side on the same pairs, same run.
 
 Defaults to the Middlebury 2014 Motorcycle pair as scikit-image ships it and a held-out
@@ -20,6 +22,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ..stereo.options import add_predictor_arguments, predictor_options
 from .metrics import DisparityMetrics, ErrorCounts, error_counts
 from .sgbm import SGBM, num_disparities_for
 
@@ -195,12 +198,8 @@ def open_pairs(
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--weights",
-        type=Path,
-        metavar="FILE",
-        help="weights file (.safetensors); default: the weights shipped in the package",
-    )
+    # the scores in docs/ were measured with the eager network
+    add_predictor_arguments(parser, workers=False, default_backend="eager")
     parser.add_argument(
         "--dataset",
         action="append",
@@ -229,28 +228,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="synthetic pair size (default 256 384)",
     )
     parser.add_argument(
-        "--inference-scale",
-        type=float,
-        metavar="S",
-        help="network input scale in [0.1, 1] (default: the weights' own)",
-    )
-    parser.add_argument(
-        "--no-camera-refinement",
-        action="store_true",
-        help="skip the weights' camera refinement (the network's estimate upsampled, as the "
-        "node's camera_refinement false)",
-    )
-    parser.add_argument(
         "--sgbm-num-disparities",
         type=int,
         metavar="N",
         help="fixed SGBM range, a multiple of 16 (default: cover each pair's ground truth)",
-    )
-    parser.add_argument(
-        "--threads",
-        type=int,
-        metavar="N",
-        help="torch and OpenCV threads (default: the libraries' own)",
     )
     parser.add_argument(
         "--json",
@@ -262,7 +243,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..data.loaders import DatasetError
-    from ..model import StereoPredictor, WeightsError
+    from ..model import WeightsError
 
     if args.limit is not None and args.limit < 1:
         print(f"edgestereo eval: error: --limit must be >= 1, got {args.limit}", file=sys.stderr)
@@ -270,10 +251,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.threads is not None:
             cv2.setNumThreads(args.threads)
-        predictor = StereoPredictor.from_pretrained(
-            args.weights, num_threads=args.threads, inference_scale=args.inference_scale
-        )
-        predictor.refines_on_camera_grid = not args.no_camera_refinement
+        predictor = predictor_options(args).load()
         method = f"EdgeStereo {predictor.name}"
         sgbm_range = (
             args.sgbm_num_disparities

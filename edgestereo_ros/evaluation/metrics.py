@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Disparity accuracy: end-point error, bad-t and KITTI D1 over valid ground truth.
 
 Valid ground truth is finite and > 0. bad-t is the percentage of valid pixels with

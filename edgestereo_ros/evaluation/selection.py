@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo select BASE CANDIDATE...``: the rule that decides whether weights become the
 default, scored on many sets at once so that no single pair decides.
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The classical baseline: OpenCV StereoSGBM (Hirschmueller, TPAMI 2008) in MODE_SGBM_3WAY.
 
 Holes (pixels SGBM leaves invalid) are filled as the Middlebury SDK does for sparse

@@ -1,4 +1,6 @@
-"""The EdgeStereo network (Song et al., ACCV 2018), standing on torch and numpy alone.
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
+"""The EdgeStereo network (Song et al., ACCV 2018) on torch and numpy (safetensors for files).
 
 Nothing here imports ROS: the node, the CLI and the tools depend on this subpackage.
 """
@@ -6,7 +8,8 @@ Nothing here imports ROS: the node, the CLI and the tools depend on this subpack
 from .config import PRESETS, EdgeStereoConfig, preset_config
 from .edgestereo import EdgeStereo, StereoOutput
 from .flops import count_gflops, count_parameters
-from .predictor import StereoPredictor
+from .predictor import PREDICTOR_BACKENDS, StereoPredictor
+from .traced import TracedEdgeStereo
 from .weights import WeightsError, load_weights, save_weights
 
 __all__ = [
@@ -19,6 +22,8 @@ __all__ = [
     "count_gflops",
     "count_parameters",
     "StereoPredictor",
+    "PREDICTOR_BACKENDS",
+    "TracedEdgeStereo",
     "WeightsError",
     "load_weights",
     "save_weights",

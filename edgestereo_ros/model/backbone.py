@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Shared (siamese) VGG-16 shallow backbone, conv1_1 to conv3_3.
 
 Song et al., EdgeStereo, Sec. 3.1 "Basic Architecture" and Sec. 4.1: the shallow part of

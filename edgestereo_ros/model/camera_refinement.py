@@ -1,13 +1,12 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """The residual pyramid's finest scales on the camera's own grid (deviation).
 
 Song et al., EdgeStereo, Sec. 3.3 refines the disparity with residuals (Eq. 1) up to the full
 input size. The ``lite`` preset runs the network on the camera image shrunk by
-``inference_scale`` (0.5), so its finest estimate lies on a grid of 1/4 (stage Q) or 1/8 (the
-shipped stages R2 and S, whose pyramid stops at 1/4) of the camera, and its features never see the
-camera's own pixels: on Motorcycle stage K's network alone scored 2.28 px EPE at half size and
-1.54 px at full size, for four times the cost. This module adds two residual scales that do
-see them, for 0.4x the network's FLOPs (1.86 px at half size trained alone on K's frozen
-network, 1.81 px trained with it, 1.83 px for S's lighter network):
+``inference_scale`` (0.5), so its finest estimate lies on a coarse grid of the camera and its
+features never see the camera's own pixels. This module adds two residual scales that do, for a
+fraction of the network's FLOPs (measured in docs/MODEL.md):
 
     d_4 = u(d) + r_4(f_4^l, c_4, u(d), E),     d_2 = u(d_4) + r_2(f_2^l, c_2, u(d_4))
 
@@ -20,13 +19,11 @@ two and one hidden layers. d_2 is upsampled bilinearly to the camera size.
 
 from __future__ import annotations
 
-from typing import Optional
-
 import torch
 from torch import nn
 
 from .correlation import local_correlation, unit_features
-from .layers import conv_relu, resize, resize_disparity
+from .layers import conv_relu, resize, resize_disparity, spatial_size
 from .residual_pyramid import EstimationBlock
 
 __all__ = ["CameraRefinement"]
@@ -39,9 +36,9 @@ GREY_MEAN, GREY_STD = 0.45, 0.225
 class CameraRefinement(nn.Module):
     """``widths`` = (f_2, f_4, r_4 block, r_2 block) channels; ``radii`` = (r at 1/4, r at 1/2)."""
 
-    def __init__(
-        self, widths: tuple[int, int, int, int], radii: tuple[int, int], edge: bool
-    ) -> None:
+    grey_shift: torch.Tensor  # a buffer
+
+    def __init__(self, widths: tuple[int, ...], radii: tuple[int, int], edge: bool) -> None:
         super().__init__()
         half, quarter, block_quarter, block_half = widths
         self.radii = radii
@@ -57,10 +54,16 @@ class CameraRefinement(nn.Module):
         self.block_half = EstimationBlock(half + 2 * radii[1] + 1 + 1, block_half, depth=1)
 
     def _scale(
-        self, block: EstimationBlock, radius: int, feat_left, feat_right, disparity, cues
+        self,
+        block: EstimationBlock,
+        radius: int,
+        feat_left: torch.Tensor,
+        feat_right: torch.Tensor,
+        disparity: torch.Tensor,
+        cues: list[torch.Tensor],
     ) -> torch.Tensor:
         """d_s = u(d_{s+1}) + r_s(f_s^l, c_s, u(d_{s+1}), cues) on the features' grid."""
-        size = tuple(feat_left.shape[-2:])
+        size = spatial_size(feat_left)
         disp_up = resize_disparity(disparity, size)
         cost = local_correlation(
             unit_features(feat_left), unit_features(feat_right), disp_up, radius
@@ -74,7 +77,7 @@ class CameraRefinement(nn.Module):
         left: torch.Tensor,
         right: torch.Tensor,
         disparity: torch.Tensor,
-        edge: Optional[torch.Tensor],
+        edge: torch.Tensor | None,
     ) -> list[torch.Tensor]:
         """Camera images [B, 3, H, W] in [0, 1], the network's estimate (any grid, its own pixel
         units) and edge probability (any grid, or None) -> [d_4, d_2], each in its own units."""
@@ -86,8 +89,9 @@ class CameraRefinement(nn.Module):
         d_4 = self._scale(
             self.block_quarter,
             self.radii[0],
-            *quarter,
+            quarter[0],
+            quarter[1],
             disparity,
             [edge] if edge is not None else [],
         )
-        return [d_4, self._scale(self.block_half, self.radii[1], *half, d_4, [])]
+        return [d_4, self._scale(self.block_half, self.radii[1], half[0], half[1], d_4, [])]

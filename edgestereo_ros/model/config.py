@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Architecture presets as frozen dataclasses; a preset travels inside every weights file.
 
 Song et al., EdgeStereo (ACCV 2018), Sec. 4.1 "Model Specifications".
@@ -142,16 +144,10 @@ PRESETS: dict[str, EdgeStereoConfig] = {
         cost_prior=False,
         inference_scale=1.0,
     ),
-    # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size).
-    # Inference at half size: on Motorcycle 0.39 px more EPE than at 0.75, at 2.2x the speed.
-    # The decoder is widest at 1/4, the correlation's own scale, where refinement pays most.
-    # It stops at 1/4 (finest_scale, a deviation described in model/edgestereo.py): at half
-    # size its 1/2 lies on the grid of the camera refinement's 1/4, which matches on the camera's
-    # own pixels, so that block cost 16 % of the predictor for what the refinement redoes.
-    # The 1/8 and 1/4 blocks also see the features' matching cost at 9 shifts around the
-    # upsampled estimate (local_cost_radius, a deviation described in model/edgestereo.py).
-    # Two residual scales at 1/4 and 1/2 of the camera read the camera's own pixels, which the
-    # network at half size never sees (camera_refinement, model/camera_refinement.py).
+    # Same topology, CPU widths (<= 6 GFLOP for a 640x480 pair at the default inference size),
+    # run at half size; the pyramid stops at 1/4, with local matching costs at 1/8 and 1/4 and a
+    # camera refinement on the camera's own pixels (deviations: model/edgestereo.py, and
+    # docs/MODEL.md for what each one measured).
     "lite": EdgeStereoConfig(
         decoder=(64, 48, 32, 24, 32),
         finest_scale=4,

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Context pyramid: four parallel branches of growing receptive field.
 
 Song et al., EdgeStereo, Sec. 3.2 and 4.1. Spec strings name the family and the four values:
@@ -15,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .layers import conv_relu, resize
+from .layers import conv_relu, resize, spatial_size
 
 __all__ = ["ContextPyramid", "parse_context_pyramid"]
 
@@ -30,7 +32,8 @@ def parse_context_pyramid(spec: str) -> tuple[str, tuple[int, int, int, int]]:
             f"context_pyramid {spec!r} is not a spec string: expected C-a_b_c_d (convolution), "
             "P-a_b_c_d (pooling) or D-a_b_c_d (dilation), e.g. 'P-2_4_8_16'"
         )
-    family, values = match.group(1), tuple(int(v) for v in match.groups()[1:])
+    family, a, b, c, d = match.groups()
+    values = (int(a), int(b), int(c), int(d))
     if min(values) < 1:
         raise ValueError(f"context_pyramid {spec!r}: every value must be >= 1")
     if family == "C" and any(v % 2 == 0 for v in values):
@@ -46,7 +49,7 @@ class _PoolingBranch(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         pooled = F.adaptive_avg_pool2d(x, self.cells)
-        return resize(self.conv(pooled), tuple(x.shape[-2:]))
+        return resize(self.conv(pooled), spatial_size(x))
 
 
 class ContextPyramid(nn.Module):
@@ -56,6 +59,7 @@ class ContextPyramid(nn.Module):
         super().__init__()
         self.spec = spec
         family, values = parse_context_pyramid(spec)
+        branches: list[nn.Module]
         if family == "C":
             branches = [
                 nn.Sequential(conv_relu(in_ch, branch_ch, k), conv_relu(branch_ch, branch_ch, k))

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """1-D correlation layer (cost volume F_c).
 
 Song et al., EdgeStereo, Sec. 3.1 and 4.1: the correlation of FlowNet restricted to the

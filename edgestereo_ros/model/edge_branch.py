@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """HED_beta edge sub-network on the left image.
 
 Song et al., EdgeStereo, Sec. 3.4 and 4.1: VGG-16 conv1_1-conv5_3 (conv1-conv3 shared with
@@ -18,7 +20,7 @@ import torch
 from torch import nn
 
 from .backbone import BackboneFeatures, vgg_stage
-from .layers import conv_relu, resize
+from .layers import conv_relu, resize, spatial_size
 
 __all__ = ["HEDBeta", "EdgeCues"]
 
@@ -58,6 +60,7 @@ class HEDBeta(nn.Module):
     def __init__(self, backbone_widths: tuple[int, int, int, int, int], side_width: int) -> None:
         super().__init__()
         c1, c2, c3, c4, c5 = backbone_widths
+        self.side_width = side_width
         self.pool = nn.MaxPool2d(2)
         self.conv4 = vgg_stage(c3, c4, 3)
         self.conv5 = vgg_stage(c4, c5, 3)
@@ -68,17 +71,18 @@ class HEDBeta(nn.Module):
         self.side_outputs = nn.ModuleList(nn.Conv2d(side_width, 1, 1) for _ in range(5))
         self.fuse = nn.Conv2d(5, 1, 1)
         nn.init.constant_(self.fuse.weight, 0.2)
-        nn.init.zeros_(self.fuse.bias)
+        if self.fuse.bias is not None:
+            nn.init.zeros_(self.fuse.bias)
 
     @property
     def feature_channels(self) -> int:
-        return 5 * self.side_outputs[0].in_channels
+        return 5 * self.side_width
 
     def forward(self, features: BackboneFeatures) -> EdgeCues:
         conv4_3 = self.conv4(self.pool(features.conv3_3))
         conv5_3 = self.conv5(self.pool(conv4_3))
         stages = (features.conv1_2, features.conv2_2, features.conv3_3, conv4_3, conv5_3)
-        full = tuple(features.conv1_2.shape[-2:])
+        full = spatial_size(features.conv1_2)
         side_features = [side(x) for side, x in zip(self.side_convs, stages)]
         # 1x1 conv and bilinear upsampling commute; applying the 1x1 first is the cheap order.
         side_logits = [resize(out(f), full) for out, f in zip(self.side_outputs, side_features)]

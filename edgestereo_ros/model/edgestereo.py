@@ -1,48 +1,33 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """EdgeStereo and CP-RPN: composition of the network pieces.
 
 Song et al., EdgeStereo, Sec. 3 (Fig. 2). CP-RPN is the same network without the edge branch.
+The deviations below, trained without ImageNet weights on two CPU cores, are measured in
+docs/MODEL.md ("Deviations from the paper, and why"); the ``paper`` preset has none but the last.
 
-Deviation (``cost_prior``, on in the ``lite`` preset): a soft-argmin disparity read from the
-correlation volume through a 1x1 convolution is fed, resized, to F_m and to every
-residual-pyramid scale, with its own L1 term. Trained from scratch on a CPU the plain design
-sits for hundreds of iterations on the "predict the mean disparity" plateau; this cue removes
-it. The ``paper`` preset leaves it off.
-
-Deviation (``leaky_relu_slope``, 0.1 in the ``lite`` preset): every ReLU becomes a LeakyReLU,
-as in DispNet. Trained from scratch without normalisation layers, most ReLU units of the CPU
-widths died (held-out activity: 4-13 % of units in the encoder and the residual pyramid), and the
-finest estimation blocks learned to output nothing.
-
-Deviation (``local_cost_radius``, 4 in the ``lite`` preset, read at ``local_cost_scales``):
-the estimation blocks at 1/8 and 1/4 also see the matching cost of the normalised conv3_3
-features (average-pooled to 1/8) at 2r + 1 shifts around the upsampled estimate u(d_{s+1}),
-and a 1/2 block, where the pyramid has one, that of the normalised conv2_2 features. Sec. 3.3
-refines with photometric warping errors only; trained here, the refinement of the 1/8
-estimate by the finer scales was small (Motorcycle EPE 3.17 -> 2.88 px) while the features'
-own cue is what a residual needs.
-
-Deviation (``finest_scale``, 4 in the ``lite`` preset): the residual pyramid stops at 1/4 and
-its estimate is upsampled bilinearly (values scaled alike) to full size, or refined on the
-camera's grid (below). Trained at the CPU widths, a full-size block (4 channels) improved
-Motorcycle EPE by 0.016 px at the default scale while taking a fifth of the network's time; at
-the default scale the 1/2 block lay on the grid of the camera refinement's 1/4 scale and took
-16 % of the predictor's time for what the refinement, matching on the camera's pixels, redoes.
-
-Deviation (``camera_refinement``, on in the ``lite`` preset): two more residual scales at 1/4
-and 1/2 of the camera image, with their own features of it (model/camera_refinement.py), run
-while the network's finest estimate is coarser than 1/2 of the camera
-(``EdgeStereoConfig.refines_camera_grid_at``): for ``lite``, whose network stops at 1/4, at every
-``inference_scale``; for a network to 1/2 (stage Q and before) only below 1.0.
-
-Deviation (both presets): features are L2-normalised per pixel before the correlation, so F_c
-holds cosine similarities. Without pretrained features, raw products of ReLU features track
-feature magnitude rather than similarity, and matching is not learned in a CPU budget.
+- ``cost_prior`` (lite): a soft-argmin disparity read from the correlation volume through a 1x1
+  convolution feeds F_m and every residual-pyramid scale, with its own L1 term, so that training
+  from scratch leaves the "predict the mean disparity" plateau.
+- ``leaky_relu_slope`` (lite, 0.1): LeakyReLU instead of ReLU, as in DispNet: without
+  normalisation layers most ReLU units of the CPU widths died.
+- ``local_cost_radius`` at ``local_cost_scales`` (lite): the estimation blocks at 1/8 and 1/4 also
+  see the matching cost of the normalised conv3_3 features at 2r + 1 shifts around u(d_{s+1})
+  (a 1/2 block that of conv2_2): a residual needs the features' own cue, not only Sec. 3.3's
+  photometric warping errors.
+- ``finest_scale`` (lite, 4): the residual pyramid stops at 1/4 and its estimate is upsampled
+  bilinearly, or refined on the camera's grid: the finer blocks cost more than they gave.
+- ``camera_refinement`` (lite): two more residual scales at 1/4 and 1/2 of the camera image, on
+  features of its own pixels (model/camera_refinement.py), while the network's finest estimate
+  is coarser than 1/2 of the camera (``EdgeStereoConfig.refines_camera_grid_at``).
+- Both presets: features are L2-normalised per pixel before the correlation (F_c holds cosine
+  similarities): without pretrained features, raw products track feature magnitude.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable
 
 import torch
 import torch.nn.functional as F
@@ -54,7 +39,7 @@ from .config import EdgeStereoConfig
 from .context_pyramid import ContextPyramid
 from .correlation import correlation_1d, local_correlation, soft_argmin, unit_features
 from .edge_branch import EdgeCues, HEDBeta
-from .layers import conv_relu, resize_disparity
+from .layers import conv_relu, resize_disparity, spatial_size
 from .padding import InputPadder
 from .residual_pyramid import Encoder, ResidualPyramid
 
@@ -79,11 +64,11 @@ class StereoOutput:
     """
 
     disparity: torch.Tensor
-    edge: Optional[torch.Tensor]
-    disparities: Optional[list[torch.Tensor]] = None
-    edge_logits: Optional[list[torch.Tensor]] = None
-    cost_prior: Optional[torch.Tensor] = None
-    refinements: Optional[list[torch.Tensor]] = None
+    edge: torch.Tensor | None
+    disparities: list[torch.Tensor] | None = None
+    edge_logits: list[torch.Tensor] | None = None
+    cost_prior: torch.Tensor | None = None
+    refinements: list[torch.Tensor] | None = None
 
 
 def _pyramid_index(denominator: int) -> int:
@@ -103,6 +88,9 @@ def _use_leaky_relu(model: nn.Module, slope: float) -> None:
 class EdgeStereo(nn.Module):
     """Multi-task stereo network; ``config.edge`` False gives CP-RPN."""
 
+    scale: torch.Tensor  # buffers: the input normalisation, x * scale + shift
+    shift: torch.Tensor
+
     def __init__(self, config: EdgeStereoConfig) -> None:
         super().__init__()
         self.config = config
@@ -111,7 +99,7 @@ class EdgeStereo(nn.Module):
         self.backbone = VGGBackbone((c1, c2, c3))
         self.reduce = conv_relu(c3, config.reduced_width)  # F_r^l
         self.edge_branch = HEDBeta(config.backbone, config.edge_side_width) if config.edge else None
-        edge_ch = self.edge_branch.feature_channels if config.edge else 0
+        edge_ch = self.edge_branch.feature_channels if self.edge_branch is not None else 0
         self.prior_logits = nn.Conv2d(d, d, 1, bias=False) if config.cost_prior else None
         prior_ch = 1 if config.cost_prior else 0
         # F_m
@@ -168,7 +156,8 @@ class EdgeStereo(nn.Module):
                 nn.init.kaiming_normal_(
                     module.weight, a=self.config.leaky_relu_slope, nonlinearity="leaky_relu"
                 )
-                nn.init.zeros_(module.bias)
+                if module.bias is not None:
+                    nn.init.zeros_(module.bias)
         if self.edge_branch is not None:
             nn.init.constant_(self.edge_branch.fuse.weight, 0.2)
         if self.prior_logits is not None:
@@ -186,7 +175,9 @@ class EdgeStereo(nn.Module):
         """ImageNet normalisation, (x - mean) / std, as VGG-16 expects."""
         return torch.addcmul(self.shift, image, self.scale)
 
-    def _local_cost(self, unit: torch.Tensor, conv2_2: torch.Tensor, b: int):
+    def _local_cost(
+        self, unit: torch.Tensor, conv2_2: torch.Tensor, b: int
+    ) -> Callable[[int, torch.Tensor], list[torch.Tensor]]:
         """``matching(i, disp)`` for the residual pyramid: the local correlation of unit features
         (both views stacked on the batch) at the configured scales: conv3_3 average-pooled at
         1/8, conv3_3 at 1/4, conv2_2 at 1/2."""
@@ -212,8 +203,8 @@ class EdgeStereo(nn.Module):
         self,
         left: torch.Tensor,
         right: torch.Tensor,
-        camera_left: Optional[torch.Tensor] = None,
-        camera_right: Optional[torch.Tensor] = None,
+        camera_left: torch.Tensor | None = None,
+        camera_right: torch.Tensor | None = None,
     ) -> StereoOutput:
         """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W.
         ``camera_left``/``camera_right``: the same views at the camera's size, when
@@ -224,17 +215,19 @@ class EdgeStereo(nn.Module):
                 f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and "
                 f"{tuple(right.shape)}"
             )
-        refine = (
-            self.camera_refinement is not None
+        camera = (
+            (camera_left, camera_right)
+            if self.camera_refinement is not None
             and camera_left is not None
             and camera_right is not None
+            else None
         )
-        if refine and (
-            camera_left.shape != camera_right.shape or camera_left.shape[:2] != left.shape[:2]
+        if camera is not None and (
+            camera[0].shape != camera[1].shape or camera[0].shape[:2] != left.shape[:2]
         ):
             raise ValueError(
                 "expected two camera images [B, 3, H, W] of one shape, got "
-                f"{tuple(camera_left.shape)} and {tuple(camera_right.shape)}"
+                f"{tuple(camera[0].shape)} and {tuple(camera[1].shape)}"
             )
         padder = InputPadder(left.shape[-2], left.shape[-1])
         b = left.shape[0]
@@ -247,9 +240,9 @@ class EdgeStereo(nn.Module):
         unit = unit_features(feats.conv3_3)
         # F_c [B, 41, H/4, W/4]
         cost = correlation_1d(unit[:b], unit[b:], self.config.max_displacement)
-        size_s4 = tuple(feats_left.conv3_3.shape[-2:])
+        size_s4 = spatial_size(feats_left.conv3_3)
 
-        edges: Optional[EdgeCues] = (
+        edges: EdgeCues | None = (
             self.edge_branch(feats_left) if self.edge_branch is not None else None
         )
         prior_s4 = soft_argmin(self.prior_logits(cost)) if self.prior_logits is not None else None
@@ -287,17 +280,15 @@ class EdgeStereo(nn.Module):
 
         edge = padder.unpad(edges.probability) if edges is not None else None
         refinements = None
-        if not refine:
-            disparity = padder.unpad(
-                resize_disparity(disparities[-1], tuple(left.shape[-2:]))
-            ).clamp(min=0.0)
-        else:
-            refinements = self.camera_refinement(
-                camera_left, camera_right, padder.unpad_coarse(disparities[-1]), edge
-            )
-            disparity = resize_disparity(refinements[-1], tuple(camera_left.shape[-2:])).clamp(
+        if camera is None or self.camera_refinement is None:
+            disparity = padder.unpad(resize_disparity(disparities[-1], spatial_size(left))).clamp(
                 min=0.0
             )
+        else:
+            refinements = self.camera_refinement(
+                *camera, padder.unpad_coarse(disparities[-1]), edge
+            )
+            disparity = resize_disparity(refinements[-1], spatial_size(camera[0])).clamp(min=0.0)
         if not self.training:
             return StereoOutput(disparity, edge)
         edge_logits = edges.side_logits + [edges.fused_logits] if edges is not None else None

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Analytic cost of a network: parameters and GFLOP per pair (2 FLOP per multiply-add).
 
 The local matching costs are counted as the formula needs them (2r + 2 products per pixel),
@@ -11,6 +13,7 @@ from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
 from .correlation import gathered_features_only
+from .edgestereo import EdgeStereo
 
 __all__ = ["count_gflops", "count_parameters", "gflops_by_op"]
 
@@ -20,7 +23,7 @@ def count_parameters(model: nn.Module) -> int:
 
 
 def gflops_by_op(
-    model: nn.Module, height: int, width: int, inference_size: tuple[int, int] | None = None
+    model: EdgeStereo, height: int, width: int, inference_size: tuple[int, int] | None = None
 ) -> dict[str, float]:
     """GFLOP of one inference on an ``height`` x ``width`` pair, per counted op ("convolution",
     "bmm", ...), the network run at ``inference_size`` (default: the pair's) and a camera refinement
@@ -41,7 +44,7 @@ def gflops_by_op(
 
 
 def count_gflops(
-    model: nn.Module, height: int, width: int, inference_size: tuple[int, int] | None = None
+    model: EdgeStereo, height: int, width: int, inference_size: tuple[int, int] | None = None
 ) -> float:
     """GFLOP of one inference on an ``height`` x ``width`` pair (convolutions and
     matmuls), as ``gflops_by_op``."""

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Small building blocks shared by the network modules."""
 
 from __future__ import annotations
@@ -6,7 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["conv3x3", "conv_relu", "resize", "resize_disparity"]
+__all__ = ["conv3x3", "conv_relu", "resize", "resize_disparity", "spatial_size"]
 
 
 def conv3x3(in_ch: int, out_ch: int, stride: int = 1, dilation: int = 1) -> nn.Conv2d:
@@ -21,6 +23,12 @@ def conv_relu(
         nn.Conv2d(in_ch, out_ch, kernel, stride=stride, padding=pad, dilation=dilation),
         nn.ReLU(inplace=True),
     )
+
+
+def spatial_size(x: torch.Tensor) -> tuple[int, int]:
+    """(H, W) of a [..., H, W] tensor, as the (height, width) pair ``resize`` takes."""
+    height, width = x.shape[-2:]
+    return height, width
 
 
 def resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

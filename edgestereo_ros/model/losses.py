@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Training objectives.
 
 Song et al., EdgeStereo, Sec. 3.5: masked L1 regression (Eq. 3), the edge-aware smoothness
@@ -7,12 +9,10 @@ of RCF (Liu et al., CVPR 2017) for the edge branch.
 
 from __future__ import annotations
 
-from typing import Optional
-
 import torch
 import torch.nn.functional as F
 
-from .layers import resize, resize_disparity
+from .layers import resize, resize_disparity, spatial_size
 from .padding import InputPadder
 
 __all__ = [
@@ -30,7 +30,7 @@ def valid_mask(gt: torch.Tensor, max_disp: float = 1e4) -> torch.Tensor:
 
 
 def masked_l1(
-    pred: torch.Tensor, gt: torch.Tensor, mask: Optional[torch.Tensor] = None
+    pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor | None = None
 ) -> torch.Tensor:
     """L_r = 1/N ||d - d_hat||_1 over the N valid pixels (Eq. 3); 0 when none is valid."""
     if mask is None:
@@ -47,7 +47,7 @@ def edge_aware_smoothness(disp: torch.Tensor, edge: torch.Tensor) -> torch.Tenso
 
     ``edge`` is the edge probability map, resized to ``disp``'s size.
     """
-    edge = resize(edge, tuple(disp.shape[-2:]))
+    edge = resize(edge, spatial_size(disp))
     dx_d = (disp[..., :, 1:] - disp[..., :, :-1]).abs()
     dy_d = (disp[..., 1:, :] - disp[..., :-1, :]).abs()
     dx_e = (edge[..., :, 1:] - edge[..., :, :-1]).abs()
@@ -82,13 +82,13 @@ def class_balanced_bce(
 
 def edge_supervision(edge_logits: list[torch.Tensor], label: torch.Tensor) -> torch.Tensor:
     """HED/RCF deep supervision: the class-balanced loss summed over side outputs and the fusion."""
-    return sum(class_balanced_bce(logits, label) for logits in edge_logits)
+    return sum((class_balanced_bce(logits, label) for logits in edge_logits), label.new_zeros(()))
 
 
 def deep_supervision(
     disparities: list[torch.Tensor],
     gt: torch.Tensor,
-    edge: Optional[torch.Tensor] = None,
+    edge: torch.Tensor | None = None,
     smoothness_weight: float = 0.0,
 ) -> torch.Tensor:
     """C = sum_s C_s, C_s = L_r + lambda_ds * L_ds (Sec. 3.5).
@@ -115,4 +115,4 @@ def edge_at(edge: torch.Tensor, disp: torch.Tensor, padded: tuple[int, int]) -> 
     pad_h, pad_w = padded[0] - edge.shape[-2], padded[1] - edge.shape[-1]
     if pad_h or pad_w:
         edge = F.pad(edge, (0, pad_w, 0, pad_h), mode="replicate")
-    return resize(edge, tuple(disp.shape[-2:]))
+    return resize(edge, spatial_size(disp))

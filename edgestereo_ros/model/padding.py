@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Pad inputs to a multiple of the network stride (64) and crop outputs back."""
 
 from __future__ import annotations

@@ -1,26 +1,32 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """StereoPredictor: numpy images in, numpy disparity and edge maps out."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from .config import EdgeStereoConfig
+from .traced import TracedEdgeStereo
 from .weights import WeightsError, load_weights
 
 __all__ = [
     "StereoPredictor",
     "WeightsError",
     "DEFAULT_WEIGHTS",
+    "PREDICTOR_BACKENDS",
     "image_to_tensor",
     "resize_image",
     "scaled_size",
 ]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
+# how from_pretrained runs the network, its default first
+PREDICTOR_BACKENDS = ("trace", "eager")
 
 
 def _image_tensor(image: np.ndarray) -> torch.Tensor:
@@ -72,37 +78,56 @@ def resize_image(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return F.interpolate(image, size=size, mode="bilinear", align_corners=False, antialias=True)
 
 
+def _network_config(model: torch.nn.Module) -> EdgeStereoConfig:
+    """The ``config`` of an EdgeStereo network or of a module wrapping one (TracedEdgeStereo)."""
+    config = model.config
+    if not isinstance(config, EdgeStereoConfig):
+        raise TypeError(f"{type(model).__name__}.config is not an EdgeStereoConfig")
+    return config
+
+
 class StereoPredictor:
-    """Runs an EdgeStereo network on rectified pairs at ``inference_scale`` of their size."""
+    """Runs an EdgeStereo network (or a wrapper of one with its ``config``) on rectified pairs at
+    ``inference_scale`` of their size."""
 
     def __init__(
         self,
         model: torch.nn.Module,
-        num_threads: Optional[int] = None,
-        inference_scale: Optional[float] = None,
+        num_threads: int | None = None,
+        inference_scale: float | None = None,
         source: str = "",
     ) -> None:
         if num_threads is not None:
             if num_threads < 1:
                 raise ValueError(f"num_threads must be >= 1, got {num_threads}")
             torch.set_num_threads(num_threads)
-        self.model = model.eval().to(memory_format=torch.channels_last)
+        self._config = _network_config(model)
+        self.model = model.eval()
+        # in place; torch's stubs lack the memory_format overload of Module.to
+        self.model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.inference_scale = float(
-            inference_scale if inference_scale is not None else model.config.inference_scale
+            inference_scale if inference_scale is not None else self._config.inference_scale
         )
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
         self.source = source
-        self._refines = bool(model.config.camera_refinement)
+        self._refines = bool(self._config.camera_refinement)
 
     @classmethod
     def from_pretrained(
         cls,
-        path: Optional[str | Path] = None,
-        num_threads: Optional[int] = None,
-        inference_scale: Optional[float] = None,
-    ) -> "StereoPredictor":
-        """Load a weights file; ``path=None`` loads the weights shipped in the package."""
+        path: str | Path | None = None,
+        num_threads: int | None = None,
+        inference_scale: float | None = None,
+        backend: str = "trace",
+    ) -> StereoPredictor:
+        """Load a weights file (``path=None``: the weights shipped in the package) and run it
+        through ``backend``: ``trace`` (TracedEdgeStereo, a frozen TorchScript graph per input
+        size, traced on its first pair: the fast path) or ``eager`` (plain PyTorch)."""
+        if backend not in PREDICTOR_BACKENDS:
+            raise ValueError(
+                f"unknown backend {backend!r}; expected one of {', '.join(PREDICTOR_BACKENDS)}"
+            )
         if path is None or str(path) == "":
             if not DEFAULT_WEIGHTS.is_file():
                 raise WeightsError(
@@ -111,13 +136,14 @@ class StereoPredictor:
                 )
             path = DEFAULT_WEIGHTS
         model, _ = load_weights(path)
+        network = TracedEdgeStereo(model) if backend == "trace" else model
         return cls(
-            model, num_threads=num_threads, inference_scale=inference_scale, source=str(path)
+            network, num_threads=num_threads, inference_scale=inference_scale, source=str(path)
         )
 
     @property
     def name(self) -> str:
-        return f"{self.model.config.preset}{'' if self.model.config.edge else ' (CP-RPN)'}"
+        return f"{self._config.preset}{'' if self._config.edge else ' (CP-RPN)'}"
 
     @property
     def refines_on_camera_grid(self) -> bool:
@@ -127,16 +153,16 @@ class StereoPredictor:
 
     @refines_on_camera_grid.setter
     def refines_on_camera_grid(self, value: bool) -> None:
-        self._refines = bool(value) and bool(self.model.config.camera_refinement)
+        self._refines = bool(value) and bool(self._config.camera_refinement)
 
     @property
     def camera_refinement_state(self) -> str:
         """Whether the camera refinement runs, and if not, why: ``on``, ``off`` (switched off),
         ``skipped (inference_scale S)`` (the network's own estimate already lies on 1/2 of the
         camera) or ``not in the weights``."""
-        if not self.model.config.camera_refinement:
+        if not self._config.camera_refinement:
             return "not in the weights"
-        if not self.model.config.refines_camera_grid_at(self.inference_scale):
+        if not self._config.refines_camera_grid_at(self.inference_scale):
             return f"skipped (inference_scale {self.inference_scale})"
         return "on" if self._refines else "off"
 
@@ -147,7 +173,7 @@ class StereoPredictor:
     @torch.inference_mode()
     def predict_tensors(
         self, left: torch.Tensor, right: torch.Tensor
-    ) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """[1, 3, H, W] pair (float in [0, 1], or uint8) -> disparity and edge [H, W]
         tensors at the input size."""
         if left.shape != right.shape:
@@ -157,7 +183,7 @@ class StereoPredictor:
             )
         h, w = left.shape[-2:]
         size = self.inference_size(h, w)
-        refine = self._refines and self.model.config.refines_camera_grid_at(self.inference_scale)
+        refine = self._refines and self._config.refines_camera_grid_at(self.inference_scale)
         camera = (
             [_network_input(image) for image in (left, right)] if refine or size == (h, w) else []
         )
@@ -176,9 +202,7 @@ class StereoPredictor:
             edge = F.interpolate(edge, size=(h, w), mode="bilinear", align_corners=False)
         return disp[0, 0], (edge[0, 0] if edge is not None else None)
 
-    def predict(
-        self, left: np.ndarray, right: np.ndarray
-    ) -> tuple[np.ndarray, Optional[np.ndarray]]:
+    def predict(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Rectified pair (H x W x 3 RGB or H x W mono) -> float32 H x W disparity and edge maps."""
         disp, edge = self.predict_tensors(_image_tensor(left), _image_tensor(right))
         return disp.numpy().astype(np.float32, copy=False), (

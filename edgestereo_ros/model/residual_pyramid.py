@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Hour-glass encoder and the one-stage residual pyramid decoder.
 
 Song et al., EdgeStereo, Sec. 3.3 "Residual Pyramid" and Sec. 4.1: the encoder sub-samples the
@@ -13,11 +15,13 @@ the resized edge feature and edge map and, except the smallest, the geometric co
 
 from __future__ import annotations
 
+from typing import Callable
+
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .layers import conv3x3, conv_relu, resize_disparity
+from .layers import conv3x3, conv_relu, resize_disparity, spatial_size
 
 __all__ = [
     "Encoder",
@@ -69,7 +73,8 @@ class EstimationBlock(nn.Module):
         )
         self.out = conv3x3(width, 1)
         nn.init.zeros_(self.out.weight)
-        nn.init.zeros_(self.out.bias)
+        if self.out.bias is not None:
+            nn.init.zeros_(self.out.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.out(self.body(x))
@@ -105,10 +110,10 @@ class ResidualPyramid(nn.Module):
     def forward(
         self,
         skips: list[torch.Tensor],
-        cues,
+        cues: Callable[[tuple[int, int]], list[torch.Tensor]],
         left_pyramid: list[torch.Tensor],
         right_pyramid: list[torch.Tensor],
-        matching=None,
+        matching: Callable[[int, torch.Tensor], list[torch.Tensor]] | None = None,
     ) -> list[torch.Tensor]:
         """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to the finest
         scale; ``cues(size)`` returns the per-scale cue tensors (possibly none), concatenated
@@ -116,7 +121,7 @@ class ResidualPyramid(nn.Module):
         index i (possibly none)."""
         disparities: list[torch.Tensor] = []
         for i, (block, skip) in enumerate(zip(self.blocks, skips)):
-            size = tuple(skip.shape[-2:])
+            size = spatial_size(skip)
             inputs = [skip, *cues(size)]
             if i == 0:
                 disparities.append(block(torch.cat(inputs, dim=1)))

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Weights files: safetensors tensors with the architecture config stored beside them."""
 
 from __future__ import annotations

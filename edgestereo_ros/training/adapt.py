@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo adapt``: adapt the network to your camera from unlabeled pairs or a rosbag.
 
 Thin over ``adaptation.py``: it reads the pairs (image files, the bundled example, or a bag's
@@ -12,7 +14,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 import cv2
 import numpy as np
@@ -30,6 +32,9 @@ from .adaptation import (
     prepare_pairs,
     settings_metadata,
 )
+
+if TYPE_CHECKING:  # tools.bag needs ROS; the --pair path runs without it
+    from ..tools.bag import BagTopics
 
 __all__ = ["add_arguments", "run", "read_pairs", "bag_pairs", "split_holdout", "REPORT_ROWS"]
 
@@ -159,33 +164,40 @@ def _rgb(image: np.ndarray) -> np.ndarray:
     return np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image
 
 
-def bag_pairs(args: argparse.Namespace) -> list[AdaptPair]:
-    """Up to ``--max-pairs`` synchronized pairs of ``--bag``, evenly spaced over the recording."""
-    if args.max_pairs < 1:
-        raise AdaptError(f"--max-pairs must be >= 1, got {args.max_pairs}")
+def bag_pairs(
+    bag: Path,
+    topics: BagTopics,
+    *,
+    max_pairs: int,
+    rectify: bool = False,
+    approximate_sync: float | None = None,
+    progress: bool = True,
+) -> list[AdaptPair]:
+    """Up to ``max_pairs`` synchronized pairs of ``bag``, evenly spaced over the recording."""
+    if max_pairs < 1:
+        raise AdaptError(f"--max-pairs must be >= 1, got {max_pairs}")
     from rosbags.rosbag2 import Reader, ReaderError
 
-    from ..bag import BagError, BagTopics, PairReader
+    from ..tools.bag import BagError, PairReader
 
-    if not (args.left and args.right):
+    if not (topics.left and topics.right):
         raise AdaptError("--bag needs --left and --right image topics")
-    if args.rectify and not (args.left_info and args.right_info):
+    if rectify and not (topics.left_info and topics.right_info):
         raise AdaptError(
             "--rectify needs --left-info and --right-info: "
             "each image is rectified with its camera_info"
         )
-    topics = BagTopics(args.left, args.right, args.left_info, args.right_info)
     try:
-        with Reader(args.bag) as reader:
+        with Reader(bag) as reader:
             pairs = PairReader(
                 reader,
                 topics,
-                rectify=args.rectify,
-                approximate_sync=args.approximate_sync,
-                progress=not args.quiet,
+                rectify=rectify,
+                approximate_sync=approximate_sync,
+                progress=progress,
             )
-            frames = sum(c.msgcount for c in reader.connections if c.topic == args.left)
-            stride = max(1, math.ceil(frames / args.max_pairs))  # only the kept pairs in memory
+            frames = sum(c.msgcount for c in reader.connections if c.topic == topics.left)
+            stride = max(1, math.ceil(frames / max_pairs))  # only the kept pairs in memory
             found = [
                 AdaptPair(
                     _rgb(p.left),
@@ -196,10 +208,10 @@ def bag_pairs(args: argparse.Namespace) -> list[AdaptPair]:
                 if i % stride == 0
             ]
     except (BagError, ReaderError) as exc:
-        raise AdaptError(f"--bag {args.bag}: {exc}") from None
+        raise AdaptError(f"--bag {bag}: {exc}") from None
     if not found:
         raise AdaptError(
-            f"no stereo pair matched between {args.left} and {args.right} in {args.bag} "
+            f"no stereo pair matched between {topics.left} and {topics.right} in {bag} "
             f"({pairs.sync.unmatched} unmatched frames, {pairs.rejected} rejected); "
             "try --approximate-sync"
         )
@@ -241,7 +253,17 @@ def _source(args: argparse.Namespace) -> tuple[list[AdaptPair], str]:
         return [
             AdaptPair(sample["left"], sample["right"], "motorcycle", sample["disparity"])
         ], "example motorcycle"
-    return bag_pairs(args), f"bag {args.bag.name} ({args.left}, {args.right})"
+    from ..tools.bag import BagTopics
+
+    pairs = bag_pairs(
+        args.bag,
+        BagTopics(args.left, args.right, args.left_info, args.right_info),
+        max_pairs=args.max_pairs,
+        rectify=args.rectify,
+        approximate_sync=args.approximate_sync,
+        progress=not args.quiet,
+    )
+    return pairs, f"bag {args.bag.name} ({args.left}, {args.right})"
 
 
 def _table(before: dict, after: dict) -> str:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Self-supervised adaptation of a trained network to unlabeled pairs from the user's camera.
 
 A deviation from the paper, which trains on labeled data only. Each iteration runs the network
@@ -43,6 +45,7 @@ from ..model import EdgeStereo, StereoPredictor
 from ..model.layers import resize_disparity
 from ..model.losses import masked_l1
 from ..model.predictor import image_to_tensor
+from .data import synthetic_pairs
 from .proxy_labels import sgbm_proxy_labels
 from .self_supervision import (
     normalised_smoothness,
@@ -50,7 +53,6 @@ from .self_supervision import (
     photometric_loss,
     robust_loss,
 )
-from .data import synthetic_pairs
 from .train import forward_at_scale
 
 __all__ = [

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo average``: the uniform mean of several weights files of one network (deviation).
 
 Not in the paper (Sec. 3.5 trains each phase once). Runs fine-tuned from the same weights

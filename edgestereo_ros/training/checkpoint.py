@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Training checkpoints: model, optimiser, step and config, resumable."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Training data: endless synthetic scenes or a real dataset, as tensors for a DataLoader."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """DistributedDataParallel set-up under ``torchrun`` (NCCL on GPUs, gloo on CPUs)."""
 
 from __future__ import annotations

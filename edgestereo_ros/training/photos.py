@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo photos DIR``: fill a cache of free-licensed photographs from the Debian archive
 for synthetic data v2 (``edgestereo train --dataset synthetic-v2 --photos DIR``)."""
 

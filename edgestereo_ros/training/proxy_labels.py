@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Proxy disparity labels from StereoSGBM_3WAY, kept only where the classical matcher is sure.
 
 Tonioni et al. (ICCV 2017) adapt a stereo network to a new domain on the confident pixels of

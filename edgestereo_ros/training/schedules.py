@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Per-preset training recipes (paper Sec. 4.4 for ``paper``; CPU-sized for ``lite``).
 
 Phase 4 (no counterpart in the paper) trains the camera refinement alone, the rest frozen;

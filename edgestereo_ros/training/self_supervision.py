@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """Losses that need no ground truth, for adapting a network to unlabeled pairs.
 
 Photometric reconstruction of the left view from the right one through the predicted disparity

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo train``: the three-phase training of Sec. 3.5 / 4.4.
 
 Phase 1 trains HED_beta with the class-balanced cross-entropy; phase 2 the disparity branch
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import time
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -30,13 +33,13 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from ..data.synthetic import HELD_OUT_SEED
 from ..model import EdgeStereo, build_model, load_weights, save_weights
 from ..model.backbone import TORCHVISION_VGG16_LAYERS
-from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
 from ..model.layers import resize_disparity
+from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
 from ..model.padding import InputPadder
 from ..model.predictor import resize_image, scaled_size
-from ..data.synthetic import HELD_OUT_SEED
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from .data import synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
@@ -45,6 +48,8 @@ from .schedules import RECIPES, learning_rate
 __all__ = [
     "add_arguments",
     "run",
+    "TrainOptions",
+    "train_options",
     "train_phase",
     "phase_loss",
     "network_loss",
@@ -344,7 +349,7 @@ def warm_start(model: EdgeStereo, path: Path) -> list[str]:
     return sorted(set(target) - set(kept))
 
 
-def _initial_model(args, ctx: DistributedContext) -> EdgeStereo:
+def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
     if args.init is not None and args.warm_start is not None:
         raise ValueError(
             "--init and --warm-start exclude each other: --init continues one network, "
@@ -375,76 +380,165 @@ def _initial_model(args, ctx: DistributedContext) -> EdgeStereo:
     return model.to(ctx.device)
 
 
-def train_phase(args) -> Path:
-    """Run one phase; returns the path of the exported weights (OUT/phase<N>.safetensors)."""
-    ctx = init_distributed(args.device)
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    if args.phase == 1 and args.no_edge:
-        raise ValueError("--phase 1 trains the edge branch; CP-RPN (--no-edge) has none")
-    if any(c % 64 for c in args.crop):
-        raise ValueError(f"--crop {args.crop[0]} {args.crop[1]}: both must be multiples of 64")
-    recipe = RECIPES[args.preset][args.phase]
-    iterations = args.iterations or recipe.iterations
-    batch_size = args.batch_size or recipe.batch_size
-    base_lr = args.lr or recipe.lr
-    edge_weight = recipe.edge_weight if args.edge_loss_weight is None else args.edge_loss_weight
-    torch.manual_seed(args.seed + ctx.rank)
-    out_dir: Path = args.out
-    out_dir.mkdir(parents=True, exist_ok=True)
+@dataclass(frozen=True)
+class TrainOptions:
+    """One phase's run: the ``edgestereo train`` flags of the same names."""
 
-    net = _initial_model(args, ctx)
-    if args.phase == 5 and any(c % 64 for c in scaled_size(*args.crop, net.config.inference_scale)):
+    phase: int
+    out: Path
+    preset: str = "lite"
+    no_edge: bool = False
+    context_pyramid: str = "P-2_4_8_16"
+    init: Path | None = None
+    warm_start: Path | None = None
+    resume: bool = False
+    iterations: int | None = None  # None: the recipe's (schedules.py), and so below
+    batch_size: int | None = None
+    lr: float | None = None
+    crop: tuple[int, int] = (256, 384)
+    dataset: str = "synthetic"
+    photos: Path | None = None
+    seed: int = 0
+    workers: int = 1
+    threads: int | None = None
+    device: str = "auto"
+    freeze_backbone: bool = False
+    backbone_weights: Path | None = None
+    checkpoint_every: int = 250
+    eval_every: int = 500
+    grad_clip: float = 1.0
+    edge_loss_weight: float | None = None
+
+
+def train_options(args: argparse.Namespace) -> TrainOptions:
+    """The TrainOptions of parsed ``add_arguments`` flags."""
+    values = {f.name: getattr(args, f.name) for f in fields(TrainOptions)}
+    return TrainOptions(**{**values, "crop": tuple(values["crop"])})
+
+
+def _check(options: TrainOptions) -> None:
+    if options.phase == 1 and options.no_edge:
+        raise ValueError("--phase 1 trains the edge branch; CP-RPN (--no-edge) has none")
+    if any(c % 64 for c in options.crop):
         raise ValueError(
-            f"--phase 5 --crop {args.crop[0]} {args.crop[1]}: the crop shrunk by the network's "
-            f"inference_scale ({net.config.inference_scale}) must be a multiple of 64 too, so its "
-            "estimates lie on the crop's grid (e.g. 256 512 at 0.5)"
+            f"--crop {options.crop[0]} {options.crop[1]}: both must be multiples of 64"
         )
-    params = set_trainable(net, args.phase, args.freeze_backbone)
+
+
+def _check_camera_crop(options: TrainOptions, net: EdgeStereo) -> None:
+    if options.phase == 5 and any(
+        c % 64 for c in scaled_size(*options.crop, net.config.inference_scale)
+    ):
+        raise ValueError(
+            f"--phase 5 --crop {options.crop[0]} {options.crop[1]}: the crop shrunk by the "
+            f"network's inference_scale ({net.config.inference_scale}) must be a multiple of 64 "
+            "too, so its estimates lie on the crop's grid (e.g. 256 512 at 0.5)"
+        )
+
+
+def _resume(options: TrainOptions, net: EdgeStereo, optimizer: torch.optim.Optimizer) -> int:
+    """With ``--resume``, the checkpoint's weights and optimizer state; returns its step."""
+    if not options.resume:
+        return 0
+    path = latest_checkpoint(options.out, options.phase)
+    if path is None:
+        raise FileNotFoundError(
+            f"--resume: no checkpoint {options.out / f'phase{options.phase}_last.pt'}"
+        )
+    state = load_checkpoint(path)
+    net.load_state_dict(state["model"])
+    optimizer.load_state_dict(state["optimizer"])
+    return int(state["step"])
+
+
+def _loader(options: TrainOptions, batch_size: int, rank: int, start: int) -> DataLoader:
+    """Endless training pairs, seeded by the run's seed, the rank and the step it starts at."""
+    data = training_pairs(
+        options.dataset,
+        options.seed * 1000 + rank * 100_003 + start,
+        options.crop,
+        None if options.photos is None else str(options.photos),
+    )
+    return DataLoader(
+        data,
+        batch_size=batch_size,
+        num_workers=options.workers,
+        persistent_workers=options.workers > 0,
+        shuffle=False,
+    )
+
+
+class TrainingLog:
+    """The CSV log (one row a step; a resumed run keeps the rows up to its checkpoint), the
+    progress bar and the running loss and training EPE it shows."""
+
+    def __init__(self, path: Path, start: int, iterations: int, phase: int, show: bool) -> None:
+        kept = _log_rows_until(path, start)
+        self._file = open(path, "w", newline="")
+        self._csv = csv.writer(self._file)
+        self._csv.writerow(LOG_COLUMNS)
+        self._csv.writerows(kept)
+        self._bar = tqdm(
+            total=iterations,
+            initial=start,
+            disable=not show,
+            desc=f"phase {phase}",
+            dynamic_ncols=True,
+        )
+        self.phase = phase
+        self.loss: float | None = None
+        self.epe: float | None = None
+
+    def step(self, step: int, loss: float, epe: float | None, lr: float, sec: float, held_out):
+        self.loss = loss if self.loss is None else 0.95 * self.loss + 0.05 * loss
+        if epe is not None:
+            self.epe = epe if self.epe is None else 0.95 * self.epe + 0.05 * epe
+        running_epe = f"{self.epe:.4f}" if self.epe is not None else ""
+        self._bar.set_postfix(
+            loss=f"{self.loss:.3f}",
+            epe=f"{self.epe:.2f}" if self.epe is not None else "-",
+            lr=f"{lr:.1e}",
+        )
+        self._bar.update(1)
+        row = [step, self.phase, f"{loss:.5f}", running_epe, f"{lr:.3e}", f"{sec:.3f}", held_out]
+        self._csv.writerow(row)
+        self._file.flush()
+
+    def close(self) -> None:
+        self._bar.close()
+        self._file.close()
+
+
+def train_phase(options: TrainOptions) -> Path:
+    """Run one phase; returns the path of the exported weights (OUT/phase<N>.safetensors)."""
+    _check(options)
+    ctx = init_distributed(options.device)
+    if options.threads:
+        torch.set_num_threads(options.threads)
+    recipe = RECIPES[options.preset][options.phase]
+    iterations = options.iterations or recipe.iterations
+    base_lr = options.lr or recipe.lr
+    edge_weight = (
+        recipe.edge_weight if options.edge_loss_weight is None else options.edge_loss_weight
+    )
+    torch.manual_seed(options.seed + ctx.rank)
+    options.out.mkdir(parents=True, exist_ok=True)
+    net = _initial_model(options, ctx)
+    _check_camera_crop(options, net)
+    params = set_trainable(net, options.phase, options.freeze_backbone)
     optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.999))
-    start = 0
-    resume_from = latest_checkpoint(out_dir, args.phase) if args.resume else None
-    if args.resume and resume_from is None:
-        raise FileNotFoundError(f"--resume: no checkpoint {out_dir / f'phase{args.phase}_last.pt'}")
-    if resume_from is not None:
-        state = load_checkpoint(resume_from)
-        net.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        start = state["step"]
+    start = _resume(options, net, optimizer)
     net.train().to(memory_format=torch.channels_last)
     model = (
         torch.nn.parallel.DistributedDataParallel(net, find_unused_parameters=True)
         if ctx.enabled
         else net
     )
-
-    data = training_pairs(
-        args.dataset,
-        args.seed * 1000 + ctx.rank * 100_003 + start,
-        tuple(args.crop),
-        None if args.photos is None else str(args.photos),
+    loader = _loader(options, options.batch_size or recipe.batch_size, ctx.rank, start)
+    checkpoint = options.out / f"phase{options.phase}_last.pt"
+    log = TrainingLog(
+        options.out / f"phase{options.phase}_log.csv", start, iterations, options.phase, ctx.is_main
     )
-    loader = DataLoader(
-        data,
-        batch_size=batch_size,
-        num_workers=args.workers,
-        persistent_workers=args.workers > 0,
-        shuffle=False,
-    )
-    log_path = out_dir / f"phase{args.phase}_log.csv"
-    kept = _log_rows_until(log_path, start)
-    log_file = open(log_path, "w", newline="")
-    log = csv.writer(log_file)
-    log.writerow(LOG_COLUMNS)
-    log.writerows(kept)
-    bar = tqdm(
-        total=iterations,
-        initial=start,
-        disable=not ctx.is_main,
-        desc=f"phase {args.phase}",
-        dynamic_ncols=True,
-    )
-    running_loss, running_epe = None, None
     step, tick = start, time.perf_counter()
     try:
         for batch in loader:
@@ -458,66 +552,44 @@ def train_phase(args) -> Path:
             for group in optimizer.param_groups:
                 group["lr"] = lr
             loss, pred = phase_loss(
-                model, net, batch, args.phase, recipe.smoothness_weight, edge_weight
+                model, net, batch, options.phase, recipe.smoothness_weight, edge_weight
             )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            if args.grad_clip > 0:
-                torch.nn.utils.clip_grad_norm_(params, args.grad_clip)
+            if options.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(params, options.grad_clip)
             optimizer.step()
             step += 1
-            value = float(loss.detach())
-            running_loss = value if running_loss is None else 0.95 * running_loss + 0.05 * value
-            if pred is not None:
-                epe = _batch_epe(pred.detach(), batch["disparity"])
-                running_epe = epe if running_epe is None else 0.95 * running_epe + 0.05 * epe
+            epe = _batch_epe(pred.detach(), batch["disparity"]) if pred is not None else None
             now = time.perf_counter()
             sec, tick = now - tick, now
-            eval_epe = ""
-            if ctx.is_main and args.phase > 1 and args.eval_every and step % args.eval_every == 0:
-                scale = net.config.inference_scale if args.phase in CAMERA_PHASES else 1.0
-                eval_epe = f"{evaluate_synthetic(net, tuple(args.crop), scale=scale):.4f}"
             if ctx.is_main:
-                bar.set_postfix(
-                    loss=f"{running_loss:.3f}",
-                    epe=f"{running_epe:.2f}" if running_epe is not None else "-",
-                    lr=f"{lr:.1e}",
-                )
-                bar.update(1)
-                log.writerow(
-                    [
-                        step,
-                        args.phase,
-                        f"{value:.5f}",
-                        f"{running_epe:.4f}" if running_epe is not None else "",
-                        f"{lr:.3e}",
-                        f"{sec:.3f}",
-                        eval_epe,
-                    ]
-                )
-                log_file.flush()
-                if step % args.checkpoint_every == 0 or step == iterations:
-                    save_checkpoint(
-                        out_dir / f"phase{args.phase}_last.pt", net, optimizer, step, args.phase
-                    )
+                held_out = _held_out_epe(options, net, step)
+                log.step(step, float(loss.detach()), epe, lr, sec, held_out)
+                if step % options.checkpoint_every == 0 or step == iterations:
+                    save_checkpoint(checkpoint, net, optimizer, step, options.phase)
     finally:
-        bar.close()
-        log_file.close()
-    weights = out_dir / f"phase{args.phase}.safetensors"
+        log.close()
+    weights = options.out / f"phase{options.phase}.safetensors"
     if ctx.is_main:
-        save_checkpoint(out_dir / f"phase{args.phase}_last.pt", net, optimizer, step, args.phase)
-        save_weights(
-            net,
-            weights,
-            metadata={"phase": args.phase, "iterations": step, "dataset": args.dataset},
-        )
+        save_checkpoint(checkpoint, net, optimizer, step, options.phase)
+        metadata = {"phase": options.phase, "iterations": step, "dataset": options.dataset}
+        save_weights(net, weights, metadata=metadata)
     if ctx.enabled:
         torch.distributed.barrier()
         torch.distributed.destroy_process_group()
     return weights
 
 
-def run(args) -> int:
-    path = train_phase(args)
+def _held_out_epe(options: TrainOptions, net: EdgeStereo, step: int) -> str:
+    """The held-out check every ``eval_every`` steps (phases 2-5), as the log writes it."""
+    if options.phase == 1 or not options.eval_every or step % options.eval_every:
+        return ""
+    scale = net.config.inference_scale if options.phase in CAMERA_PHASES else 1.0
+    return f"{evaluate_synthetic(net, options.crop, scale=scale):.4f}"
+
+
+def run(args: argparse.Namespace) -> int:
+    path = train_phase(train_options(args))
     print(f"phase {args.phase} done: weights {path}")
     return 0

@@ -1,0 +1,121 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
+"""How the network runs, said the same way by every tool and the node: one options type and one
+set of command-line flags (``--weights``, ``--backend``, ``--inference-scale``,
+``--no-camera-refinement``, ``--threads``, ``--workers``)."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+from ..model import StereoPredictor
+from .backends import BACKENDS, NODE_BACKENDS, load_predictor
+from .workers import MAX_AUTO_WORKERS, default_threads, default_workers
+
+__all__ = ["PredictorOptions", "add_predictor_arguments", "predictor_options", "at_least_one"]
+
+
+@dataclass(frozen=True)
+class PredictorOptions:
+    """The node's weights, backend, inference_scale, camera_refinement, num_threads and
+    inference_workers parameters; None and '' mean the same defaults as the node's 0 and ''."""
+
+    weights: str = ""  # '' = the weights shipped in the package
+    backend: str = NODE_BACKENDS[0]
+    inference_scale: float | None = None  # None = the weights' own
+    camera_refinement: bool = True
+    threads: int | None = None  # None = the usable cores shared among the workers
+    workers: int | None = None  # None = one per usable core, at most MAX_AUTO_WORKERS
+    parallel: bool = True  # False: one pair at a time (infer, eval), on torch's own threads
+
+    @property
+    def worker_count(self) -> int:
+        return self.workers or default_workers()
+
+    def load(self) -> StereoPredictor:
+        """The predictor these options describe (WeightsError for a bad weights file)."""
+        predictor = load_predictor(
+            self.backend,
+            self.weights or None,
+            num_threads=self.threads
+            or (default_threads(self.worker_count) if self.parallel else None),
+            inference_scale=self.inference_scale,
+        )
+        predictor.refines_on_camera_grid = self.camera_refinement
+        return predictor
+
+
+def at_least_one(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return value
+
+
+def _scale(text: str) -> float:
+    value = float(text)
+    if not 0.1 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a value in [0.1, 1.0], got {text}")
+    return value
+
+
+def add_predictor_arguments(
+    parser: argparse.ArgumentParser,
+    *,
+    workers: bool = True,
+    backends: tuple[str, ...] = NODE_BACKENDS,
+    default_backend: str = NODE_BACKENDS[0],
+) -> None:
+    """The predictor flags, as the node's parameters; ``workers`` False for a tool that runs one
+    pair at a time."""
+    group = parser.add_argument_group("network (as the node's parameters)")
+    group.add_argument(
+        "--weights", default="", help="weights file; default: the weights shipped in the package"
+    )
+    group.add_argument(
+        "--backend",
+        choices=backends,
+        default=default_backend,
+        help="how torch runs the network: "
+        + "; ".join(f"{name} = {BACKENDS[name].description}" for name in backends)
+        + f" (default {default_backend})",
+    )
+    group.add_argument(
+        "--inference-scale",
+        type=_scale,
+        help="network input size / image size, 0.1..1.0; default: the weights' own",
+    )
+    group.add_argument(
+        "--no-camera-refinement",
+        action="store_true",
+        help="skip the weights' camera refinement (the network's estimate upsampled)",
+    )
+    group.add_argument(
+        "--threads",
+        type=at_least_one,
+        help="torch threads of each worker; default: the usable cores shared among the workers"
+        if workers
+        else "torch threads; default: torch's own",
+    )
+    if workers:
+        group.add_argument(
+            "--workers",
+            type=at_least_one,
+            help="pairs run side by side, one thread each; default: one per usable core, at most "
+            f"{MAX_AUTO_WORKERS}",
+        )
+
+
+def predictor_options(args: argparse.Namespace) -> PredictorOptions:
+    """The PredictorOptions of parsed ``add_predictor_arguments`` flags."""
+    return PredictorOptions(
+        weights=str(args.weights or ""),
+        backend=args.backend,
+        inference_scale=args.inference_scale,
+        camera_refinement=not args.no_camera_refinement,
+        threads=args.threads,
+        workers=getattr(args, "workers", None),
+        parallel=hasattr(args, "workers"),
+    )
