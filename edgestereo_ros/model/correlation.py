@@ -30,11 +30,8 @@ __all__ = [
 
 TILE = 64  # left pixels per batched matmul; each computes TILE x (TILE + D) products per row
 # local_correlation computes whole rows of products (W + 2 per pixel) instead of gathering its
-# 2r + 2 right features per pixel while W + 2 <= this many times 2r + 2: a row of products
-# costs less than the gather at the network's 1/8..1/2 and at 1/4 of a 640x480 camera
-# (1.3-1.6x faster alone there; the lite predictor at 640x480 1-3 % faster, traced or eager,
-# in-process A/B against the gather alone), and far more at 1/2 of the camera (3 shifts, 9x
-# slower) or 1/4 of a 1280x720 one (1.6x slower).
+# 2r + 2 right features per pixel while W + 2 <= this many times 2r + 2: on narrow rows a row of
+# products costs less than the gather, on wide ones far more (docs/SPEED.md, "Local costs")
 ROW_PRODUCTS_MAX_RATIO = 20
 _ROW_PRODUCTS: ContextVar[bool] = ContextVar("row_products", default=True)
 

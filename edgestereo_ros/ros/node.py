@@ -70,10 +70,8 @@ RAW_IMAGE_TOPICS = ("left/image_raw", "right/image_raw")  # with rectify
 IMAGE_TRANSPORTS = ("raw", "compressed")
 INFO_TOPICS = ("left/camera_info", "right/camera_info")
 OUTPUT_DEPTH = 5
-# Python's GIL switch interval in the node process (default 5 ms). Every eager torch op
-# releases the GIL and must win it back from the executor thread; at 5 ms each hand-off can
-# cost a whole interval. Measured on 2 cores beside one busy Python thread: traced inference
-# 76 -> 174 ms at 5 ms, 77 -> 90 ms at 0.5 ms (eager 83 -> 2102 ms and 82 -> 288 ms).
+# Python's GIL switch interval in the node process (default 5 ms): every eager torch op releases
+# the GIL and must win it back from the executor thread (docs/NODE.md, "CPU threads and the GIL")
 GIL_SWITCH_INTERVAL_S = 0.0005
 # the parameters that decide the network's cost (rate_control.py)
 RATE_PARAMETERS = ("target_rate_hz", "min_inference_scale", "inference_scale", "camera_refinement")

@@ -5,9 +5,8 @@ are not mapped, page-faulted and unmapped again on every inference.
 
 With glibc's defaults a freed block above the dynamic mmap threshold goes back to the kernel,
 and the camera-size tensors of the camera refinement (a few MB each at 640x480) are mapped
-anew for every pair. Measured on the shipped `lite` weights, 640x480, 2 threads, traced: a
-process that ran only them took 54-69 ms a pair at the defaults and 53 ms with the
-thresholds below. Nothing computed changes; the process keeps its peak heap.
+anew for every pair (measured in docs/SPEED.md). Nothing computed changes; the process keeps
+its peak heap.
 """
 
 from __future__ import annotations
