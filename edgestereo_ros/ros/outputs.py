@@ -56,8 +56,8 @@ def pair_outputs(
 ) -> PairOutputs:
     """The network's outputs for one rectified pair stamped ``header``, with the calibration
     ``infos`` (left, right) for the disparity's f and t and for depth and points."""
-    result = run_pair(predictor, left, right, stereo_camera(*infos), selection)
     start = time.perf_counter()
+    result = run_pair(predictor, left, right, stereo_camera(*infos), selection)
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
     disparity, edge = output_messages(
         mark_invalid(result.disparity, result.invalid),
@@ -74,4 +74,6 @@ def pair_outputs(
     if result.points is not None:
         color = left if layout.color else None
         messages["points2"] = point_cloud_message(result.points, color, header, layout.packed)
-    return PairOutputs(messages, result, (time.perf_counter() - start) * 1e3)
+    # the invalidation and the messages: what the pipeline's own stages did not time
+    build_ms = (time.perf_counter() - start) * 1e3 - sum(result.timings_ms.values())
+    return PairOutputs(messages, result, build_ms)
