@@ -123,6 +123,98 @@ def _disparity_array(msg: DisparityImage) -> np.ndarray:
     )
 
 
+class _Player:
+    """A peer of the node in ``NAMESPACE``: publishes the pair and its camera_infos, keeps the
+    latest disparity, edge, points2 and /diagnostics values it receives."""
+
+    OUTPUTS = ("disparity", "edge", "points2")
+
+    def __init__(self, left: np.ndarray, right: np.ndarray, timeout: float) -> None:
+        self.left, self.right, self.timeout = left, right, timeout
+        self.node = rclpy.create_node("edgestereo_demo_player", namespace=NAMESPACE)
+        qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        self.pubs = [
+            self.node.create_publisher(Image, topic, qos)
+            for topic in ("left/image_rect", "right/image_rect")
+        ]
+        self.info_pubs = [
+            self.node.create_publisher(CameraInfo, topic, qos)
+            for topic in ("left/camera_info", "right/camera_info")
+        ]
+        self.infos = _camera_infos(*left.shape[:2])
+        self.got: dict = {}
+        self.subs = [
+            self.node.create_subscription(DisparityImage, "disparity", self._on_disparity, qos),
+            self.node.create_subscription(Image, "edge", self._keeper("edge"), qos),
+            self.node.create_subscription(PointCloud2, "points2", self._keeper("points2"), qos),
+            self.node.create_subscription(
+                DiagnosticArray, "/diagnostics", lambda m: _keep_status(self.got, m), 10
+            ),
+        ]
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+
+    def _on_disparity(self, msg: DisparityImage) -> None:
+        self.got["disparity"] = (time.time_ns(), msg)
+
+    def _keeper(self, key: str):
+        return lambda msg: self.got.__setitem__(key, msg)
+
+    def spin_until(self, done, what: str) -> None:
+        deadline = time.monotonic() + self.timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no {what} within {self.timeout:.0f} s")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def connect(self) -> None:
+        """Wait until the node subscribes to the inputs and publishes the outputs."""
+        self.spin_until(
+            lambda: (
+                all(p.get_subscription_count() for p in self.pubs + self.info_pubs)
+                and all(s.get_publisher_count() for s in self.subs[:3])
+            ),
+            f"connection to the node's topics in {NAMESPACE}",
+        )
+        for pub, info in zip(self.info_pubs, self.infos):
+            pub.publish(info)
+
+    def send_pair(self) -> float:
+        """One pair out, its disparity, edge and points2 back; returns ms from publish to the
+        disparity."""
+        for key in self.OUTPUTS:
+            self.got.pop(key, None)
+        now = time.time_ns()
+        stamp = self.node.get_clock().now().to_msg()
+        for pub, info in zip(self.info_pubs, self.infos):
+            info.header.stamp = stamp
+            pub.publish(info)
+        self.pubs[0].publish(_rgb8(self.left, stamp, "motorcycle_left"))
+        self.pubs[1].publish(_rgb8(self.right, stamp, "motorcycle_right"))
+        self.spin_until(
+            lambda: all(k in self.got for k in self.OUTPUTS), "disparity, edge, points2"
+        )
+        return (self.got["disparity"][0] - now) / 1e6
+
+    def set_spread(self, spread_px: float) -> None:
+        """``max_disparity_spread`` on the running node, through its parameter services."""
+        client = AsyncParameterClient(self.node, f"{NAMESPACE}/edgestereo")
+        if not client.wait_for_services(timeout_sec=self.timeout):
+            raise TimeoutError(
+                f"no parameter services of {NAMESPACE}/edgestereo within {self.timeout:.0f} s"
+            )
+        future = client.set_parameters([Parameter("max_disparity_spread", value=spread_px)])
+        self.spin_until(future.done, "answer to setting max_disparity_spread")
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def _edge_array(msg: Image) -> np.ndarray:
+    return np.frombuffer(msg.data, np.float32).reshape(msg.height, msg.width).copy()
+
+
 def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> dict:
     """Publish the pair ``repeat`` times, each after the previous result came back, then once
     more with ``max_disparity_spread`` set on the node.
@@ -132,100 +224,29 @@ def replay(left: np.ndarray, right: np.ndarray, repeat: int, timeout: float) -> 
     ``marked``: the disparity and points2 of the last pair.
     """
     rclpy.init()
-    node = rclpy.create_node("edgestereo_demo_player", namespace=NAMESPACE)
-    qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
-    pubs = [node.create_publisher(Image, t, qos) for t in ("left/image_rect", "right/image_rect")]
-    info_pubs = [
-        node.create_publisher(CameraInfo, t, qos) for t in ("left/camera_info", "right/camera_info")
-    ]
-    got: dict = {}
-    subs = [
-        node.create_subscription(
-            DisparityImage,
-            "disparity",
-            lambda m: got.__setitem__("disparity", (time.time_ns(), m)),
-            qos,
-        ),
-        node.create_subscription(Image, "edge", lambda m: got.__setitem__("edge", m), qos),
-        node.create_subscription(
-            PointCloud2, "points2", lambda m: got.__setitem__("points2", m), qos
-        ),
-        node.create_subscription(
-            DiagnosticArray, "/diagnostics", lambda m: _keep_status(got, m), 10
-        ),
-    ]
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-
-    def spin_until(done, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not done():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"no {what} within {timeout:.0f} s")
-            executor.spin_once(timeout_sec=0.05)
-
+    player = _Player(left, right, timeout)
+    got = player.got
     try:
-        spin_until(
-            lambda: (
-                all(p.get_subscription_count() for p in pubs + info_pubs)
-                and all(s.get_publisher_count() for s in subs[:3])
-            ),
-            f"connection to the node's topics in {NAMESPACE}",
-        )
-        infos = _camera_infos(*left.shape[:2])
-        for pub, info in zip(info_pubs, infos):
-            pub.publish(info)
-
-        def send_pair() -> float:
-            """One pair out, its disparity, edge and points2 back; returns ms from
-            publish to the disparity."""
-            for key in ("disparity", "edge", "points2"):
-                got.pop(key, None)
-            now = time.time_ns()
-            stamp = node.get_clock().now().to_msg()
-            for pub, info in zip(info_pubs, infos):
-                info.header.stamp = stamp
-                pub.publish(info)
-            pubs[0].publish(_rgb8(left, stamp, "motorcycle_left"))
-            pubs[1].publish(_rgb8(right, stamp, "motorcycle_right"))
-            spin_until(
-                lambda: all(key in got for key in ("disparity", "edge", "points2")),
-                "disparity, edge and points2",
-            )
-            return (got["disparity"][0] - now) / 1e6
-
-        latencies = [send_pair() for _ in range(repeat)]
-        spin_until(
+        player.connect()
+        latencies = [player.send_pair() for _ in range(repeat)]
+        player.spin_until(
             lambda: got.get("diagnostics", {}).get("pairs published") == str(repeat),
             "diagnostics report of every pair",
         )
-        edge_msg = got["edge"]
         result = {
             "disparity": _disparity_array(got["disparity"][1]),
             "latencies": latencies,
             "diagnostics": got["diagnostics"],
-            "edge": np.frombuffer(edge_msg.data, np.float32)
-            .reshape(edge_msg.height, edge_msg.width)
-            .copy(),
+            "edge": _edge_array(got["edge"]),
             "cloud": got["points2"],
         }
-        client = AsyncParameterClient(node, f"{NAMESPACE}/edgestereo")
-        if not client.wait_for_services(timeout_sec=timeout):
-            raise TimeoutError(
-                f"no parameter services of {NAMESPACE}/edgestereo within {timeout:.0f} s"
-            )
-        future = client.set_parameters([Parameter("max_disparity_spread", value=SPREAD_PX)])
-        spin_until(future.done, "answer to setting max_disparity_spread")
-        send_pair()
-        result["marked"] = (
-            _disparity_array(got["disparity"][1]),
-            got["points2"],
-            got["disparity"][1].min_disparity,
-        )
+        player.set_spread(SPREAD_PX)
+        player.send_pair()
+        marked = got["disparity"][1]
+        result["marked"] = (_disparity_array(marked), got["points2"], marked.min_disparity)
         return result
     finally:
-        executor.shutdown()
-        node.destroy_node()
+        player.close()
         rclpy.try_shutdown()
 
 
