@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Callable, NamedTuple, Optional
+from typing import Callable, NamedTuple
 
 import cv2
 import torch
@@ -91,7 +91,7 @@ def run_side_by_side(
 
 
 def compare(
-    weights: Optional[Path],
+    weights: Path | None,
     size: tuple[int, int],
     backend: str,
     configs: list[Config],

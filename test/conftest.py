@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -160,7 +160,7 @@ class Rig:
         self,
         context: Context,
         node,
-        qos: Optional[QoSProfile] = None,
+        qos: QoSProfile | None = None,
         namespace: str = "",
         compressed: bool = False,
         raw: bool = False,
@@ -235,7 +235,7 @@ class Rig:
             camera_info(stamp_ns, CX_RIGHT, -F_PX * BASELINE_M, width, height)
         )
 
-    def send_pair(self, stamp_ns: int, left, right, right_stamp_ns: Optional[int] = None) -> None:
+    def send_pair(self, stamp_ns: int, left, right, right_stamp_ns: int | None = None) -> None:
         """Messages go as they are; arrays as rgb8 (a compressed rig: png) stamped ``stamp_ns``
         (right: ``right_stamp_ns``)."""
         right_ns = stamp_ns if right_stamp_ns is None else right_stamp_ns
@@ -301,7 +301,7 @@ def make_rig(context, tiny_weights):
 
     rigs: list[Rig] = []
 
-    def make(weights: Optional[Path] = None, qos: Optional[QoSProfile] = None, **parameters) -> Rig:
+    def make(weights: Path | None = None, qos: QoSProfile | None = None, **parameters) -> Rig:
         values = {
             "weights": str(weights or tiny_weights),
             "num_threads": 1,

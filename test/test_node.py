@@ -403,6 +403,20 @@ def test_auto_workers_and_threads_share_the_usable_cores(monkeypatch, cores, wor
     assert default_threads(1) == max(1, cores - 1)
 
 
+def test_a_thread_names_itself_for_the_kernel():
+    names = []
+
+    def named() -> None:
+        workers_module.name_os_thread("edgestereo-inference-12")  # cut to the kernel's 15 bytes
+        with open(f"/proc/self/task/{threading.get_native_id()}/comm") as comm:
+            names.append(comm.read().strip())
+
+    thread = threading.Thread(target=named)
+    thread.start()
+    thread.join()
+    assert names == ["edgestereo-infe"]
+
+
 def test_inference_workers_run_pairs_side_by_side_and_publish_in_stamp_order(
     make_rig, lite_weights
 ):

@@ -13,7 +13,7 @@ synthetic set) to ``torch.utils.data.DataLoader``, with an optional random crop.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, NamedTuple, Optional, Sequence, TypedDict
+from typing import Any, NamedTuple, Sequence, TypedDict
 
 import cv2
 import numpy as np
@@ -51,7 +51,7 @@ class DatasetError(ValueError):
 class StereoSample(TypedDict):
     left: np.ndarray  # [H, W, 3] uint8 RGB
     right: np.ndarray  # [H, W, 3] uint8 RGB
-    disparity: Optional[np.ndarray]  # [H, W] float32, 0 = invalid; None: no ground truth
+    disparity: np.ndarray | None  # [H, W] float32, 0 = invalid; None: no ground truth
     name: str
 
 
@@ -72,8 +72,8 @@ class MiddleburyCalib(NamedTuple):
     width: int
     height: int
     ndisp: int  # conservative bound on the disparity range
-    vmin: Optional[float]  # tight disparity range, for visualisation
-    vmax: Optional[float]
+    vmin: float | None  # tight disparity range, for visualisation
+    vmax: float | None
 
     def depth(self, disparity: np.ndarray) -> np.ndarray:
         """Depth in mm; NaN where ``disparity`` is invalid (<= 0 or non-finite)."""
@@ -222,7 +222,7 @@ def motorcycle() -> StereoSample:
     )
 
 
-def _load_pair(left: Path, right: Path, disparity: Optional[Path], name: str) -> StereoSample:
+def _load_pair(left: Path, right: Path, disparity: Path | None, name: str) -> StereoSample:
     sample = StereoSample(
         left=read_rgb(left),
         right=read_rgb(right),
@@ -244,7 +244,7 @@ def _load_pair(left: Path, right: Path, disparity: Optional[Path], name: str) ->
 class _PairList:
     """A list of (left, right, disparity or None, name) file tuples, loaded on access."""
 
-    files: list[tuple[Path, Path, Optional[Path], str]]
+    files: list[tuple[Path, Path, Path | None, str]]
 
     def __len__(self) -> int:
         return len(self.files)
@@ -279,7 +279,7 @@ class SceneFlow(_PairList):
     """
 
     def __init__(
-        self, root: str | Path, rendering: str = "clean", split: Optional[str] = None
+        self, root: str | Path, rendering: str = "clean", split: str | None = None
     ) -> None:
         root = Path(root)
         if rendering not in ("clean", "final"):
@@ -322,7 +322,7 @@ class _Kitti(_PairList):
         root: str | Path,
         split: str = "training",
         occlusion: str = "occ",
-        images: Optional[str] = None,
+        images: str | None = None,
     ) -> None:
         root = Path(root)
         if split not in ("training", "testing"):
@@ -506,7 +506,7 @@ class TorchDataset(torch.utils.data.Dataset):
     window, the same in every field (disparity is unchanged by a shared crop).
     """
 
-    def __init__(self, dataset: Sequence[Any], crop_size: Optional[tuple[int, int]] = None) -> None:
+    def __init__(self, dataset: Sequence[Any], crop_size: tuple[int, int] | None = None) -> None:
         if crop_size is not None and (len(crop_size) != 2 or min(crop_size) < 1):
             raise ValueError(f"crop_size must be (height, width) >= 1, got {crop_size}")
         self.dataset, self.crop_size = dataset, crop_size

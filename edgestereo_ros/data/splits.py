@@ -12,7 +12,6 @@ training seeds.
 from __future__ import annotations
 
 import dataclasses
-from typing import Optional
 
 from .camera import CameraEffects
 from .synthetic import HELD_OUT_SEED, SceneSettings, SyntheticStereo
@@ -34,7 +33,7 @@ CAMERA_V2 = CameraEffects(
 )
 
 
-def scenes_v2(height: int = 256, width: int = 384, photo_dir: Optional[str] = None):
+def scenes_v2(height: int = 256, width: int = 384, photo_dir: str | None = None):
     """The v2 training distribution at ``height`` x ``width``; ``photo_dir`` adds photographs."""
     return SceneSettings(
         height=height,

@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import cv2
 import numpy as np
@@ -49,7 +48,7 @@ class SceneSettings:
     textureless_probability: float = 0.05
     photometric: bool = True  # per-view gain, gamma, blur and noise
     # Data v2 (splits.py); the defaults below render the original scenes unchanged.
-    photo_dir: Optional[str] = None  # more photographs beside the bundled ones (photo_cache.py)
+    photo_dir: str | None = None  # more photographs beside the bundled ones (photo_cache.py)
     repetitive_probability: float = 0.0  # a layer's texture is a tiled patch
     thin_probability: float = 0.0  # a foreground layer is a thin structure (shapes.py)
     curved_probability: float = 0.0  # a layer's surface is bent (surfaces.py)

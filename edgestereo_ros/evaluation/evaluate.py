@@ -15,7 +15,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, NamedTuple, Optional
+from typing import Any, Callable, Iterable, Mapping, NamedTuple
 
 import cv2
 import numpy as np
@@ -104,7 +104,7 @@ def evaluate_pairs(
     method: str = "EdgeStereo",
     dataset: str = "pairs",
     sgbm: bool = True,
-    num_disparities: Optional[int] = None,
+    num_disparities: int | None = None,
     progress: bool = False,
 ) -> EvaluationTable:
     """Score ``predict_fn`` and, unless ``sgbm`` is False, StereoSGBM_3WAY on the same ``pairs``.
@@ -164,7 +164,7 @@ def evaluate_pairs(
 
 def open_pairs(
     spec: str,
-    limit: Optional[int] = None,
+    limit: int | None = None,
     synthetic_count: int = 16,
     synthetic_size: tuple[int, int] = (256, 384),
 ) -> Iterable[dict]:

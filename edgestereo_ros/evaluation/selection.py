@@ -17,7 +17,6 @@ import json
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Optional
 
 import torch
 
@@ -50,7 +49,7 @@ class Verdict:
 
 
 def score_weights(
-    weights: Optional[Path], scales: tuple[Optional[float], ...], count: int
+    weights: Path | None, scales: tuple[float | None, ...], count: int
 ) -> list[Score]:
     """EPE and bad-3 of ``weights`` on every selection set at each scale (None = its default)."""
     from ..model import StereoPredictor

@@ -10,7 +10,6 @@ right on its row (the background side of an occlusion).
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import cv2
 import numpy as np
@@ -19,7 +18,7 @@ __all__ = ["fill_holes", "num_disparities_for", "sgbm_disparity", "SGBM"]
 
 
 def fill_holes(
-    disparity: np.ndarray, valid: Optional[np.ndarray] = None, fallback: float = 0.0
+    disparity: np.ndarray, valid: np.ndarray | None = None, fallback: float = 0.0
 ) -> np.ndarray:
     """Fill invalid pixels with min(nearest valid left, nearest valid right) along each row.
 

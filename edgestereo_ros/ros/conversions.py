@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import array
 import sys
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -46,8 +46,8 @@ MAX_IMAGE_PIXELS = 3840 * 2160  # default limit: 4K UHD
 class Encoding(NamedTuple):
     channels: int
     dtype: str
-    order: Optional[tuple[int, int, int]]  # source channels that give R, G, B; None for mono
-    demosaic: Optional[int] = None  # Bayer mosaics: the OpenCV conversion to RGB
+    order: tuple[int, int, int] | None  # source channels that give R, G, B; None for mono
+    demosaic: int | None = None  # Bayer mosaics: the OpenCV conversion to RGB
 
 
 # ROS names a mosaic by its first row and column (rggb: R at (0, 0)); OpenCV by the second row's
@@ -201,11 +201,11 @@ def disparity_message(
 
 def output_messages(
     disp: np.ndarray,
-    edge: Optional[np.ndarray],
+    edge: np.ndarray | None,
     header: Header,
     geometry: StereoGeometry,
     search_range: float,
-) -> tuple[DisparityImage, Optional[Image]]:
+) -> tuple[DisparityImage, Image | None]:
     """The ``disparity`` message (its ``image`` is also ``disparity_image``)
     and the ``edge`` image."""
     return disparity_message(disp, header, geometry, search_range), (

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from typing import NamedTuple, Optional, Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -31,7 +31,7 @@ class Snapshot(NamedTuple):
     last_rejection: str
     inference_ms: tuple[float, ...]
     latency_ms: tuple[float, ...]
-    inference_size: Optional[tuple[int, int]]
+    inference_size: tuple[int, int] | None
     processed: int = 0  # pairs the network ran on
     idle: int = 0  # pairs matched while nobody subscribed to an output, not run
 
@@ -46,7 +46,7 @@ class NodeStats:
         self._last_rejection = ""
         self._inference_ms: deque[float] = deque(maxlen=WINDOW)
         self._latency_ms: deque[float] = deque(maxlen=WINDOW)
-        self._inference_size: Optional[tuple[int, int]] = None
+        self._inference_size: tuple[int, int] | None = None
 
     def frame(self, side: int) -> None:
         with self._lock:
@@ -116,7 +116,7 @@ class StageTimes:
             return _ms(tuple(self._ms.get(stage, ())))
 
 
-def _ms(values: Sequence[float], percentile: Optional[float] = None) -> str:
+def _ms(values: Sequence[float], percentile: float | None = None) -> str:
     if not values:
         return "n/a"
     return f"{np.percentile(values, percentile) if percentile is not None else np.mean(values):.1f}"
@@ -134,7 +134,7 @@ class DiagnosticsReporter:
         self.model = model
         self.threads = threads
         self.workers = workers
-        self._previous: Optional[Snapshot] = None
+        self._previous: Snapshot | None = None
         self._previous_s = 0.0
 
     def status(
@@ -143,7 +143,7 @@ class DiagnosticsReporter:
         now_s: float,
         warnings: Sequence[str] = (),
         extra: Sequence[tuple[str, str]] = (),
-        lifecycle_state: Optional[str] = None,
+        lifecycle_state: str | None = None,
     ) -> DiagnosticStatus:
         """``warnings`` from the node (camera_info missing...) raise the level to WARN; a
         managed node's ``lifecycle_state`` other than active leads the message."""
@@ -218,7 +218,7 @@ class Throttle:
         self._last: dict[str, float] = {}
         self._held: dict[str, int] = {}
 
-    def ready(self, key: str, now_s: float) -> Optional[int]:
+    def ready(self, key: str, now_s: float) -> int | None:
         """None to stay quiet, else how many lines were held back since the last one."""
         with self._lock:
             if now_s - self._last.get(key, -self.period_s) < self.period_s:

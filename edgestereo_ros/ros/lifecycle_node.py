@@ -17,7 +17,6 @@ publishes nothing until a manager configures and activates it through the standa
 from __future__ import annotations
 
 import sys
-from typing import Optional
 
 from rclpy.exceptions import ParameterException
 from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
@@ -73,11 +72,11 @@ class EdgeStereoLifecycleNode(LifecycleNodeMixin, EdgeStereoNode):
             self.cleanup_pipeline()
         return TransitionCallbackReturn.SUCCESS
 
-    def lifecycle_state(self) -> Optional[str]:
+    def lifecycle_state(self) -> str | None:
         return self._state_machine.current_state[1]
 
 
-def main(args: Optional[list[str]] = None) -> int:
+def main(args: list[str] | None = None) -> int:
     return spin_node(EdgeStereoLifecycleNode, args)
 
 

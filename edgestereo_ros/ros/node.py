@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, NamedTuple, Optional
+from typing import Any, Callable, NamedTuple
 
 import rclpy
 import torch
@@ -81,8 +81,8 @@ QOS_REFRESH_S = 0.5
 class Spec(NamedTuple):
     default: Any
     description: str
-    low: Optional[float] = None
-    high: Optional[float] = None
+    low: float | None = None
+    high: float | None = None
     read_only: bool = False
     constraints: str = ""  # what a range cannot say, for 'ros2 param describe'
 
@@ -324,9 +324,9 @@ class EdgeStereoNode(Node):
         )
         self.stats = NodeStats()
         self._throttle = Throttle()
-        self._infos: list[Optional[CameraInfo]] = [None, None]
+        self._infos: list[CameraInfo | None] = [None, None]
         self.stage_times = StageTimes()
-        self._image_size: Optional[tuple[int, int]] = None
+        self._image_size: tuple[int, int] | None = None
         self.compressed = p["image_transport"] == "compressed"
         self.rectifier = StereoRectifier() if p["rectify"] else None
         base_topics = RAW_IMAGE_TOPICS if p["rectify"] else IMAGE_TOPICS
@@ -637,7 +637,7 @@ class EdgeStereoNode(Node):
                 )
         return None
 
-    def _prepare(self, job: Job, infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]) -> Job:
+    def _prepare(self, job: Job, infos: tuple[CameraInfo | None, CameraInfo | None]) -> Job:
         """The pair as the network takes it, on an inference thread: compressed images decoded
         (``_on_image`` checked their headers and sizes), raw camera images (``rectify``)
         rectified with ``infos``."""
@@ -786,7 +786,7 @@ class EdgeStereoNode(Node):
             DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
         )
 
-    def lifecycle_state(self) -> Optional[str]:
+    def lifecycle_state(self) -> str | None:
         """The managed state for /diagnostics; None for this unmanaged node."""
         return None
 
@@ -809,7 +809,7 @@ class ResilientExecutor(SingleThreadedExecutor):
     turn builds the wait set afresh.
     """
 
-    def spin_once(self, timeout_sec: Optional[float] = None) -> None:
+    def spin_once(self, timeout_sec: float | None = None) -> None:
         try:
             super().spin_once(timeout_sec)
         except InvalidHandle:
@@ -825,7 +825,7 @@ def _shutdown() -> None:
             raise
 
 
-def spin_node(make_node: Callable[[], Node], args: Optional[list[str]] = None) -> int:
+def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Build the node with ``make_node`` and spin it until a signal or shutdown; 1 if it could
     not start (its weights or parameters are bad), else 0."""
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
@@ -858,7 +858,7 @@ def spin_node(make_node: Callable[[], Node], args: Optional[list[str]] = None) -
     return 0
 
 
-def main(args: Optional[list[str]] = None) -> int:
+def main(args: list[str] | None = None) -> int:
     return spin_node(EdgeStereoNode, args)
 
 

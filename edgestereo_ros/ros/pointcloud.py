@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import array
 import sys
-from typing import Optional
 
 import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
@@ -61,7 +60,7 @@ def _rgb_bytes(color: np.ndarray) -> np.ndarray:
 
 
 def point_cloud_message(
-    points: np.ndarray, color: Optional[np.ndarray], header: Header, avoid_padding: bool = False
+    points: np.ndarray, color: np.ndarray | None, header: Header, avoid_padding: bool = False
 ) -> PointCloud2:
     """An organized PointCloud2 of H x W x 3 ``points``, coloured from the left
     image ``color`` (or none)."""
@@ -94,7 +93,7 @@ def point_cloud_message(
     return msg
 
 
-def cloud_arrays(msg) -> tuple[np.ndarray, Optional[np.ndarray]]:
+def cloud_arrays(msg) -> tuple[np.ndarray, np.ndarray | None]:
     """An x y z (rgb) FLOAT32 PointCloud2 -> H x W x 3 float32 points and H x W x
     3 uint8 RGB (or None)."""
     offsets = {

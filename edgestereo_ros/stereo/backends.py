@@ -10,7 +10,7 @@ adds ``torch.compile`` and the by-name registry the node, the bag tool and the b
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple, Optional
+from typing import Callable, NamedTuple
 
 import torch
 from torch import nn
@@ -70,8 +70,8 @@ BACKENDS: dict[str, Backend] = {
 def make_predictor(
     backend: str,
     model: EdgeStereo,
-    num_threads: Optional[int] = None,
-    inference_scale: Optional[float] = None,
+    num_threads: int | None = None,
+    inference_scale: float | None = None,
     source: str = "",
 ) -> StereoPredictor:
     """A StereoPredictor running ``model`` through the named backend."""
@@ -91,9 +91,9 @@ NODE_BACKENDS = ("trace", "eager")
 
 def load_predictor(
     backend: str,
-    weights: Optional[str] = None,
-    num_threads: Optional[int] = None,
-    inference_scale: Optional[float] = None,
+    weights: str | None = None,
+    num_threads: int | None = None,
+    inference_scale: float | None = None,
 ) -> StereoPredictor:
     """The weights of ``StereoPredictor.from_pretrained`` (``weights`` None = the shipped default)
     run through ``backend``, any of ``BACKENDS``."""

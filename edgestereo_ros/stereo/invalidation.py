@@ -14,8 +14,6 @@ What each spread keeps and how much it lowers bad-3 is measured by
 
 from __future__ import annotations
 
-from typing import Optional
-
 import cv2
 import numpy as np
 
@@ -37,12 +35,12 @@ def discontinuities(disparity: np.ndarray, max_spread: float) -> np.ndarray:
     return spread > np.float32(max_spread)
 
 
-def invalid_pixels(disparity: np.ndarray, max_spread: float) -> Optional[np.ndarray]:
+def invalid_pixels(disparity: np.ndarray, max_spread: float) -> np.ndarray | None:
     """``discontinuities`` for a ``max_disparity_spread`` setting: None (every pixel valid) at 0."""
     return discontinuities(disparity, max_spread) if max_spread > 0 else None
 
 
-def mark_invalid(disparity: np.ndarray, invalid: Optional[np.ndarray]) -> np.ndarray:
+def mark_invalid(disparity: np.ndarray, invalid: np.ndarray | None) -> np.ndarray:
     """A copy of ``disparity`` holding INVALID_DISPARITY where ``invalid``;
     ``disparity`` itself when None."""
     if invalid is None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import statistics
 from collections import deque
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 __all__ = ["OperatingPoint", "operating_points", "RateController", "SCALE_STEP"]
 
@@ -94,7 +94,7 @@ class RateController:
     def point(self) -> OperatingPoint:
         return self.points[self.level]
 
-    def capacity_hz(self) -> Optional[float]:
+    def capacity_hz(self) -> float | None:
         """Pairs per second the workers can process at the current point (None until a full
         window is measured)."""
         if len(self._times_s) < (self._times_s.maxlen or 1):
@@ -113,7 +113,7 @@ class RateController:
         )
         return -1 if capacity * ratio > self.target_hz * (1 + self.headroom) else 0
 
-    def update(self, inference_ms: float) -> Optional[OperatingPoint]:
+    def update(self, inference_ms: float) -> OperatingPoint | None:
         """Record one pair's inference time; returns the new point when it changes."""
         self._up_blocked = max(self._up_blocked - 1, 0)  # counted in pairs
         if self._to_skip > 0:

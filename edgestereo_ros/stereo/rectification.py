@@ -18,7 +18,7 @@ outside the ROI is black.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -151,7 +151,7 @@ class Rectifier:
     """
 
     def __init__(self) -> None:
-        self._cached: Optional[tuple[Calibration, tuple[np.ndarray, np.ndarray]]] = None
+        self._cached: tuple[Calibration, tuple[np.ndarray, np.ndarray]] | None = None
 
     def __call__(self, image: np.ndarray, info, image_topic: str, info_topic: str) -> np.ndarray:
         """``image`` (H x W or H x W x 3, as the conversions give it) rectified by ``info``."""

@@ -13,7 +13,7 @@ in the left camera's optical frame (the left image's ``frame_id``).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, NamedTuple, Optional
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -33,7 +33,7 @@ class StereoCamera(NamedTuple):
     cx_offset: float
 
 
-def stereo_camera(left_info: Any, right_info: Any) -> Optional[StereoCamera]:
+def stereo_camera(left_info: Any, right_info: Any) -> StereoCamera | None:
     """From both projection matrices P (ROI and binning applied); None until both have arrived
     with a usable P (``has_projection``) and a baseline."""
     if not (has_projection(left_info) and has_projection(right_info)) or right_info.p[3] == 0.0:
@@ -59,7 +59,7 @@ def middlebury_camera(calib) -> StereoCamera:
 
 
 def depth(
-    disparity: np.ndarray, camera: StereoCamera, invalid: Optional[np.ndarray] = None
+    disparity: np.ndarray, camera: StereoCamera, invalid: np.ndarray | None = None
 ) -> np.ndarray:
     """H x W disparity (px) -> H x W float32 Z (m, REP 118); NaN where ``invalid`` or where the
     corrected disparity is not positive (a point at or behind infinity)."""
@@ -74,7 +74,7 @@ def depth(
 
 
 def reproject(
-    disparity: np.ndarray, camera: StereoCamera, invalid: Optional[np.ndarray] = None
+    disparity: np.ndarray, camera: StereoCamera, invalid: np.ndarray | None = None
 ) -> np.ndarray:
     """H x W disparity (px) -> H x W x 3 float32 points (m); NaN where ``depth`` is."""
     z = depth(disparity, camera, invalid)
@@ -98,7 +98,7 @@ def reproject(
     return points
 
 
-def write_ply(path: str | Path, points: np.ndarray, colors: Optional[np.ndarray] = None) -> int:
+def write_ply(path: str | Path, points: np.ndarray, colors: np.ndarray | None = None) -> int:
     """The finite points of H x W x 3 (or N x 3) ``points`` as a binary PLY (with uint8 RGB
     ``colors``); returns how many were written."""
     points = np.asarray(points, dtype=np.float32).reshape(-1, 3)

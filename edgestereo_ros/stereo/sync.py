@@ -14,7 +14,7 @@ from __future__ import annotations
 import bisect
 import threading
 from contextlib import contextmanager
-from typing import Any, Generic, Iterator, NamedTuple, Optional, TypeVar
+from typing import Any, Generic, Iterator, NamedTuple, TypeVar
 
 __all__ = ["LEFT", "RIGHT", "StereoPair", "StereoSynchronizer", "LatestSlot", "InOrder"]
 
@@ -38,7 +38,7 @@ class StereoSynchronizer:
         self, queue_size: int = 5, approximate: bool = False, tolerance_s: float = 0.0
     ) -> None:
         self._queues: tuple[list[tuple[int, Any]], list[tuple[int, Any]]] = ([], [])
-        self._last_matched: list[Optional[int]] = [None, None]
+        self._last_matched: list[int | None] = [None, None]
         self.unmatched = 0
         self.matched = 0
         self.configure(queue_size, approximate, tolerance_s)
@@ -60,13 +60,13 @@ class StereoSynchronizer:
         """Frames waiting for a partner (at most 2 x queue_size)."""
         return len(self._queues[LEFT]) + len(self._queues[RIGHT])
 
-    def add_left(self, stamp_ns: int, frame: Any) -> Optional[StereoPair]:
+    def add_left(self, stamp_ns: int, frame: Any) -> StereoPair | None:
         return self.add(LEFT, stamp_ns, frame)
 
-    def add_right(self, stamp_ns: int, frame: Any) -> Optional[StereoPair]:
+    def add_right(self, stamp_ns: int, frame: Any) -> StereoPair | None:
         return self.add(RIGHT, stamp_ns, frame)
 
-    def add(self, side: int, stamp_ns: int, frame: Any) -> Optional[StereoPair]:
+    def add(self, side: int, stamp_ns: int, frame: Any) -> StereoPair | None:
         """Queue a frame of ``side``; returns the pair it completes, if any."""
         last = self._last_matched[side]
         if last is not None and stamp_ns <= last:
@@ -93,7 +93,7 @@ class StereoSynchronizer:
             return StereoPair(stamp_ns, frame, partner)
         return StereoPair(partner_ns, partner, frame)
 
-    def _partner(self, queue: list[tuple[int, Any]], stamp_ns: int) -> Optional[int]:
+    def _partner(self, queue: list[tuple[int, Any]], stamp_ns: int) -> int | None:
         best, best_gap = None, self.tolerance_ns
         for index, (other_ns, _) in enumerate(queue):
             gap = abs(other_ns - stamp_ns)
@@ -123,7 +123,7 @@ class LatestSlot(Generic[T]):
 
     def __init__(self) -> None:
         self._condition = threading.Condition()
-        self._item: Optional[T] = None
+        self._item: T | None = None
         self._closed = False
         self._taken = 0
         self.dropped = 0
@@ -137,7 +137,7 @@ class LatestSlot(Generic[T]):
             self._condition.notify()
             return replaced
 
-    def take(self) -> Optional[tuple[int, T]]:
+    def take(self) -> tuple[int, T] | None:
         """Block until an item is there (returns its number and it) or the slot is
         closed (returns None)."""
         with self._condition:

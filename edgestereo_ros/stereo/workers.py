@@ -11,7 +11,6 @@ and ``--threads`` use these defaults. Nothing here imports ROS.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 
 __all__ = [
@@ -57,6 +56,7 @@ PR_SET_NAME = 15  # prctl(2)
 def name_os_thread(name: str) -> None:
     """Name the calling thread for the kernel too (at most 15 bytes), as top, ps and
     /proc/PID/task/TID/comm show it: Python 3.11 names its threads for Python alone."""
-    libc_name = ctypes.util.find_library("c")
-    if libc_name is not None:
-        ctypes.CDLL(libc_name).prctl(PR_SET_NAME, name.encode()[:15], 0, 0, 0)
+    # the process's own symbols hold libc's prctl: no library search (a subprocess) per worker
+    prctl = getattr(ctypes.CDLL(None), "prctl", None)
+    if prctl is not None:
+        prctl(PR_SET_NAME, name.encode()[:15], 0, 0, 0)

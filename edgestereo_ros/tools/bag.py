@@ -18,7 +18,7 @@ from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, NamedTuple, Optional
+from typing import Iterator, NamedTuple
 
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
@@ -212,9 +212,7 @@ def _input_storage(path: Path) -> str:
     return "mcap" if any(f.suffix == ".mcap" for f in files) else "sqlite3"
 
 
-def _connections(
-    reader: Reader, topic: Optional[str], msgtypes: tuple[str, ...], option: str
-) -> list:
+def _connections(reader: Reader, topic: str | None, msgtypes: tuple[str, ...], option: str) -> list:
     if topic is None:
         return []
     found = [c for c in reader.connections if c.topic == topic]
@@ -239,8 +237,8 @@ class BagTopics(NamedTuple):
 
     left: str
     right: str
-    left_info: Optional[str] = None
-    right_info: Optional[str] = None
+    left_info: str | None = None
+    right_info: str | None = None
 
 
 class BagPair(NamedTuple):
@@ -251,7 +249,7 @@ class BagPair(NamedTuple):
     header: Header
     left: np.ndarray
     right: np.ndarray
-    infos: tuple[Optional[CameraInfo], Optional[CameraInfo]]
+    infos: tuple[CameraInfo | None, CameraInfo | None]
 
 
 class PairReader:
@@ -265,7 +263,7 @@ class PairReader:
         *,
         rectify: bool = False,
         queue_size: int = 100,
-        approximate_sync: Optional[float] = None,
+        approximate_sync: float | None = None,
         max_image_pixels: int = MAX_IMAGE_PIXELS,
         progress: bool = False,
     ) -> None:
@@ -301,7 +299,7 @@ class PairReader:
 
     def __iter__(self) -> Iterator[BagPair]:
         topics = self.topics
-        infos: list[Optional[CameraInfo]] = [None, None]
+        infos: list[CameraInfo | None] = [None, None]
         wanted = [c for c in self.reader.connections if c.id in self.images or c.id in self.cameras]
         messages = tqdm(
             self.reader.messages(connections=wanted),
@@ -354,9 +352,9 @@ class BagJob:
     output: Path
     topics: BagTopics
     rectify: bool = False
-    namespace: Optional[str] = None  # default: two levels above the left topic
-    storage: Optional[str] = None  # default: the input's
-    approximate_sync: Optional[float] = None  # seconds; None = equal stamps
+    namespace: str | None = None  # default: two levels above the left topic
+    storage: str | None = None  # default: the input's
+    approximate_sync: float | None = None  # seconds; None = equal stamps
     queue_size: int = 100
     max_image_pixels: int = MAX_IMAGE_PIXELS
     selection: OutputSelection = OutputSelection()

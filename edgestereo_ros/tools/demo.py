@@ -23,7 +23,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Optional
 
 import cv2
 import numpy as np
@@ -267,7 +266,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _through_node(args: argparse.Namespace, left: np.ndarray, right: np.ndarray) -> Optional[dict]:
+def _through_node(args: argparse.Namespace, left: np.ndarray, right: np.ndarray) -> dict | None:
     """The node started as the predictor flags say, ``replay``ed to, and stopped; None (said
     why on stderr) where it did not start or did not answer."""
     with tempfile.TemporaryDirectory(prefix="edgestereo_demo_") as tmp:
@@ -355,7 +354,7 @@ def _print_marked(result: dict, pixel_disp: np.ndarray, ground_truth: np.ndarray
     )
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
     from skimage.data import stereo_motorcycle  # scikit-image is needed by the demo only

@@ -5,8 +5,6 @@ clouds seen from aside."""
 
 from __future__ import annotations
 
-from typing import Optional
-
 import cv2
 import numpy as np
 
@@ -71,8 +69,8 @@ def _colour_bar(height: int, vmin: float, vmax: float, colormap: int, label: str
 
 def colorize_disparity(
     disp: np.ndarray,
-    vmin: Optional[float] = None,
-    vmax: Optional[float] = None,
+    vmin: float | None = None,
+    vmax: float | None = None,
     colormap: int = cv2.COLORMAP_TURBO,
     colorbar: bool = True,
     label: str = "disp [px]",

@@ -14,7 +14,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -140,7 +140,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def read_pairs(paths: list[tuple[Path, Path]], gts: Optional[list[Path]]) -> list[AdaptPair]:
+def read_pairs(paths: list[tuple[Path, Path]], gts: list[Path] | None) -> list[AdaptPair]:
     """Image-file pairs, each with its ground truth where ``gts`` gives one per pair."""
     from ..data.loaders import read_disparity, read_rgb
 

@@ -33,7 +33,7 @@ import copy
 import math
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Callable, Sequence
 
 import cv2
 import numpy as np
@@ -94,7 +94,7 @@ class AdaptPair:
     left: np.ndarray
     right: np.ndarray
     name: str
-    disparity: Optional[np.ndarray] = None
+    disparity: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -112,11 +112,11 @@ class AdaptSettings:
     """The run's budget (``iterations``, else ``minutes`` of wall time) and its optimisation."""
 
     minutes: float = 10.0
-    iterations: Optional[int] = None
+    iterations: int | None = None
     lr: float = 5e-5
     replay_every: int = 2  # 0: no rehearsal
     seed: int = 0
-    num_disparities: Optional[int] = None  # SGBM's range; None: from the base network's output
+    num_disparities: int | None = None  # SGBM's range; None: from the base network's output
     losses: LossWeights = field(default_factory=LossWeights)
 
 
@@ -195,7 +195,7 @@ def supported_labels(pair: AdaptPair, labels: np.ndarray, base: np.ndarray) -> n
 
 
 def prepare_pairs(
-    model: EdgeStereo, pairs: Sequence[AdaptPair], num_disparities: Optional[int] = None
+    model: EdgeStereo, pairs: Sequence[AdaptPair], num_disparities: int | None = None
 ) -> tuple[list[PreparedPair], int]:
     """Each pair with the base network's disparity and SGBM's proxy labels, and SGBM's range
     (``num_disparities``, or one that covers the base network's output)."""
@@ -288,7 +288,7 @@ def adapt(
     model: EdgeStereo,
     prepared: Sequence[PreparedPair],
     settings: AdaptSettings = AdaptSettings(),
-    on_step: Optional[Callable[[int, float, dict[str, float]], None]] = None,
+    on_step: Callable[[int, float, dict[str, float]], None] | None = None,
 ) -> AdaptResult:
     """Adapt a copy of ``model`` on ``prepared`` within the settings' budget; ``on_step(step,
     progress, losses)`` follows each iteration."""

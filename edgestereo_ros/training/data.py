@@ -4,8 +4,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 import torch
 
 from ..data.loaders import TorchDataset, open_dataset
@@ -40,7 +38,7 @@ def synthetic_pairs(seed: int, crop: tuple[int, int], length: int = 10_000_000) 
 
 
 def training_pairs(
-    spec: str, seed: int, crop: tuple[int, int], photo_dir: Optional[str] = None
+    spec: str, seed: int, crop: tuple[int, int], photo_dir: str | None = None
 ) -> TorchDataset:
     """``synthetic`` (the original scenes), ``synthetic-v2`` (data/splits.py, with the photos of
     ``photo_dir`` beside the bundled ones), ``synthetic-mix`` (the two in turn) or ``KIND:ROOT``

@@ -10,14 +10,13 @@ thread names itself ``edgestereo-infN`` for the kernel (``stereo.workers.name_os
 from __future__ import annotations
 
 import os
-from typing import Optional
 
 __all__ = ["WORKER_NAME", "thread_cpu_seconds", "thread_names", "node_threads", "cpu_shares"]
 
 WORKER_NAME = "edgestereo-inf"  # as the node names them for the kernel
 
 
-def _stat_fields(pid: int, tid: int) -> Optional[list[str]]:
+def _stat_fields(pid: int, tid: int) -> list[str] | None:
     """/proc/PID/task/TID/stat's fields from field 3 (state) on; None once the thread ended."""
     try:
         with open(f"/proc/{pid}/task/{tid}/stat", encoding="ascii") as f:
@@ -64,9 +63,7 @@ def node_threads(pid: int) -> dict[str, list[int]]:
     return {"executor": [pid], "inference workers": workers}
 
 
-def cpu_shares(
-    start: dict, end: dict, seconds: float, roles: dict[str, list[int]]
-) -> Optional[dict]:
+def cpu_shares(start: dict, end: dict, seconds: float, roles: dict[str, list[int]]) -> dict | None:
     """Share of one core each role's threads used in the window: the node's ``roles`` (thread
     ids), its other threads (DDS, logging, OpenMP), and the bench process feeding it; ``start``
     and ``end`` hold ``thread_cpu_seconds`` of the ``node`` and the ``bench``."""

@@ -5,8 +5,6 @@ sentence that says what ran (bench/README.md lists the rows)."""
 
 from __future__ import annotations
 
-from typing import Optional
-
 from ...stereo.workers import describe_workers
 from .machine import machine_line
 from .report import RANDOM_INIT, TARGETS, cell, met
@@ -16,7 +14,7 @@ __all__ = ["e2e_markdown"]
 CPU_ROLES = ("executor", "other node threads", "bench process (feeder)")
 
 
-def _cpu_cell(shares: Optional[dict]) -> str:
+def _cpu_cell(shares: dict | None) -> str:
     if not shares:
         return "n/a"
     workers = " + ".join(f"{share:.0%}" for share in shares["per inference worker"])

@@ -15,7 +15,6 @@ import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional
 
 from .inputs import motorcycle_pair
 from .report import RANDOM_INIT
@@ -192,7 +191,7 @@ class PairFeeder:
         self._feeder.join()
 
 
-def node_weights(weights: Optional[Path], tmp: Path) -> tuple[str, str]:
+def node_weights(weights: Path | None, tmp: Path) -> tuple[str, str]:
     """(path for the node's 'weights' parameter, label); random lite weights
     when none are shipped."""
     import torch

@@ -10,7 +10,6 @@ import argparse
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -85,7 +84,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _networks(presets: list[str], weights: Optional[Path]) -> list[tuple[str, object, str]]:
+def _networks(presets: list[str], weights: Path | None) -> list[tuple[str, object, str]]:
     """(preset, eval model, weights label) per preset; presets without weights get random init."""
     import torch
 

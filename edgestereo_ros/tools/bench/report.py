@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -39,7 +38,7 @@ def met(ok: bool) -> str:
     return "met" if ok else "not met"
 
 
-def cell(value: Optional[float], fmt: str) -> str:
+def cell(value: float | None, fmt: str) -> str:
     return "n/a" if value is None else format(value, fmt)
 
 

@@ -21,7 +21,6 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Optional
 
 from ...stereo.options import PredictorOptions
 from ..node_process import node_command, predictor_parameters, running_node, wait_for_node
@@ -107,7 +106,7 @@ def soak(
     minutes: float,
     rate_hz: float = 30.0,
     size: tuple[int, int] = (640, 480),
-    weights: Optional[Path] = None,
+    weights: Path | None = None,
     threads: int = 0,
     malformed_every: int = 10,
     outage_s: float = 10.0,

@@ -6,8 +6,6 @@ node's work around inference, and their share of the inference time."""
 
 from __future__ import annotations
 
-from typing import Optional
-
 from ...ros.diagnostics import WINDOW  # pairs (receive: image callbacks) the node's means cover
 
 __all__ = ["AROUND_INFERENCE", "node_timing"]
@@ -16,7 +14,7 @@ __all__ = ["AROUND_INFERENCE", "node_timing"]
 AROUND_INFERENCE = ("decode", "rectify", "depth/points2", "build", "publish")
 
 
-def _ms(report: dict, key: str) -> Optional[float]:
+def _ms(report: dict, key: str) -> float | None:
     """A '... ms ...' value of the report; None where absent or 'n/a' (no pair yet)."""
     try:
         return float(report[key])
@@ -28,7 +26,7 @@ def _published(report: dict) -> int:
     return int(report.get("pairs published", 0))
 
 
-def node_timing(first: dict, last: dict) -> Optional[dict]:
+def node_timing(first: dict, last: dict) -> dict | None:
     """Per pair, from the node's report ``last`` (after the window; ``first`` came before it):
     receive (both image callbacks), inference mean and p95, the stages around inference and
     their sum, and the overhead (receive + those) over inference. None before any pair."""
