@@ -7,7 +7,8 @@ On shared cores a benchmark run's absolute times drift with the load; alternatin
 networks call by call gives each the same moments, so their ratio is what to quote. Prints a
 markdown table: median ``predict`` ms per backend and file, the ratio to the first file (same
 backend) and to the first backend (same file), and StereoSGBM_3WAY timed in the same rounds.
-See bench/README.md.
+``--confidence`` times each network with ``predict(..., confidence=True)`` too, in the same
+rounds, and gives its ratio to the network without. See bench/README.md.
 """
 
 from __future__ import annotations
@@ -46,45 +47,49 @@ def compare(
     rounds: int,
     warmup: int,
     threads: int,
+    confidence: bool = False,
 ) -> str:
-    """Every (backend, file) network timed once per round, all in the same rounds."""
+    """Every (backend, file) network (and with ``confidence`` each with its confidence too)
+    timed once per round, all in the same rounds."""
     torch.set_num_threads(threads)
     left, right = motorcycle_pair(*size)
     sgbm = SGBM(sgbm_disparities_for(size[0]), SGBM_BLOCK_SIZE, fill=False)  # as edgestereo bench
-    networks = [
-        (backend, path, make_predictor(backend, load_weights(path)[0]))
+    predictors = {
+        (backend, path): make_predictor(backend, load_weights(path)[0])
         for backend in backends
         for path in files
-    ]
-    for _, _, predictor in networks:
+    }
+    flags = (False, True) if confidence else (False,)
+    runs = [(key, flag) for key in predictors for flag in flags]
+    for key, flag in runs:
         for _ in range(warmup):
-            predictor.predict(left, right)
-    times: list[list[float]] = [[] for _ in networks]
+            predictors[key].predict(left, right, confidence=flag)
+    times: list[list[float]] = [[] for _ in runs]
     sgbm_ms = []
     for _ in range(rounds):
-        for i, (_, _, predictor) in enumerate(networks):
-            times[i].append(_ms(lambda: predictor.predict(left, right)))
+        for i, (key, flag) in enumerate(runs):
+            times[i].append(_ms(lambda: predictors[key].predict(left, right, confidence=flag)))
         sgbm_ms.append(_ms(lambda: sgbm(left, right)))
-    medians = {
-        (backend, path): statistics.median(t) for (backend, path, _), t in zip(networks, times)
-    }
+    medians = {(*key, flag): statistics.median(t) for (key, flag), t in zip(runs, times)}
     lines = [
         f"Machine: {machine_line(machine_info(threads))}.",
         f"Input: Motorcycle resized to {size[0]}x{size[1]}; {rounds} rounds, each timing every "
         f"network once, after {warmup} warm-up runs each.",
         "",
-        "| backend | weights | median ms | x first file | x first backend | StereoSGBM_3WAY ms, "
-        "same rounds |",
-        "|---|---|---:|---:|---:|---:|",
+        "| backend | weights | confidence | median ms | x first file | x first backend | "
+        "x without confidence | StereoSGBM_3WAY ms, same rounds |",
+        "|---|---|---|---:|---:|---:|---:|---:|",
     ]
-    for (backend, path), median in medians.items():
-        by_file, by_backend = (
-            median / medians[backend, files[0]],
-            median / medians[backends[0], path],
+    for (backend, path, flag), median in medians.items():
+        ratios = (
+            median / medians[backend, files[0], flag],
+            median / medians[backends[0], path, flag],
+            median / medians[backend, path, False],
         )
         lines.append(
-            f"| {backend} | {path.name} | {median:.1f} | {by_file:.3f} | {by_backend:.3f} | "
-            f"{statistics.median(sgbm_ms):.1f} |"
+            f"| {backend} | {path.name} | {'yes' if flag else 'no'} | {median:.1f} | "
+            + " | ".join(f"{r:.3f}" for r in ratios)
+            + f" | {statistics.median(sgbm_ms):.1f} |"
         )
     return "\n".join(lines)
 
@@ -113,6 +118,9 @@ def main(argv: list[str]) -> int:
         "--warmup", type=int, default=3, help="untimed runs per network (default 3)"
     )
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    parser.add_argument(
+        "--confidence", action="store_true", help="time each network with its confidence too"
+    )
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds must be >= 1, got {args.rounds}")
@@ -127,6 +135,7 @@ def main(argv: list[str]) -> int:
             args.rounds,
             args.warmup,
             args.threads,
+            args.confidence,
         )
     )
     return 0

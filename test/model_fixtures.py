@@ -42,3 +42,28 @@ def with_random_outputs(model, seed=0):
                 module.weight.copy_(torch.randn(module.weight.shape, generator=generator) * 0.05)
                 module.bias.fill_(0.5)
     return model
+
+
+def train_steps(model, params, phase, crop, lr, steps=25, **weights):
+    """``steps`` Adam steps of ``phase_loss`` on one batch of two synthetic scenes; the losses
+    and the last prediction."""
+    import torch
+
+    from edgestereo_ros.training.data import synthetic_pairs
+    from edgestereo_ros.training.train import phase_loss
+
+    optimizer = torch.optim.Adam(params, lr=lr)
+    data = synthetic_pairs(5, crop)
+    batch = {
+        k: torch.stack([data[i][k] for i in range(2)])
+        for k in ("left", "right", "disparity", "edge")
+    }
+    losses = []
+    for _ in range(steps):
+        loss, pred = phase_loss(model, model, batch, phase, smoothness_weight=0.0, **weights)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert pred.shape[-2:] == crop
+    return losses

@@ -324,23 +324,25 @@ def test_ab_weights_script_alternates_the_files_and_reports_ratios(tiny_weights,
         "1",
         "--threads",
         "1",
+        "--confidence",
     ]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     rows = [
-        line.split("|")[1:-1]
+        [cell.strip() for cell in line.split("|")[1:-1]]
         for line in result.stdout.splitlines()
         if line.startswith("| eager") or line.startswith("| trace")
     ]
-    assert [(r[0].strip(), r[1].strip()) for r in rows] == [
-        ("eager", "tiny.safetensors"),
-        ("eager", "full_size.safetensors"),
-        ("trace", "tiny.safetensors"),
-        ("trace", "full_size.safetensors"),
+    assert [tuple(r[:3]) for r in rows] == [
+        (backend, name, flag)
+        for backend in ("eager", "trace")
+        for name in ("tiny.safetensors", "full_size.safetensors")
+        for flag in ("no", "yes")
     ]
-    assert [float(r[3]) for r in rows][::2] == [1.0, 1.0] and all(
-        float(r[2]) > 0 and float(r[4]) > 0 for r in rows
-    )
+    # ratios to the first file, and to the same network without its confidence
+    assert [float(r[4]) for r in rows if r[1] == "tiny.safetensors"] == [1.0] * 4
+    assert [float(r[6]) for r in rows if r[2] == "no"] == [1.0] * 4
+    assert all(float(r[3]) > 0 and float(r[5]) > 0 for r in rows)
     missing = subprocess.run(
         [sys.executable, str(script), str(tmp_path / "none.safetensors")],
         capture_output=True,
@@ -383,7 +385,12 @@ def test_sparse_accuracy_script_scores_density_against_the_evaluator():
     assert float(dense[0]) == 100.0 and float(tight[0]) < float(loose[0]) < 100.0
     # the marked pixels held the larger errors
     assert float(tight[3].strip(" |")) < float(dense[3].strip(" |"))
-    assert 0 < float(rows["StereoSGBM_3WAY, its valid pixels"][0]) < 100.0
+    sgbm = rows["StereoSGBM_3WAY, its valid pixels"]
+    assert 0 < float(sgbm[0]) < 100.0
+    # the confidence rows keep as many pixels as the rows they are set beside
+    assert rows["EdgeStereo, most confident at spread 1's density"][0] == tight[0]
+    assert rows["EdgeStereo, most confident at SGBM's density"][0] == sgbm[0]
+    assert float(rows["EdgeStereo, min_confidence 0.5"][0]) < 100.0
 
     from edgestereo_ros.evaluation import evaluate_pairs, open_pairs
     from edgestereo_ros.model import StereoPredictor

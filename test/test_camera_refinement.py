@@ -8,7 +8,7 @@ import argparse
 import numpy as np
 import pytest
 import torch
-from model_fixtures import HALF, REFINED, tiny_model, with_random_outputs
+from model_fixtures import HALF, REFINED, tiny_model, train_steps, with_random_outputs
 
 from edgestereo_ros.model import StereoPredictor, count_gflops, load_weights, save_weights
 from edgestereo_ros.model.config import preset_config
@@ -84,26 +84,6 @@ def test_refinement_flops_are_counted_at_the_camera_size():
     at_half = count_gflops(refined, 480, 640, (240, 320)) - count_gflops(plain, 240, 320)
     at_full = count_gflops(refined, 960, 1280, (240, 320)) - count_gflops(plain, 240, 320)
     assert at_half > 0 and at_full == pytest.approx(4 * at_half, rel=0.05)
-
-
-def train_steps(model, params, phase, crop, lr, steps=25, **weights):
-    """``steps`` Adam steps of ``phase_loss`` on one batch of two synthetic scenes; the losses
-    and the last prediction."""
-    optimizer = torch.optim.Adam(params, lr=lr)
-    data = synthetic_pairs(5, crop)
-    batch = {
-        k: torch.stack([data[i][k] for i in range(2)])
-        for k in ("left", "right", "disparity", "edge")
-    }
-    losses = []
-    for _ in range(steps):
-        loss, pred = phase_loss(model, model, batch, phase, smoothness_weight=0.0, **weights)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        losses.append(loss.item())
-    assert pred.shape[-2:] == crop
-    return losses
 
 
 def test_phase_4_trains_the_refinement_alone_and_lowers_its_loss():

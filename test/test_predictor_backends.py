@@ -51,7 +51,9 @@ def test_an_unknown_backend_names_the_choices(tiny_weights):
 def test_load_predictor_wraps_the_eager_network_once(tiny_weights):
     traced = load_predictor("trace", str(tiny_weights), inference_scale=0.5)
     # the network itself, not a traced one traced again
-    assert isinstance(traced.model, TracedEdgeStereo) and type(traced.model.net.model) is EdgeStereo
+    assert isinstance(traced.model, TracedEdgeStereo) and all(
+        type(net.model) is EdgeStereo for net in traced.model.nets.values()
+    )
     eager = load_predictor("eager", str(tiny_weights))
     assert type(eager.model) is EdgeStereo
     assert traced.inference_scale == 0.5 and traced.source == eager.source == str(tiny_weights)

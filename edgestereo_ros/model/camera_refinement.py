@@ -19,6 +19,8 @@ two and one hidden layers. d_2 is upsampled bilinearly to the camera size.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 from torch import nn
 
@@ -26,11 +28,19 @@ from .correlation import local_correlation, unit_features
 from .layers import conv_relu, resize, resize_disparity, spatial_size
 from .residual_pyramid import EstimationBlock
 
-__all__ = ["CameraRefinement"]
+__all__ = ["CameraRefinement", "Refinement"]
 
 
 # one scalar pair: per-channel ImageNet statistics cost a broadcast per camera pixel
 GREY_MEAN, GREY_STD = 0.45, 0.225
+
+
+class Refinement(NamedTuple):
+    """The two estimates, and what they were computed from (the confidence head's cues)."""
+
+    estimates: list[torch.Tensor]  # [d_4, d_2], each in its own units
+    inputs: list[torch.Tensor]  # [u(d), u(d_4)]: what each residual was added to
+    costs: list[torch.Tensor]  # [c_4, c_2]: 2 r_s + 1 shifts each
 
 
 class CameraRefinement(nn.Module):
@@ -61,16 +71,18 @@ class CameraRefinement(nn.Module):
         feat_right: torch.Tensor,
         disparity: torch.Tensor,
         cues: list[torch.Tensor],
-    ) -> torch.Tensor:
-        """d_s = u(d_{s+1}) + r_s(f_s^l, c_s, u(d_{s+1}), cues) on the features' grid."""
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """d_s = u(d_{s+1}) + r_s(f_s^l, c_s, u(d_{s+1}), cues) on the features' grid; returns
+        d_s, u(d_{s+1}) and c_s."""
         size = spatial_size(feat_left)
         disp_up = resize_disparity(disparity, size)
         cost = local_correlation(
             unit_features(feat_left), unit_features(feat_right), disp_up, radius
         )
-        return disp_up + block(
+        residual = block(
             torch.cat([feat_left, cost, disp_up] + [resize(cue, size) for cue in cues], dim=1)
         )
+        return disp_up + residual, disp_up, cost
 
     def forward(
         self,
@@ -78,15 +90,15 @@ class CameraRefinement(nn.Module):
         right: torch.Tensor,
         disparity: torch.Tensor,
         edge: torch.Tensor | None,
-    ) -> list[torch.Tensor]:
+    ) -> Refinement:
         """Camera images [B, 3, H, W] in [0, 1], the network's estimate (any grid, its own pixel
-        units) and edge probability (any grid, or None) -> [d_4, d_2], each in its own units."""
+        units) and edge probability (any grid, or None) -> d_4 and d_2, each in its own units."""
         half = [
             self.features_half(torch.add(self.grey_shift, view, alpha=1.0 / GREY_STD))
             for view in (left, right)
         ]
         quarter = [self.features_quarter(view) for view in half]
-        d_4 = self._scale(
+        quarter_scale = self._scale(
             self.block_quarter,
             self.radii[0],
             quarter[0],
@@ -94,4 +106,7 @@ class CameraRefinement(nn.Module):
             disparity,
             [edge] if edge is not None else [],
         )
-        return [d_4, self._scale(self.block_half, self.radii[1], half[0], half[1], d_4, [])]
+        half_scale = self._scale(
+            self.block_half, self.radii[1], half[0], half[1], quarter_scale[0], []
+        )
+        return Refinement(*(list(parts) for parts in zip(quarter_scale, half_scale)))

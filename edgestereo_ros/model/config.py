@@ -50,6 +50,8 @@ class EdgeStereoConfig:
     camera_refinement: tuple[int, ...] = ()
     # local-cost radii at 1/4 and 1/2 of the camera
     camera_refinement_radii: tuple[int, int] = (4, 1)
+    # 0 = none; > 0 = hidden width of the ConfidenceHead on the camera refinement's cues
+    confidence_head: int = 0
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
@@ -96,6 +98,11 @@ class EdgeStereoConfig:
             raise ValueError(
                 "camera_refinement_radii must be 2 radii >= 0 (at 1/4 and 1/2), got "
                 f"{self.camera_refinement_radii}"
+            )
+        if self.confidence_head < 0 or (self.confidence_head and not self.camera_refinement):
+            raise ValueError(
+                "confidence_head must be 0 or a width > 0, and it reads the camera refinement's "
+                f"cues (camera_refinement = {self.camera_refinement}); got {self.confidence_head}"
             )
         if not 0.0 <= self.leaky_relu_slope < 1.0:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")

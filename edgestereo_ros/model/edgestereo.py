@@ -20,6 +20,8 @@ docs/MODEL.md ("Deviations from the paper, and why"); the ``paper`` preset has n
 - ``camera_refinement`` (lite): two more residual scales at 1/4 and 1/2 of the camera image, on
   features of its own pixels (model/camera_refinement.py), while the network's finest estimate
   is coarser than 1/2 of the camera (``EdgeStereoConfig.refines_camera_grid_at``).
+- ``confidence_head`` (trained on its own, on the frozen network): a per-pixel confidence from
+  the camera refinement's cues (model/confidence.py); not part of the paper.
 - Both presets: features are L2-normalised per pixel before the correlation (F_c holds cosine
   similarities): without pretrained features, raw products track feature magnitude.
 """
@@ -35,11 +37,12 @@ from torch import nn
 
 from .backbone import VGGBackbone
 from .camera_refinement import CameraRefinement
+from .confidence import ConfidenceHead
 from .config import EdgeStereoConfig
 from .context_pyramid import ContextPyramid
 from .correlation import correlation_1d, local_correlation, soft_argmin, unit_features
 from .edge_branch import EdgeCues, HEDBeta
-from .layers import conv_relu, resize_disparity, spatial_size
+from .layers import conv_relu, resize, resize_disparity, spatial_size
 from .padding import InputPadder
 from .residual_pyramid import Encoder, ResidualPyramid
 
@@ -61,6 +64,10 @@ class StereoOutput:
     side maps then the fused map, full size), ``cost_prior`` (soft-argmin disparity at 1/4, in
     1/4-scale pixels) and ``refinements`` (the camera refinement's estimates at 1/4 and 1/2 of the
     camera, in their own units).
+
+    ``confidence`` [B,1,H,W] in [0,1] at the camera's size, and in training mode
+    ``confidence_logits`` on 1/2 of it, come from the confidence head when the forward asked for
+    them and the camera refinement ran.
     """
 
     disparity: torch.Tensor
@@ -69,6 +76,8 @@ class StereoOutput:
     edge_logits: list[torch.Tensor] | None = None
     cost_prior: torch.Tensor | None = None
     refinements: list[torch.Tensor] | None = None
+    confidence: torch.Tensor | None = None
+    confidence_logits: torch.Tensor | None = None
 
 
 def _pyramid_index(denominator: int) -> int:
@@ -126,6 +135,11 @@ class EdgeStereo(nn.Module):
         self.camera_refinement = (
             CameraRefinement(config.camera_refinement, config.camera_refinement_radii, config.edge)
             if config.camera_refinement
+            else None
+        )
+        self.confidence_head = (
+            ConfidenceHead(config.camera_refinement_radii, config.confidence_head)
+            if config.confidence_head
             else None
         )
         if config.leaky_relu_slope > 0:
@@ -205,11 +219,13 @@ class EdgeStereo(nn.Module):
         right: torch.Tensor,
         camera_left: torch.Tensor | None = None,
         camera_right: torch.Tensor | None = None,
+        confidence: bool = False,
     ) -> StereoOutput:
         """``left``/``right``: [B, 3, H, W] RGB in [0, 1], any H and W.
         ``camera_left``/``camera_right``: the same views at the camera's size, when
         ``left``/``right`` are them shrunk; the camera refinement, if the network has one, runs on
-        them (and only when they are given)."""
+        them (and only when they are given). ``confidence``: run the confidence head too, where
+        the network has one and the refinement ran."""
         if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:
             raise ValueError(
                 f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and "
@@ -279,17 +295,21 @@ class EdgeStereo(nn.Module):
         )
 
         edge = padder.unpad(edges.probability) if edges is not None else None
-        refinements = None
+        refinements = logits = conf = None
         if camera is None or self.camera_refinement is None:
             disparity = padder.unpad(resize_disparity(disparities[-1], spatial_size(left))).clamp(
                 min=0.0
             )
         else:
-            refinements = self.camera_refinement(
-                *camera, padder.unpad_coarse(disparities[-1]), edge
-            )
+            refinement = self.camera_refinement(*camera, padder.unpad_coarse(disparities[-1]), edge)
+            refinements = refinement.estimates
             disparity = resize_disparity(refinements[-1], spatial_size(camera[0])).clamp(min=0.0)
+            if confidence and self.confidence_head is not None:
+                logits = self.confidence_head(refinement, *camera, edge)
+                conf = resize(torch.sigmoid(logits), spatial_size(camera[0]))
         if not self.training:
-            return StereoOutput(disparity, edge)
+            return StereoOutput(disparity, edge, confidence=conf)
         edge_logits = edges.side_logits + [edges.fused_logits] if edges is not None else None
-        return StereoOutput(disparity, edge, disparities, edge_logits, prior_s4, refinements)
+        return StereoOutput(
+            disparity, edge, disparities, edge_logits, prior_s4, refinements, conf, logits
+        )

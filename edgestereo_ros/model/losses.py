@@ -21,7 +21,11 @@ __all__ = [
     "class_balanced_bce",
     "deep_supervision",
     "edge_supervision",
+    "confidence_loss",
+    "CONFIDENT_ERROR",
 ]
+
+CONFIDENT_ERROR = 1.0  # px: what the confidence predicts, that the error is at most this
 
 
 def valid_mask(gt: torch.Tensor, max_disp: float = 1e4) -> torch.Tensor:
@@ -116,3 +120,16 @@ def edge_at(edge: torch.Tensor, disp: torch.Tensor, padded: tuple[int, int]) -> 
     if pad_h or pad_w:
         edge = F.pad(edge, (0, pad_w, 0, pad_h), mode="replicate")
     return resize(edge, spatial_size(disp))
+
+
+def confidence_loss(
+    logits: torch.Tensor, disparity: torch.Tensor, gt: torch.Tensor
+) -> torch.Tensor:
+    """Binary cross-entropy of the confidence logits (any grid, upsampled to the ground truth's)
+    against whether the disparity lies within CONFIDENT_ERROR of it, over the valid pixels."""
+    mask = valid_mask(gt)
+    if not mask.any():
+        return logits.sum() * 0.0
+    target = ((disparity.detach() - gt).abs() <= CONFIDENT_ERROR).to(logits.dtype)
+    logits = resize(logits, spatial_size(gt))
+    return F.binary_cross_entropy_with_logits(logits[mask], target[mask])

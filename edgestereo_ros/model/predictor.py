@@ -5,17 +5,20 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal, NamedTuple, overload
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from .confidence import spread_confidence
 from .config import EdgeStereoConfig
 from .traced import TracedEdgeStereo
 from .weights import WeightsError, load_weights
 
 __all__ = [
     "StereoPredictor",
+    "Prediction",
     "WeightsError",
     "DEFAULT_WEIGHTS",
     "PREDICTOR_BACKENDS",
@@ -84,6 +87,26 @@ def _network_config(model: torch.nn.Module) -> EdgeStereoConfig:
     if not isinstance(config, EdgeStereoConfig):
         raise TypeError(f"{type(model).__name__}.config is not an EdgeStereoConfig")
     return config
+
+
+class Prediction(NamedTuple):
+    """[H, W] tensors at the input size: disparity (px), edge probability and, when asked for,
+    confidence (both in [0, 1]; None where not given)."""
+
+    disparity: torch.Tensor
+    edge: torch.Tensor | None
+    confidence: torch.Tensor | None
+
+
+def _to_input_size(map_: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """A [1, 1, h, w] probability map bilinearly at ``size``, as [H, W]."""
+    if map_.shape[-2:] != size:
+        map_ = F.interpolate(map_, size=size, mode="bilinear", align_corners=False)
+    return map_[0, 0]
+
+
+def _numpy(tensor: torch.Tensor | None) -> np.ndarray | None:
+    return tensor.numpy().astype(np.float32, copy=False) if tensor is not None else None
 
 
 class StereoPredictor:
@@ -156,6 +179,13 @@ class StereoPredictor:
         self._refines = bool(value) and bool(self._config.camera_refinement)
 
     @property
+    def confidence_source(self) -> str:
+        """Where ``predict(..., confidence=True)`` gets its confidence at this setting: ``head``
+        (the learned ConfidenceHead) or ``spread`` (the local disparity spread)."""
+        head = self._config.confidence_head and self.camera_refinement_state == "on"
+        return "head" if head else "spread"
+
+    @property
     def camera_refinement_state(self) -> str:
         """Whether the camera refinement runs, and if not, why: ``on``, ``off`` (switched off),
         ``skipped (inference_scale S)`` (the network's own estimate already lies on 1/2 of the
@@ -172,10 +202,10 @@ class StereoPredictor:
 
     @torch.inference_mode()
     def predict_tensors(
-        self, left: torch.Tensor, right: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """[1, 3, H, W] pair (float in [0, 1], or uint8) -> disparity and edge [H, W]
-        tensors at the input size."""
+        self, left: torch.Tensor, right: torch.Tensor, confidence: bool = False
+    ) -> Prediction:
+        """[1, 3, H, W] pair (float in [0, 1], or uint8) -> its Prediction at the input size;
+        ``confidence`` as ``predict``'s."""
         if left.shape != right.shape:
             raise ValueError(
                 f"left and right images differ in size: {tuple(left.shape[-2:])} vs "
@@ -192,19 +222,33 @@ class StereoPredictor:
             if size == (h, w)
             else [_network_input(resize_image(image, size)) for image in (left, right)]
         )
-        out = self.model(*network, *(camera if refine else []))
-        disp, edge = out.disparity, out.edge
+        out = self.model(*network, *(camera if refine else []), confidence=confidence)
+        disp = out.disparity
         if disp.shape[-2:] != (h, w):
             disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (
                 w / disp.shape[-1]
             )
-        if edge is not None and edge.shape[-2:] != (h, w):
-            edge = F.interpolate(edge, size=(h, w), mode="bilinear", align_corners=False)
-        return disp[0, 0], (edge[0, 0] if edge is not None else None)
+        conf = None
+        if confidence:
+            conf = out.confidence if out.confidence is not None else spread_confidence(disp)
+            conf = _to_input_size(conf, (h, w))
+        edge = _to_input_size(out.edge, (h, w)) if out.edge is not None else None
+        return Prediction(disp[0, 0], edge, conf)
 
-    def predict(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """Rectified pair (H x W x 3 RGB or H x W mono) -> float32 H x W disparity and edge maps."""
-        disp, edge = self.predict_tensors(_image_tensor(left), _image_tensor(right))
-        return disp.numpy().astype(np.float32, copy=False), (
-            edge.numpy().astype(np.float32, copy=False) if edge is not None else None
-        )
+    @overload
+    def predict(
+        self, left: np.ndarray, right: np.ndarray, confidence: Literal[False] = False
+    ) -> tuple[np.ndarray, np.ndarray | None]: ...
+
+    @overload
+    def predict(
+        self, left: np.ndarray, right: np.ndarray, confidence: Literal[True]
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]: ...
+
+    def predict(self, left: np.ndarray, right: np.ndarray, confidence: bool = False):
+        """Rectified pair (H x W x 3 RGB or H x W mono) -> float32 H x W disparity and edge maps
+        and, with ``confidence``, a float32 H x W confidence in [0, 1]: higher is likelier to be
+        within 1 px of the truth (``confidence_source`` says where it comes from)."""
+        out = self.predict_tensors(_image_tensor(left), _image_tensor(right), confidence)
+        disp, edge = out.disparity.numpy().astype(np.float32, copy=False), _numpy(out.edge)
+        return (disp, edge, _numpy(out.confidence)) if confidence else (disp, edge)

@@ -22,18 +22,25 @@ __all__ = ["TracedEdgeStereo", "PROFILING_RUNS"]
 PROFILING_RUNS = 2  # TorchScript optimises a graph after it has seen it run
 
 
-class _TensorOutputs(nn.Module):
-    """EdgeStereo returning (disparity, edge) or (disparity,): tensors only, as tracing needs."""
+OUTPUT_FIELDS = ("disparity", "edge", "confidence")
 
-    def __init__(self, model: EdgeStereo) -> None:
+
+class _TensorOutputs(nn.Module):
+    """EdgeStereo returning the tensors of ``OUTPUT_FIELDS`` it gave (tracing takes tensors only);
+    ``given`` names them, as seen on the last call."""
+
+    def __init__(self, model: EdgeStereo, confidence: bool) -> None:
         super().__init__()
         self.model = model
+        self.confidence = confidence
+        self.given: tuple[str, ...] = ()
 
     def forward(
         self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor
     ) -> tuple[torch.Tensor, ...]:
-        out = self.model(left, right, *camera)
-        return (out.disparity,) if out.edge is None else (out.disparity, out.edge)
+        out = self.model(left, right, *camera, confidence=self.confidence)
+        self.given = tuple(name for name in OUTPUT_FIELDS if getattr(out, name) is not None)
+        return tuple(getattr(out, name) for name in self.given)
 
 
 class TracedEdgeStereo(nn.Module):
@@ -46,33 +53,39 @@ class TracedEdgeStereo(nn.Module):
 
     def __init__(self, model: EdgeStereo) -> None:
         super().__init__()
-        self.net = _TensorOutputs(model.eval())
+        self.nets = {flag: _TensorOutputs(model.eval(), flag) for flag in (False, True)}
         self.config = model.config
-        self._graphs: dict[tuple[tuple[int, ...], ...], torch.jit.ScriptModule] = {}
+        self._graphs: dict[tuple, tuple[torch.jit.ScriptModule, tuple[str, ...]]] = {}
         self._tracing = threading.Lock()
 
-    def _graph(self, *inputs: torch.Tensor) -> torch.jit.ScriptModule:
-        key = tuple(tuple(t.shape) for t in inputs)
+    def _graph(
+        self, confidence: bool, *inputs: torch.Tensor
+    ) -> tuple[torch.jit.ScriptModule, tuple[str, ...]]:
+        """The graph for these input shapes and ``confidence``, and the outputs it gives."""
+        key = (confidence, *(tuple(t.shape) for t in inputs))
         if key not in self._graphs:
             with self._tracing:
                 if key not in self._graphs:
-                    self._graphs[key] = self._trace(inputs)
+                    self._graphs[key] = self._trace(self.nets[confidence], inputs)
         return self._graphs[key]
 
-    def _trace(self, inputs: tuple[torch.Tensor, ...]) -> torch.jit.ScriptModule:
+    @staticmethod
+    def _trace(
+        net: _TensorOutputs, inputs: tuple[torch.Tensor, ...]
+    ) -> tuple[torch.jit.ScriptModule, tuple[str, ...]]:
         with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
             # torch 2.13 deprecates TorchScript; it still runs
             warnings.simplefilter("ignore", DeprecationWarning)
             # normal tensors: tracing rejects inference tensors
             example = tuple(t.clone() for t in inputs)
-            graph = torch.jit.freeze(torch.jit.trace(self.net, example, check_trace=False).eval())
+            graph = torch.jit.freeze(torch.jit.trace(net, example, check_trace=False).eval())
             for _ in range(PROFILING_RUNS):
                 graph(*example)
-        return graph
+        return graph, net.given
 
     def forward(
-        self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor
+        self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor, confidence=False
     ) -> StereoOutput:
         """As ``EdgeStereo.forward``; ``camera`` = (camera_left, camera_right) or nothing."""
         if left.shape != right.shape or left.dim() != 4 or left.shape[1] != 3:
@@ -80,5 +93,8 @@ class TracedEdgeStereo(nn.Module):
                 f"expected two [B, 3, H, W] tensors of one shape, got {tuple(left.shape)} and "
                 f"{tuple(right.shape)}"
             )
-        outputs = self._graph(left, right, *camera)(left, right, *camera)
-        return StereoOutput(outputs[0], outputs[1] if len(outputs) > 1 else None)
+        graph, given = self._graph(confidence, left, right, *camera)
+        outputs = dict(zip(given, graph(left, right, *camera)))
+        return StereoOutput(
+            outputs["disparity"], outputs.get("edge"), confidence=outputs.get("confidence")
+        )

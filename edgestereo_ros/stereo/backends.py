@@ -43,9 +43,9 @@ class CompiledEdgeStereo(nn.Module):
         self._forward = torch.compile(self.net.forward, dynamic=False)
 
     def forward(
-        self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor
+        self, left: torch.Tensor, right: torch.Tensor, *camera: torch.Tensor, confidence=False
     ) -> StereoOutput:
-        return self._forward(left, right, *camera)
+        return self._forward(left, right, *camera, confidence=confidence)
 
 
 class Backend(NamedTuple):

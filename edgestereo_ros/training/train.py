@@ -17,6 +17,10 @@ Phase 5 (a deviation as well) trains every layer together on such crops: the net
 per-scale estimates (upsampled to the crop), its cost prior and the refinement's two estimates
 are all supervised at the camera's size, so the network learns what the refinement needs; the
 edge loss is kept beside them as in phase 3.
+
+Phase 6 (not in the paper) trains the confidence head alone on the frozen network, on the same
+crops: binary cross-entropy against whether each pixel's disparity is within 1 px of the truth
+(model/confidence.py). A network without a head gets one of ``CONFIDENCE_WIDTH`` channels.
 """
 
 from __future__ import annotations
@@ -37,7 +41,13 @@ from ..data.synthetic import HELD_OUT_SEED
 from ..model import EdgeStereo, build_model, load_weights, save_weights
 from ..model.backbone import TORCHVISION_VGG16_LAYERS
 from ..model.layers import resize_disparity
-from ..model.losses import deep_supervision, edge_supervision, masked_l1, valid_mask
+from ..model.losses import (
+    confidence_loss,
+    deep_supervision,
+    edge_supervision,
+    masked_l1,
+    valid_mask,
+)
 from ..model.padding import InputPadder
 from ..model.predictor import resize_image, scaled_size
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
@@ -58,9 +68,12 @@ __all__ = [
     "load_vgg16_backbone",
     "warm_start",
     "COST_PRIOR_WEIGHT",
+    "with_confidence_head",
 ]
 
-CAMERA_PHASES = (4, 5)  # phases on camera-size crops, the network on them shrunk by inference_scale
+# phases on camera-size crops, the network on them shrunk by inference_scale
+CAMERA_PHASES = (4, 5, 6)
+CONFIDENCE_WIDTH = 16  # phase 6: the hidden width of a new confidence head
 # L1 weight of the soft-argmin cost prior (deviation, see model/edgestereo.py)
 COST_PRIOR_WEIGHT = 0.5
 
@@ -69,10 +82,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--phase",
         type=int,
-        choices=(1, 2, 3, 4, 5),
+        choices=(1, 2, 3, 4, 5, 6),
         required=True,
         help="1-3: Sec. 3.5; 4: the camera refinement alone; 5: every layer, the refinement in "
-        "the loop",
+        "the loop; 6: the confidence head alone",
     )
     parser.add_argument("--preset", default="lite", choices=sorted(RECIPES))
     parser.add_argument(
@@ -162,7 +175,8 @@ def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
 
 def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[torch.nn.Parameter]:
     """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all but
-    the camera refinement; phase 4: the camera refinement alone; phase 5: all."""
+    the camera refinement; phase 4: the camera refinement alone; phase 5: all; phase 6: the
+    confidence head alone (it is never trained in the others)."""
     if phase in CAMERA_PHASES and model.camera_refinement is None:
         raise ValueError(
             f"--phase {phase} trains the camera refinement, and this network has none "
@@ -181,6 +195,10 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
         in_backbone = name.startswith("backbone.")
         in_edge = name.startswith("edge_branch.")
         in_refinement = name.startswith("camera_refinement.")
+        in_confidence = name.startswith("confidence_head.")
+        if in_confidence or phase == 6:
+            param.requires_grad = in_confidence and phase == 6
+            continue
         if phase == 4:
             param.requires_grad = in_refinement
             continue
@@ -197,9 +215,16 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
     return [p for p in model.parameters() if p.requires_grad]
 
 
-def forward_at_scale(model: torch.nn.Module, left: torch.Tensor, right: torch.Tensor, scale: float):
+def forward_at_scale(
+    model: torch.nn.Module,
+    left: torch.Tensor,
+    right: torch.Tensor,
+    scale: float,
+    confidence: bool = False,
+):
     """The network on the pair shrunk by ``scale`` (as ``StereoPredictor`` runs it), its camera
-    refinement, where it has work at that scale, on the pair itself."""
+    refinement (and with ``confidence`` its confidence head), where it has work at that scale, on
+    the pair itself."""
     h, w = left.shape[-2:]
     size = scaled_size(h, w, scale)
     network = (
@@ -210,7 +235,16 @@ def forward_at_scale(model: torch.nn.Module, left: torch.Tensor, right: torch.Te
         if getattr(model, "module", model).config.refines_camera_grid_at(scale)
         else ()
     )
-    return model(*network, *camera)
+    return model(*network, *camera, confidence=confidence)
+
+
+def with_confidence_head(model: EdgeStereo, width: int = CONFIDENCE_WIDTH) -> EdgeStereo:
+    """``model`` itself if it has a confidence head, else a copy of it with a new one."""
+    if model.confidence_head is not None:
+        return model
+    grown = EdgeStereo(model.config.replace(confidence_head=width))
+    grown.load_state_dict(model.state_dict(), strict=False)
+    return grown
 
 
 def refinement_loss(refinements: list[torch.Tensor], gt: torch.Tensor) -> torch.Tensor:
@@ -239,6 +273,12 @@ def phase_loss(
     if phase == 4:
         out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
         return refinement_loss(out.refinements, batch["disparity"]), out.disparity
+    if phase == 6:
+        out = forward_at_scale(
+            model, batch["left"], batch["right"], net.config.inference_scale, confidence=True
+        )
+        loss = confidence_loss(out.confidence_logits, out.disparity, batch["disparity"])
+        return loss, out.disparity
     if phase == 5:
         out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
         loss = network_loss(out, batch, smoothness_weight=0.0, edge_weight=edge_weight)
@@ -377,6 +417,8 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
         model, _ = load_weights(args.init)
     if args.backbone_weights is not None:
         load_vgg16_backbone(model, args.backbone_weights)
+    if args.phase == 6:
+        model = with_confidence_head(model)
     return model.to(ctx.device)
 
 
