@@ -27,10 +27,16 @@
     min_inference_scale: 0.4
     # Publish the edge probability map on 'edge'.
     publish_edge: true
+    # Publish the per-pixel confidence on 'confidence' (32FC1 in [0, 1]: higher = likelier within
+    # 1 px of the truth); built only while someone subscribes.
+    publish_confidence: false
     # Mark pixels whose disparity spans more than this many px in their 5x5 neighbourhood
     # (depth discontinuities, "flying pixels") invalid: below min_disparity in 'disparity',
     # NaN in 'depth' and 'points2'. 0.0 = every pixel valid (docs/NODE.md).
     max_disparity_spread: 0.0
+    # Mark pixels whose confidence is below this invalid, 0..1, as max_disparity_spread does;
+    # both rules apply together. 0.0 = off.
+    min_confidence: 0.0
     # Publish the depth image 'depth' (32FC1, metres, NaN where invalid; REP 118).
     publish_depth: false
     # Publish the organized point cloud 'points2' (as stereo_image_proc's point_cloud_node).

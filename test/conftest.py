@@ -153,6 +153,13 @@ def random_pair(
     return np.ascontiguousarray(left[:, shift:]), np.ascontiguousarray(left[:, :width])
 
 
+def spread5(disp: np.ndarray) -> np.ndarray:
+    """max - min over each 5 x 5 window, edges replicated (written here, not taken from the
+    package): what ``max_disparity_spread`` thresholds."""
+    windows = np.lib.stride_tricks.sliding_window_view(np.pad(disp, 2, mode="edge"), (5, 5))
+    return windows.max(axis=(2, 3)) - windows.min(axis=(2, 3))
+
+
 class Rig:
     """The node under test plus a peer node that feeds it and records what it publishes."""
 

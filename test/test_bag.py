@@ -16,6 +16,7 @@ from conftest import (
     image_msg,
     ns_of,
     random_pair,
+    spread5,
     stamp_of,
 )
 from rclpy.serialization import serialize_message
@@ -181,21 +182,16 @@ def test_options_namespace_storage_and_no_edge(tmp_path, tiny_weights):
     assert any(p.suffix == ".mcap" for p in output.iterdir())
 
 
-def _spread5(disp: np.ndarray) -> np.ndarray:
-    """max - min over each 5 x 5 window, edges replicated (written here, not
-    taken from the package)."""
-    windows = np.lib.stride_tricks.sliding_window_view(np.pad(disp, 2, mode="edge"), (5, 5))
-    return windows.max(axis=(2, 3)) - windows.min(axis=(2, 3))
-
-
-def test_points_and_discontinuities_as_the_node_publishes_them(tmp_path):
-    """The shipped weights: random init gives a constant map, with nothing to reproject or mark."""
+def test_points_discontinuities_and_confidence_as_the_node_publishes_them(tmp_path):
+    """The shipped weights: random init gives a constant map, with nothing to reproject or mark.
+    ``--min-confidence`` marks pixels beside ``--max-disparity-spread``: either rule invalidates."""
     source = tmp_path / "in"
     write_input_bag(source, "sqlite3")
     predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS, num_threads=1)
-    expected = [predictor.predict(*_pair(i))[0] for i in range(len(STAMPS))]
-    # about half the pixels of the first pair marked
-    threshold = float(np.median(_spread5(expected[0])))
+    expected = [predictor.predict(*_pair(i), confidence=True) for i in range(len(STAMPS))]
+    # the spread marks about half the pixels of the first pair, min_confidence about 3 in 4
+    threshold = float(np.median(spread5(expected[0][0])))
+    min_confidence = float(np.percentile(expected[0][2], 75))
     status, output = run_tool(
         tmp_path,
         source,
@@ -205,15 +201,23 @@ def test_points_and_discontinuities_as_the_node_publishes_them(tmp_path):
         "--depth",
         "--max-disparity-spread",
         str(threshold),
+        "--confidence",
+        "--min-confidence",
+        str(min_confidence),
     )
     assert status == 0
     found = read_output(output)
     clouds = found[("/stereo/points2", "sensor_msgs/msg/PointCloud2")]
     assert [ns_of(m.header.stamp) for _, m in clouds] == STAMPS
     depths = found[("/stereo/depth", "sensor_msgs/msg/Image")]
-    for (_, cloud), (_, disparity), (_, depth), disp in zip(
-        clouds, found[DISPARITY], depths, expected
+    confidences = found[("/stereo/confidence", "sensor_msgs/msg/Image")]
+    for (_, cloud), (_, disparity), (_, depth), (_, confidence), (disp, _, expected_conf) in zip(
+        clouds, found[DISPARITY], depths, confidences, expected
     ):
+        assert confidence.header == disparity.header
+        conf = _floats(confidence)
+        assert conf.shape == SIZE and conf.min() >= 0.0 and conf.max() <= 1.0
+        np.testing.assert_allclose(conf, expected_conf, atol=1e-3)
         assert (cloud.height, cloud.width, cloud.point_step, cloud.header.frame_id) == (
             *SIZE,
             16,
@@ -225,14 +229,15 @@ def test_points_and_discontinuities_as_the_node_publishes_them(tmp_path):
             ("z", 8),
             ("rgb", 12),
         ]
-        spread = _spread5(disp)
+        spread = spread5(disp)
         # the bag's traced graph and this eager run differ by < 1e-3 px
-        clear = np.abs(spread - threshold) > 0.01
-        marked = spread > threshold
+        clear = (np.abs(spread - threshold) > 0.01) & (np.abs(conf - min_confidence) > 1e-3)
+        marked, low = spread > threshold, conf < min_confidence
         published = _floats(disparity.image)
         valid = published >= disparity.min_disparity
-        assert (marked & clear).any() and (~marked & clear).any()
-        np.testing.assert_array_equal(valid[clear], ~marked[clear])
+        assert (marked & clear).any() and (~marked & ~low & clear).any()
+        assert (low & ~marked & clear).any()  # min_confidence marks pixels the spread keeps
+        np.testing.assert_array_equal(valid[clear], ~(marked | low)[clear])
         np.testing.assert_allclose(published[valid], disp[valid] - (CX_LEFT - CX_RIGHT), atol=1e-3)
         xyz = np.frombuffer(cloud.data.tobytes(), "<f4").reshape(*SIZE, 4)[..., :3]
         assert np.isnan(xyz[~valid]).all() and np.isfinite(xyz[valid]).all()
@@ -288,6 +293,12 @@ def test_errors_name_the_topic_or_the_output(tmp_path, tiny_weights, capsys):
     assert bag.run(args) == 1
     error = capsys.readouterr().err
     assert "--left /nope" in error and LEFT in error
+    with pytest.raises(SystemExit):
+        parser.parse_args(
+            [str(source), str(tmp_path / "b"), "--left", LEFT, "--right", RIGHT]
+            + ["--min-confidence", "1.5"]
+        )
+    assert "--min-confidence: expected a value in [0, 1], got 1.5" in capsys.readouterr().err
     (tmp_path / "out").mkdir()
     assert run_tool(tmp_path, source, tiny_weights)[0] == 1
     assert "already exists" in capsys.readouterr().err

@@ -66,20 +66,31 @@ def test_infer_writes_every_map(weights, pair, tmp_path, capsys):
     color = cv2.imread(str(out / "scene_left_disp_color.png"))
     assert color.shape[0] == H and color.shape[1] > W
     assert cv2.imread(str(out / "scene_left_edge.png"), cv2.IMREAD_UNCHANGED).shape == (H, W)
+    assert "confidence source: head" in text or "confidence source: spread" in text
+    confidence = read_pfm(out / "scene_left_confidence.pfm")
+    assert confidence.shape == (H, W) and confidence.min() >= 0.0 and confidence.max() <= 1.0
+    png = cv2.imread(str(out / "scene_left_confidence.png"), cv2.IMREAD_UNCHANGED)
+    assert png.dtype == np.uint8
+    np.testing.assert_array_equal(png, np.round(confidence * 255.0).astype(np.uint8))
 
 
 def test_write_outputs_conventions(tmp_path):
     disp = np.array([[0.0, 1.0, 2.5], [np.nan, 300.0, -1.0]], np.float32)
-    paths = write_outputs(
-        tmp_path, "x", disp, np.array([[0.0, 0.5, 1.0], [1.0, 1.0, 1.0]], np.float32)
-    )
+    unit = np.array([[0.0, 0.5, 1.0], [1.0, 1.0, 1.0]], np.float32)
+    paths = write_outputs(tmp_path, "x", disp, unit, confidence=unit[::-1].copy())
     assert [p.name for p in paths] == [
         "x_disp.png",
         "x_disp.pfm",
         "x_disp.npy",
         "x_disp_color.png",
         "x_edge.png",
+        "x_confidence.png",
+        "x_confidence.pfm",
     ]
+    np.testing.assert_array_equal(
+        cv2.imread(str(tmp_path / "x_confidence.png"), cv2.IMREAD_UNCHANGED)[1], [0, 128, 255]
+    )
+    np.testing.assert_array_equal(read_pfm(tmp_path / "x_confidence.pfm"), unit[::-1])
     raw = cv2.imread(str(tmp_path / "x_disp.png"), cv2.IMREAD_UNCHANGED)
     assert raw.dtype == np.uint16
     # x 256, 0 = invalid, clipped
@@ -202,4 +213,16 @@ def test_infer_example_cloud_leaves_out_depth_discontinuities(tmp_path):
             ["infer", "--example", "motorcycle", "--out", str(out), "--max-disparity-spread", "-1"]
         )
         == 2
+    )
+    with_confidence = ["--max-disparity-spread", "2", "--min-confidence", "0.6"]
+    assert main(["infer", "--example", "motorcycle", "--out", str(out), *with_confidence]) == 0
+    confidence = read_pfm(out / "motorcycle_confidence.pfm")
+    both = np.isfinite(read_pfm(out / "motorcycle_depth.pfm"))
+    # either rule leaves a pixel out
+    assert np.array_equal(both, kept & (confidence >= np.float32(0.6)))
+    assert (
+        both.sum() < kept.sum() and len(_ply_vertices(out / "motorcycle_points.ply")) == both.sum()
+    )
+    assert (
+        main(["infer", "--example", "motorcycle", "--out", str(out), "--min-confidence", "2"]) == 2
     )

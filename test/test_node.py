@@ -27,6 +27,7 @@ from conftest import (
     ns_of,
     python_env,
     random_pair,
+    spread5,
     stamp_of,
 )
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -39,7 +40,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from skimage.data import stereo_motorcycle
 from stereo_msgs.msg import DisparityImage
 
-from edgestereo_ros.model import WeightsError
+from edgestereo_ros.model import StereoPredictor, WeightsError
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.ros.node import PARAMETERS, EdgeStereoNode
 from edgestereo_ros.stereo import workers as workers_module
@@ -330,6 +331,7 @@ def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
             -1.0,
             ["approximate_sync_tolerance_seconds", "Min: 0.0"],
         ),
+        "min_confidence": (1.5, ["min_confidence", "Max: 1.0"]),
     }
     for name, (value, words) in refused.items():
         result = rig.node.set_parameters([Parameter(name, value=value)])[0]
@@ -353,43 +355,25 @@ def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
 
 
 def test_invalid_startup_values_name_the_parameter(context, tiny_weights):
-    with pytest.raises(
-        InvalidParameterValueException,
-        match="input_qos must be one of auto, sensor_data, reliable, system_default",
-    ):
-        EdgeStereoNode(
-            context=context,
-            parameter_overrides=[
-                Parameter("weights", value=str(tiny_weights)),
-                Parameter("input_qos", value="fast"),
-            ],
-        )
-    with pytest.raises(
-        InvalidParameterValueException, match="backend must be one of trace, eager, got 'compile'"
-    ):
-        EdgeStereoNode(
-            context=context,
-            parameter_overrides=[
-                Parameter("weights", value=str(tiny_weights)),
-                Parameter("backend", value="compile"),
-            ],
-        )
-    with pytest.raises(InvalidParameterValueException, match="num_threads out of range"):
-        EdgeStereoNode(
-            context=context,
-            parameter_overrides=[
-                Parameter("weights", value=str(tiny_weights)),
-                Parameter("num_threads", value=-1),
-            ],
-        )
-    with pytest.raises(InvalidParameterValueException, match="inference_workers out of range"):
-        EdgeStereoNode(
-            context=context,
-            parameter_overrides=[
-                Parameter("weights", value=str(tiny_weights)),
-                Parameter("inference_workers", value=-1),
-            ],
-        )
+    refused = {
+        "input_qos": (
+            "fast",
+            "input_qos must be one of auto, sensor_data, reliable, system_default",
+        ),
+        "backend": ("compile", "backend must be one of trace, eager, got 'compile'"),
+        "min_confidence": (-0.5, "min_confidence out of range"),
+        "num_threads": (-1, "num_threads out of range"),
+        "inference_workers": (-1, "inference_workers out of range"),
+    }
+    for name, (value, message) in refused.items():
+        with pytest.raises(InvalidParameterValueException, match=message):
+            EdgeStereoNode(
+                context=context,
+                parameter_overrides=[
+                    Parameter("weights", value=str(tiny_weights)),
+                    Parameter(name, value=value),
+                ],
+            )
 
 
 @pytest.mark.parametrize(
@@ -665,24 +649,31 @@ def _reader(rig, topic: str, msg_type, publisher) -> list:
     return received
 
 
-def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(make_rig):
-    """The shipped weights on the real Motorcycle pair (half size): depth edges exist to mark."""
+def _motorcycle_through_the_node(make_rig, **parameters):
+    """The real Motorcycle pair (half size) through a node with the shipped weights, points2,
+    depth and ``parameters``: depth edges exist to mark. Returns the rig, the pair and the one
+    message received on points2, depth and, with publish_confidence, confidence."""
     left, right, _ = stereo_motorcycle()
     left, right = (
         cv2.resize(image, (370, 250), interpolation=cv2.INTER_AREA) for image in (left, right)
     )
-    rig = make_rig(
-        weights=DEFAULT_WEIGHTS, publish_points=True, publish_depth=True, max_disparity_spread=2.0
-    )
-    clouds = _reader(rig, "points2", PointCloud2, rig.node.pub_points)
-    depths = _reader(rig, "depth", Image, rig.node.pub_depth)
+    rig = make_rig(weights=DEFAULT_WEIGHTS, publish_points=True, publish_depth=True, **parameters)
+    topics = {"points2": (PointCloud2, rig.node.pub_points), "depth": (Image, rig.node.pub_depth)}
+    if parameters.get("publish_confidence"):
+        topics["confidence"] = (Image, rig.node.pub_confidence)
+    readers = {topic: _reader(rig, topic, *reader) for topic, reader in topics.items()}
     rig.send_info(width=370, height=250)
     assert rig.wait_for(lambda: None not in rig.node._infos)
     rig.send_pair(3 * S, left, right)
     assert _count(rig, "disparity", 1) and rig.wait_for(
-        lambda: len(clouds) == 1 and len(depths) == 1
+        lambda: all(len(received) == 1 for received in readers.values())
     )
-    cloud, disparity, depth = clouds[0], rig.messages("disparity")[0], depths[0]
+    return rig, (left, right), {topic: received[0] for topic, received in readers.items()}
+
+
+def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(make_rig):
+    rig, (left, _), received = _motorcycle_through_the_node(make_rig, max_disparity_spread=2.0)
+    cloud, disparity, depth = received["points2"], rig.messages("disparity")[0], received["depth"]
     assert depth.header == disparity.header and (depth.encoding, depth.height, depth.width) == (
         "32FC1",
         250,
@@ -714,6 +705,75 @@ def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(
     np.testing.assert_array_equal(bgr[..., ::-1], left)
     _, report = rig.wait_status(lambda v: v.get("depth/points2 ms mean", "n/a") != "n/a")
     assert float(report["depth/points2 ms mean"]) > 0
+
+
+def _floats(msg: Image) -> np.ndarray:
+    assert (msg.encoding, msg.step) == ("32FC1", msg.width * 4)
+    return np.frombuffer(msg.data, np.float32).reshape(msg.height, msg.width)
+
+
+def test_min_confidence_invalidates_pixels_beside_max_disparity_spread(make_rig):
+    """The shipped weights' confidence varies over Motorcycle: there are pixels to mark."""
+    rig, pair, received = _motorcycle_through_the_node(
+        make_rig, publish_confidence=True, max_disparity_spread=2.0, min_confidence=0.5
+    )
+    disparity = rig.messages("disparity")[0]
+    assert received["confidence"].header == disparity.header
+    conf = _floats(received["confidence"])
+    assert conf.shape == (250, 370) and conf.min() >= 0.0 and conf.max() <= 1.0
+    raw, _, expected = StereoPredictor.from_pretrained(
+        DEFAULT_WEIGHTS, num_threads=1, backend="eager"
+    ).predict(*pair, confidence=True)
+    np.testing.assert_allclose(conf, expected, atol=1e-3)  # the node's graph is traced
+
+    spread = spread5(raw)
+    clear = (np.abs(spread - 2.0) > 0.01) & (np.abs(conf - 0.5) > 1e-3)
+    marked, low = spread > 2.0, conf < 0.5
+    assert marked.any() and (low & ~marked & clear).any()  # min_confidence marks more
+    valid = _floats(disparity.image) >= disparity.min_disparity
+    np.testing.assert_array_equal(valid[clear], ~(marked | low)[clear])
+    xyz = np.frombuffer(received["points2"].data, np.float32).reshape(250, 370, 8)[..., :3]
+    assert np.isnan(xyz[~valid]).all() and np.isfinite(xyz[valid]).all()
+    np.testing.assert_array_equal(np.isnan(_floats(received["depth"])), ~valid)
+    _, report = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert report["confidence source"] == rig.node.predictor.confidence_source
+
+
+def test_confidence_only_when_enabled_and_subscribed(make_rig):
+    rig = make_rig()
+    _, report = rig.wait_status(lambda v: "confidence source" in v)
+    assert report["confidence source"] == "off (publish_confidence false, min_confidence 0)"
+    confidences = _reader(rig, "confidence", Image, rig.node.pub_confidence)
+    rig.send_pair(4 * S, *random_pair(96, 128))
+    assert _count(rig, "disparity", 1)
+    rig.node.set_parameters([Parameter("publish_confidence", value=True)])
+    rig.send_pair(5 * S, *random_pair(96, 128, seed=1))
+    assert _count(rig, "disparity", 2) and rig.wait_for(lambda: len(confidences) == 1)
+    msg = confidences[0]
+    # none for the pair before the switch; the left image's header
+    assert ns_of(msg.header.stamp) == 5 * S and msg.header.frame_id == "left_optical"
+    assert (msg.height, msg.width) == (96, 128)
+    values = _floats(msg)
+    assert values.min() >= 0.0 and values.max() <= 1.0
+    _, report = rig.wait_status(lambda v: v.get("pairs published") == "2")
+    assert report["confidence source"] in ("head", "spread")
+
+    def unsubscribe(topics: tuple[str, ...], publishers: tuple) -> None:
+        for subscription in list(rig.peer.subscriptions):
+            if subscription.topic_name in topics:
+                rig.peer.destroy_subscription(subscription)
+        assert rig.wait_for(lambda: all(p.get_subscription_count() == 0 for p in publishers))
+
+    node = rig.node
+    unsubscribe(
+        ("/disparity", "/disparity_image", "/edge"),
+        (node.pub_disparity, node.pub_disparity_image, node.pub_edge),
+    )
+    rig.send_pair(6 * S, *random_pair(96, 128, seed=2))  # a confidence subscriber alone: run
+    assert rig.wait_for(lambda: len(confidences) == 2)
+    assert ns_of(confidences[1].header.stamp) == 6 * S
+    unsubscribe(("/confidence",), (node.pub_confidence,))
+    assert not node._selection().confidence  # nobody listens: not built
 
 
 def test_points2_only_when_enabled_and_camera_info_arrived(make_rig):

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
-"""points2 geometry and layout against OpenCV's reprojection; discontinuity
-marking on hand-made maps."""
+"""points2 geometry and layout against OpenCV's reprojection; discontinuity and
+low-confidence marking on hand-made maps."""
 
 import cv2
 import numpy as np
@@ -10,7 +10,12 @@ from sensor_msgs.msg import CameraInfo, PointField
 from std_msgs.msg import Header
 
 from edgestereo_ros.ros.pointcloud import cloud_arrays, point_cloud_message, point_layout
-from edgestereo_ros.stereo.invalidation import INVALID_DISPARITY, discontinuities, mark_invalid
+from edgestereo_ros.stereo.invalidation import (
+    INVALID_DISPARITY,
+    discontinuities,
+    invalid_pixels,
+    mark_invalid,
+)
 from edgestereo_ros.stereo.reprojection import (
     StereoCamera,
     depth,
@@ -159,6 +164,25 @@ def test_discontinuities_mark_the_window_around_a_step_only():
     ).all()
     with pytest.raises(ValueError, match="max_spread"):
         discontinuities(disp, 0.0)
+
+
+def test_min_confidence_and_max_disparity_spread_mark_the_union():
+    disp = np.full((9, 20), 10.0, np.float32)
+    disp[:, 10:] = 30.0  # the step marks columns 8 to 11
+    confidence = np.full((9, 20), 0.9, np.float32)
+    confidence[:3, :4] = 0.2  # low, far from the step
+    confidence[:, 9] = 0.49  # low, on the step
+    confidence[4, 15] = 0.5  # at the threshold: kept
+    assert invalid_pixels(disp, 0.0) is None and invalid_pixels(disp, 0.0, confidence) is None
+    low = invalid_pixels(disp, 0.0, confidence, 0.5)
+    expected_low = np.zeros((9, 20), bool)
+    expected_low[:3, :4] = expected_low[:, 9] = True
+    np.testing.assert_array_equal(low, expected_low)
+    both = invalid_pixels(disp, 2.0, confidence, 0.5)
+    np.testing.assert_array_equal(both, expected_low | discontinuities(disp, 2.0))
+    assert both.sum() == 12 + 9 * 4
+    with pytest.raises(ValueError, match="min_confidence 0.5 needs the confidence map"):
+        invalid_pixels(disp, 2.0, None, 0.5)
 
 
 @pytest.mark.parametrize("use_color", [True, False])

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
 """EdgeStereoNode: a synchronized stereo pair in (rectified, or raw or compressed ones it rectifies
-or decodes); disparity, edge map, depth, point cloud and diagnostics out.
+or decodes); disparity, edge map, confidence, depth, point cloud and diagnostics out.
 
 Topics and parameters follow stereo_image_proc's DisparityNode, and for ``points2`` its
 PointCloudNode. The network runs on inference threads (``inference_workers``) that each take
@@ -140,12 +140,21 @@ PARAMETERS: dict[str, Spec] = {
         1.0,
     ),
     "publish_edge": Spec(True, "publish the edge probability map on 'edge'"),
+    "publish_confidence": Spec(
+        False, "publish the per-pixel confidence in [0, 1] on 'confidence' (32FC1)"
+    ),
     "max_disparity_spread": Spec(
         0.0,
         "mark pixels whose disparity spans more than this many px in their "
         f"{SPREAD_WINDOW}x{SPREAD_WINDOW} neighbourhood invalid; 0.0 = every pixel valid",
         0.0,
         1000.0,
+    ),
+    "min_confidence": Spec(
+        0.0,
+        "mark pixels whose confidence is below this invalid; 0.0 = off",
+        0.0,
+        1.0,
     ),
     "publish_depth": Spec(
         False,
@@ -307,7 +316,9 @@ class EdgeStereoNode(Node):
         self._configure_rate_control()
         self._backend = p["backend"]
         self.publish_edge = p["publish_edge"]
+        self.publish_confidence = p["publish_confidence"]
         self.max_disparity_spread = p["max_disparity_spread"]
+        self.min_confidence = p["min_confidence"]
         self.outputs_3d = {
             name: p[name]
             for name in (
@@ -341,12 +352,14 @@ class EdgeStereoNode(Node):
         self.pub_disparity = self._output(DisparityImage, "disparity")
         self.pub_disparity_image = self._output(Image, "disparity_image")
         self.pub_edge = self._output(Image, "edge")
+        self.pub_confidence = self._output(Image, "confidence")
         self.pub_depth = self._output(Image, "depth")
         self.pub_points = self._output(PointCloud2, "points2")
         self._publishers_by_output = {
             "disparity": self.pub_disparity,
             "disparity_image": self.pub_disparity_image,
             "edge": self.pub_edge,
+            "confidence": self.pub_confidence,
             "depth": self.pub_depth,
             "points2": self.pub_points,
         }
@@ -481,7 +494,9 @@ class EdgeStereoNode(Node):
             return
         values = {parameter.name: parameter.value for parameter in parameters}
         self.publish_edge = values.get("publish_edge", self.publish_edge)
+        self.publish_confidence = values.get("publish_confidence", self.publish_confidence)
         self.max_disparity_spread = values.get("max_disparity_spread", self.max_disparity_spread)
+        self.min_confidence = values.get("min_confidence", self.min_confidence)
         self.outputs_3d = {name: values.get(name, value) for name, value in self.outputs_3d.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
         if set(RATE_PARAMETERS) & set(values):
@@ -594,6 +609,7 @@ class EdgeStereoNode(Node):
         receive are counted, not run (as stereo_image_proc's DisparityNode)."""
         wanted = [self.pub_disparity, self.pub_disparity_image]
         wanted += [self.pub_edge] if self.publish_edge else []
+        wanted += [self.pub_confidence] if self.publish_confidence else []
         wanted += [
             pub
             for key, pub in (("publish_depth", self.pub_depth), ("publish_points", self.pub_points))
@@ -663,7 +679,8 @@ class EdgeStereoNode(Node):
         return job
 
     def _selection(self) -> OutputSelection:
-        """The outputs this pair is taken to: depth and points2 only while someone listens."""
+        """The outputs this pair is taken to: confidence, depth and points2 only while someone
+        listens (``min_confidence`` needs the confidence regardless)."""
         return OutputSelection(
             edge=self.publish_edge,
             depth=self.outputs_3d["publish_depth"] and self.pub_depth.get_subscription_count() > 0,
@@ -671,6 +688,8 @@ class EdgeStereoNode(Node):
                 self.outputs_3d["publish_points"] and self.pub_points.get_subscription_count() > 0
             ),
             max_disparity_spread=self.max_disparity_spread,
+            confidence=self.publish_confidence and self.pub_confidence.get_subscription_count() > 0,
+            min_confidence=self.min_confidence,
         )
 
     def _process(self, job: Job) -> Inferred:
@@ -697,7 +716,8 @@ class EdgeStereoNode(Node):
         return Inferred(job, outputs)
 
     def _publish(self, inferred: Inferred) -> None:
-        """The pair's messages (disparity, disparity_image, edge, depth, points2), in its turn."""
+        """The pair's messages (disparity, disparity_image, edge, confidence, depth, points2), in
+        its turn."""
         if not self.processing:  # deactivated while this pair was in inference
             self._dropped_earlier += 1
             return
@@ -775,6 +795,7 @@ class EdgeStereoNode(Node):
         extra = [
             ("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)),
             ("camera refinement", refinement),
+            ("confidence source", self._confidence_report()),
             ("inference scale", f"{self.predictor.inference_scale:g}"),
             ("rate control", self._rate_report()),
         ]
@@ -785,6 +806,12 @@ class EdgeStereoNode(Node):
         self.pub_diagnostics.publish(
             DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
         )
+
+    def _confidence_report(self) -> str:
+        """Where the confidence comes from now (``head`` or ``spread``), or why there is none."""
+        if self.publish_confidence or self.min_confidence > 0:
+            return self.predictor.confidence_source
+        return "off (publish_confidence false, min_confidence 0)"
 
     def lifecycle_state(self) -> str | None:
         """The managed state for /diagnostics; None for this unmanaged node."""

@@ -3,8 +3,8 @@
 """A pair's results as the messages the node publishes and ``edgestereo bag`` writes.
 
 ``pair_outputs`` is the one pair pipeline: ``pipeline.run_pair`` for the arrays, then
-``disparity``, ``disparity_image``, ``edge``, ``depth`` and ``points2`` as stereo_image_proc lays
-them out.
+``disparity``, ``disparity_image``, ``edge``, ``confidence``, ``depth`` and ``points2``, the
+disparity and the cloud as stereo_image_proc lays them out.
 """
 
 from __future__ import annotations
@@ -69,6 +69,8 @@ def pair_outputs(
     messages: dict[str, Any] = {"disparity": disparity, "disparity_image": disparity.image}
     if edge is not None:
         messages["edge"] = edge
+    if result.confidence is not None:
+        messages["confidence"] = float_image(result.confidence, header)
     if result.depth is not None:
         messages["depth"] = float_image(result.depth, header)
     if result.points is not None:

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
-"""One stereo pair to every output: the network, invalid pixels, depth and points (ROS-free).
+"""One stereo pair to every output: the network, confidence, invalid pixels, depth and points
+(ROS-free).
 
 The node and ``edgestereo bag`` run each pair through ``run_pair``; they differ only in where the
 results go (``outputs.pair_messages`` turns them into messages for both).
@@ -23,17 +24,28 @@ __all__ = ["OutputSelection", "PairResult", "run_pair"]
 
 @dataclass(frozen=True)
 class OutputSelection:
-    """What a pair is taken to beside its disparity: the node's publish_* and
-    max_disparity_spread parameters, the bag's flags."""
+    """What a pair is taken to beside its disparity: the node's publish_*,
+    max_disparity_spread and min_confidence parameters, the bag's flags."""
 
     edge: bool = True
     depth: bool = False
     points: bool = False
     max_disparity_spread: float = 0.0
+    confidence: bool = False
+    min_confidence: float = 0.0  # 0 = off
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_confidence <= 1.0:
+            raise ValueError(f"min_confidence must lie in [0, 1], got {self.min_confidence}")
 
     @property
     def needs_camera(self) -> bool:
         return self.depth or self.points
+
+    @property
+    def needs_confidence(self) -> bool:
+        """Whether the network must give its confidence: to publish it, or to threshold it."""
+        return self.confidence or self.min_confidence > 0
 
 
 class PairResult(NamedTuple):
@@ -42,10 +54,12 @@ class PairResult(NamedTuple):
     disparity: np.ndarray  # px, every pixel as the network gave it
     invalid: np.ndarray | None  # bool, pixels marked invalid; None = every pixel valid
     edge: np.ndarray | None
+    confidence: np.ndarray | None  # in [0, 1]; None unless asked for as an output
     depth: np.ndarray | None  # m, NaN where invalid
     points: np.ndarray | None  # H x W x 3, m, NaN where invalid
     missing_camera: bool  # depth or points were asked for without a StereoCamera
-    timings_ms: dict[str, float]  # "inference", and "depth/points2" where they were made
+    # "inference" (confidence included), and "depth/points2" where they were made
+    timings_ms: dict[str, float]
 
 
 def _ms_since(start: float) -> float:
@@ -59,12 +73,18 @@ def run_pair(
     camera: StereoCamera | None,
     selection: OutputSelection,
 ) -> PairResult:
-    """The network on a rectified pair, then invalidation (``max_disparity_spread``) and,
-    where ``selection`` asks and ``camera`` is known, depth and the point cloud."""
+    """The network on a rectified pair (its confidence only where ``selection`` needs it), then
+    invalidation (``max_disparity_spread``, ``min_confidence``) and, where ``selection`` asks and
+    ``camera`` is known, depth and the point cloud."""
     start = time.perf_counter()
-    disparity, edge = predictor.predict(left, right)
+    if selection.needs_confidence:
+        disparity, edge, confidence = predictor.predict(left, right, confidence=True)
+    else:
+        (disparity, edge), confidence = predictor.predict(left, right), None
     timings = {"inference": _ms_since(start)}
-    invalid = invalid_pixels(disparity, selection.max_disparity_spread)
+    invalid = invalid_pixels(
+        disparity, selection.max_disparity_spread, confidence, selection.min_confidence
+    )
     points = depth_map = None
     if selection.needs_camera and camera is not None:
         start = time.perf_counter()
@@ -76,6 +96,7 @@ def run_pair(
         disparity,
         invalid,
         edge if selection.edge else None,
+        confidence if selection.confidence else None,
         depth_map,
         points,
         selection.needs_camera and camera is None,

@@ -62,6 +62,7 @@ OUTPUT_TYPES = {
     "disparity": "stereo_msgs/msg/DisparityImage",
     "disparity_image": IMAGE_TYPE,
     "edge": IMAGE_TYPE,
+    "confidence": IMAGE_TYPE,
     "depth": IMAGE_TYPE,
     "points2": "sensor_msgs/msg/PointCloud2",
 }
@@ -76,6 +77,13 @@ def _non_negative(text: str) -> float:
     value = float(text)
     if value < 0.0:
         raise argparse.ArgumentTypeError(f"expected a value >= 0, got {text}")
+    return value
+
+
+def _unit_interval(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a value in [0, 1], got {text}")
     return value
 
 
@@ -135,6 +143,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-edge", action="store_true", help="do not write the edge topic")
     parser.add_argument(
+        "--confidence",
+        action="store_true",
+        help="also write confidence (32FC1 in [0, 1]), as the node's publish_confidence",
+    )
+    parser.add_argument(
         "--depth",
         action="store_true",
         help="also write depth (32FC1 metres, NaN where invalid; needs --left-info and "
@@ -158,6 +171,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="PX",
         help=f"mark pixels whose disparity spans more than PX in their {WINDOW}x{WINDOW} "
         "neighbourhood invalid, as the node's parameter (default 0: every pixel valid)",
+    )
+    parser.add_argument(
+        "--min-confidence",
+        type=_unit_interval,
+        default=0.0,
+        metavar="C",
+        help="mark pixels whose confidence is below C (0..1) invalid, as the node's parameter "
+        "(default 0: off)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -201,6 +222,8 @@ def bag_job(args: argparse.Namespace) -> BagJob:
             depth=args.depth,
             points=args.points is not None,
             max_disparity_spread=args.max_disparity_spread,
+            confidence=args.confidence,
+            min_confidence=args.min_confidence,
         ),
         layout=CloudLayout(color=not args.no_color, packed=args.points == "packed"),
         progress=not args.quiet,
@@ -400,6 +423,7 @@ def process_bag(predictor: StereoPredictor, job: BagJob, workers: int = 1) -> st
                 name
                 for name, wanted in (
                     ("edge", selection.edge),
+                    ("confidence", selection.confidence),
                     ("depth", selection.depth),
                     ("points2", selection.points),
                 )

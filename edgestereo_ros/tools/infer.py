@@ -5,7 +5,9 @@ pair and write its maps.
 
 Writes, named after the left image: ``<stem>_disp.png`` (16-bit, disparity x 256, 0 = invalid:
 the KITTI convention), ``<stem>_disp.pfm`` and ``<stem>_disp.npy`` (float32 px),
-``<stem>_disp_color.png`` (TURBO with a labelled colour bar) and ``<stem>_edge.png``.
+``<stem>_disp_color.png`` (TURBO with a labelled colour bar), ``<stem>_edge.png``, and the
+per-pixel confidence in [0, 1] as ``<stem>_confidence.png`` (8-bit, 255 = 1) and
+``<stem>_confidence.pfm`` (float32).
 With a calibration (``--calib`` a Middlebury ``calib.txt``; the example's own), also
 ``<stem>_depth.pfm`` (float32 metres, inf where invalid, the Middlebury convention) and
 ``<stem>_points.ply`` (the coloured cloud, as the node's ``depth`` and ``points2``).
@@ -22,6 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..stereo.invalidation import invalid_pixels
 from ..stereo.options import add_predictor_arguments, predictor_options
 
 __all__ = ["add_arguments", "run", "write_outputs", "write_3d"]
@@ -62,6 +65,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "their 5x5 neighbourhood (default 0: none)",
     )
     parser.add_argument(
+        "--min-confidence",
+        type=float,
+        default=0.0,
+        metavar="C",
+        help="in depth and the cloud, leave out pixels whose confidence lies below C, in [0, 1] "
+        "(default 0: none)",
+    )
+    parser.add_argument(
         "--vmin",
         type=float,
         metavar="D",
@@ -88,11 +99,13 @@ def write_outputs(
     edge: np.ndarray | None,
     vmin: float | None = None,
     vmax: float | None = None,
+    confidence: np.ndarray | None = None,
 ) -> list[Path]:
-    """Write the disparity (16-bit PNG, PFM, NPY, colorized PNG) and edge PNG; returns the paths."""
+    """Write the disparity (16-bit PNG, PFM, NPY, colorized PNG), the edge PNG and the
+    confidence (8-bit PNG, PFM); returns the paths."""
     from ..data.loaders import write_kitti_disparity
     from ..data.pfm import write_pfm
-    from .visualize import colorize_disparity, edge_to_png
+    from .visualize import colorize_disparity, edge_to_png, probability_to_png
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [
@@ -109,16 +122,27 @@ def write_outputs(
     )
     if edge is not None:
         paths.append(_imwrite(out_dir / f"{stem}_edge.png", edge_to_png(edge)))
+    if confidence is not None:
+        paths += [
+            _imwrite(
+                out_dir / f"{stem}_confidence.png", probability_to_png(confidence, "confidence")
+            ),
+            write_pfm(out_dir / f"{stem}_confidence.pfm", confidence),
+        ]
     return paths
 
 
 def write_3d(
-    out_dir: Path, stem: str, disp: np.ndarray, left: np.ndarray, calib, max_spread: float
+    out_dir: Path,
+    stem: str,
+    disp: np.ndarray,
+    left: np.ndarray,
+    calib,
+    invalid: np.ndarray | None,
 ) -> list[Path]:
-    """Depth (PFM, metres, inf where invalid) and the coloured cloud (PLY) of ``disp`` under a
-    Middlebury ``calib``."""
+    """Depth (PFM, metres, inf where ``invalid``) and the coloured cloud (PLY, without the
+    ``invalid`` pixels) of ``disp`` under a Middlebury ``calib``."""
     from ..data.pfm import write_pfm
-    from ..stereo.invalidation import invalid_pixels
     from ..stereo.reprojection import middlebury_camera, reproject, write_ply
 
     if (calib.height, calib.width) != disp.shape:
@@ -126,7 +150,7 @@ def write_3d(
             f"the calibration is for {calib.width}x{calib.height} images, the pair is "
             f"{disp.shape[1]}x{disp.shape[0]}"
         )
-    points = reproject(disp, middlebury_camera(calib), invalid_pixels(disp, max_spread))
+    points = reproject(disp, middlebury_camera(calib), invalid)
     paths = [write_pfm(out_dir / f"{stem}_depth.pfm", np.nan_to_num(points[..., 2], nan=np.inf))]
     write_ply(out_dir / f"{stem}_points.ply", points, left)
     return paths + [out_dir / f"{stem}_points.ply"]
@@ -154,6 +178,8 @@ def run(args: argparse.Namespace) -> int:
         return fail("expected LEFT and RIGHT image paths (or --example motorcycle)")
     if args.max_disparity_spread < 0:
         return fail(f"--max-disparity-spread must be >= 0 px, got {args.max_disparity_spread}")
+    if not 0.0 <= args.min_confidence <= 1.0:
+        return fail(f"--min-confidence must lie in [0, 1], got {args.min_confidence}")
     try:
         if args.example:
             sample = motorcycle()
@@ -183,17 +209,21 @@ def run(args: argparse.Namespace) -> int:
             )
         predictor = predictor_options(args).load()
         start = time.perf_counter()
-        disp, edge = predictor.predict(left, right)
+        disp, edge, confidence = predictor.predict(left, right, confidence=True)
         elapsed_ms = 1000.0 * (time.perf_counter() - start)
-        paths = write_outputs(args.out, stem, disp, edge, args.vmin, args.vmax)
+        paths = write_outputs(args.out, stem, disp, edge, args.vmin, args.vmax, confidence)
         if calib is not None:
-            paths += write_3d(args.out, stem, disp, left, calib, args.max_disparity_spread)
+            invalid = invalid_pixels(
+                disp, args.max_disparity_spread, confidence, args.min_confidence
+            )
+            paths += write_3d(args.out, stem, disp, left, calib, invalid)
     except (DatasetError, WeightsError, ValueError, OSError) as exc:
         return fail(str(exc))
     h, w = left.shape[:2]
     ih, iw = predictor.inference_size(h, w)
     print(
         f"EdgeStereo {predictor.name}: {w}x{h} pair (network at {iw}x{ih}) in {elapsed_ms:.1f} ms"
+        f"; confidence source: {predictor.confidence_source}"
     )
     if gt is not None:
         m = disparity_metrics(disp, gt)

@@ -8,7 +8,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["colorize_disparity", "disparity_range", "edge_to_png", "render_points"]
+__all__ = [
+    "colorize_disparity",
+    "disparity_range",
+    "edge_to_png",
+    "probability_to_png",
+    "render_points",
+]
 
 BACKGROUND = (32, 32, 32)  # colour-bar panel, BGR
 MIN_BAR_HEIGHT = 32  # rows below which there is no room for a labelled bar
@@ -102,12 +108,18 @@ def colorize_disparity(
     return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
+def probability_to_png(values: np.ndarray, what: str = "probability") -> np.ndarray:
+    """A map H x W in [0, 1] (edge probability, confidence) -> H x W uint8 (0..255); ``what``
+    names the map in the error."""
+    values = np.asarray(values, dtype=np.float32)
+    if values.ndim != 2:
+        raise ValueError(f"expected an H x W {what} map, got shape {values.shape}")
+    return (np.clip(np.nan_to_num(values), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
 def edge_to_png(edge: np.ndarray) -> np.ndarray:
     """Edge probability H x W in [0, 1] -> H x W uint8 (0..255)."""
-    edge = np.asarray(edge, dtype=np.float32)
-    if edge.ndim != 2:
-        raise ValueError(f"edge_to_png expects an H x W edge map, got shape {edge.shape}")
-    return (np.clip(np.nan_to_num(edge), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    return probability_to_png(edge, "edge")
 
 
 def render_points(
