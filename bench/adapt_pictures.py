@@ -19,15 +19,9 @@ import numpy as np
 from edgestereo_ros.data.loaders import read_rgb
 from edgestereo_ros.evaluation import SGBM
 from edgestereo_ros.model import StereoPredictor
-from edgestereo_ros.tools.visualize import colorize_disparity
+from edgestereo_ros.tools.visualize import colorize_disparity, titled
 from edgestereo_ros.training.adaptation import AdaptPair, PreparedPair, pair_scores
 from edgestereo_ros.training.proxy_labels import sgbm_proxy_labels
-
-
-def _panel(image: np.ndarray, title: str) -> np.ndarray:
-    out = image.copy()
-    cv2.putText(out, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA)
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,8 +42,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, path in (("base", args.base), ("adapted", args.adapted))
     }
     vmin, vmax = np.percentile(np.concatenate([m.ravel() for m in maps.values()]), [1, 99])
-    panels = [_panel(left, "left")] + [
-        _panel(colorize_disparity(m, vmin, vmax, colorbar=False), name)
+    panels = [titled(left, "left")] + [
+        titled(colorize_disparity(m, vmin, vmax, colorbar=False), name)
         for name, m in (("StereoSGBM_3WAY", sgbm), *maps.items())
     ]
     grid = np.concatenate([np.concatenate(panels[:2], 1), np.concatenate(panels[2:], 1)], 0)

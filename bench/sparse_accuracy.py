@@ -70,7 +70,7 @@ def _share(keep: np.ndarray, gt: np.ndarray) -> float:
     return float((keep & valid).sum() / max(valid.sum(), 1))
 
 
-def _sgbm(left: np.ndarray, right: np.ndarray, gt: np.ndarray) -> np.ndarray:
+def sgbm_raw(left: np.ndarray, right: np.ndarray, gt: np.ndarray) -> np.ndarray:
     """StereoSGBM_3WAY without hole filling: NaN or <= 0 where it gives no disparity."""
     finite = gt[np.isfinite(gt)]
     return SGBM(num_disparities_for(float(finite.max()) if finite.size else 0.0), fill=False)(
@@ -148,7 +148,7 @@ def sparse_table(
             left, right = pair["left"], pair["right"]
             gt = np.asarray(pair["disparity"], dtype=np.float32)
             disparity, _, confidence = predictor.predict(left, right, confidence=True)
-            rows.add(disparity, confidence, gt, _sgbm(left, right, gt))
+            rows.add(disparity, confidence, gt, sgbm_raw(left, right, gt))
         lines += [kept.row(dataset, name) for name, kept in rows.rows.items()]
     return "\n".join(lines)
 

@@ -9,9 +9,10 @@ import torch
 from model_fixtures import REFINED, tiny_model, train_steps, with_random_outputs
 
 from edgestereo_ros.data.loaders import motorcycle
-from edgestereo_ros.model import StereoPredictor, load_weights, save_weights
+from edgestereo_ros.model import EdgeStereo, StereoPredictor, load_weights, save_weights
 from edgestereo_ros.model.confidence import spread_confidence
 from edgestereo_ros.model.losses import confidence_loss
+from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.model.traced import TracedEdgeStereo
 from edgestereo_ros.stereo.invalidation import discontinuities
 from edgestereo_ros.training.train import (
@@ -58,7 +59,10 @@ def test_the_traced_head_gives_what_the_eager_head_gives(pair):
 
 
 def test_weights_without_a_head_rank_by_the_disparity_spread(pair):
-    predictor = StereoPredictor.from_pretrained(backend="eager")
+    shipped, _ = load_weights(DEFAULT_WEIGHTS)
+    headless = EdgeStereo(shipped.config.replace(confidence_head=0))
+    headless.load_state_dict(shipped.state_dict(), strict=False)
+    predictor = StereoPredictor(headless.eval())
     disparity, _, confidence = predictor.predict(*pair, confidence=True)
     assert predictor.confidence_source == "spread"
     # the least confident pixels are the ones max_disparity_spread 2 marks

@@ -96,3 +96,30 @@ def test_uint8_uint16_and_float_inputs_give_one_disparity(motorcycle_result):
         difference.mean(),
         difference.max(),
     )
+
+
+def test_the_shipped_confidence_ranks_the_errors_better_than_the_spread():
+    """At StereoSGBM_3WAY's own density on Motorcycle (87 %, bench/sparse_accuracy.py), the most
+    confident pixels hold fewer bad-3 errors than the smallest-spread ones and than SGBM's."""
+    from skimage.data import stereo_motorcycle
+
+    from edgestereo_ros.evaluation import SGBM
+    from edgestereo_ros.model.confidence import spread_confidence
+
+    left, right, gt = stereo_motorcycle()
+    predictor = StereoPredictor.from_pretrained()
+    disp, _, confidence = predictor.predict(left, right, confidence=True)
+    assert predictor.confidence_source == "head"
+    valid = np.isfinite(gt)
+    sgbm = SGBM(64, fill=False)(left, right)
+    with np.errstate(invalid="ignore"):
+        sgbm_kept = np.isfinite(sgbm) & (sgbm > 0) & valid
+    count = int(sgbm_kept.sum())
+
+    def bad3_of_most(score):
+        order = np.argsort(-score[valid], kind="stable")[:count]
+        return float((np.abs(disp - gt)[valid][order] > 3).mean())
+
+    spread = spread_confidence(torch.from_numpy(disp)[None, None])[0, 0].numpy()
+    sgbm_bad3 = float((np.abs(sgbm - gt)[sgbm_kept] > 3).mean())
+    assert bad3_of_most(confidence) < min(bad3_of_most(spread), sgbm_bad3)

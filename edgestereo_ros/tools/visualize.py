@@ -14,6 +14,7 @@ __all__ = [
     "edge_to_png",
     "probability_to_png",
     "render_points",
+    "titled",
 ]
 
 BACKGROUND = (32, 32, 32)  # colour-bar panel, BGR
@@ -120,6 +121,17 @@ def probability_to_png(values: np.ndarray, what: str = "probability") -> np.ndar
 def edge_to_png(edge: np.ndarray) -> np.ndarray:
     """Edge probability H x W in [0, 1] -> H x W uint8 (0..255)."""
     return probability_to_png(edge, "edge")
+
+
+def titled(image: np.ndarray, title: str) -> np.ndarray:
+    """A copy of an RGB panel with ``title`` in its top-left corner, white outlined in black so
+    that it reads on any panel."""
+    out = image.copy()
+    for colour, thickness in (((0, 0, 0), 4), (TEXT, 2)):
+        cv2.putText(
+            out, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, thickness, cv2.LINE_AA
+        )
+    return out
 
 
 def render_points(
