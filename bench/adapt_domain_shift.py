@@ -127,6 +127,9 @@ def main(argv: list[str] | None = None) -> int:
         "--synthetic-count", type=int, default=64, help="held-out scenes of the training generator"
     )
     parser.add_argument("--minutes", type=float, default=5.0)
+    parser.add_argument(
+        "--iterations", type=int, help="a fixed budget instead of --minutes (runs compared)"
+    )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
@@ -138,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         base, [AdaptPair(s["left"], s["right"], s["name"]) for s in scenes]
     )
     quality = label_quality(prepared, [s["disparity"] for s in scenes])
-    result = adapt(base, prepared, AdaptSettings(minutes=args.minutes))
+    result = adapt(base, prepared, AdaptSettings(minutes=args.minutes, iterations=args.iterations))
     confident = 100 * np.mean([np.isfinite(p.sgbm).mean() for p in prepared])
     labelled = 100 * np.mean([p.label_fraction for p in prepared])
     print(

@@ -44,6 +44,9 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", type=Path, help="weights file (default: the shipped ones)")
     parser.add_argument("--out", type=Path, required=True, help="picture to write (.jpg or .png)")
+    parser.add_argument(
+        "--scale", type=float, default=0.5, help="size of the picture against the pair's"
+    )
     args = parser.parse_args(argv)
     pair = motorcycle()
     left, right = pair["left"], pair["right"]
@@ -72,6 +75,7 @@ def main(argv: list[str]) -> int:
         titled(colours(sgbm, sgbm_valid), "StereoSGBM_3WAY, its valid pixels"),
     ]
     grid = np.concatenate([np.concatenate(panels[i : i + 3], 1) for i in (0, 3)], 0)
+    grid = cv2.resize(grid, None, fx=args.scale, fy=args.scale, interpolation=cv2.INTER_AREA)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(
         str(args.out), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 80]

@@ -11,6 +11,7 @@ import threading
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -472,3 +473,19 @@ def test_thread_cpu_seconds_reads_each_threads_own_cpu_time():
     # this thread mostly slept meanwhile
     assert after[threading.get_native_id()] - before[threading.get_native_id()] < 0.2
     assert thread_cpu_seconds(2**22 + 1) == {}  # above the kernel's largest pid: no such process
+
+
+def test_confidence_pictures_script_draws_six_panels_and_scores_the_kept_pixels(tmp_path):
+    script = Path(__file__).resolve().parent.parent / "bench" / "confidence_pictures.py"
+    out = tmp_path / "confidence.png"
+    cmd = [sys.executable, str(script), "--out", str(out), "--scale", "0.25"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    picture = cv2.imread(str(out))
+    # Motorcycle is 741 x 500: three panels across, two down
+    assert picture.shape == (250, round(3 * 741 * 0.25), 3)
+    kept, sgbm = (
+        line for line in result.stdout.splitlines() if line.startswith(("most", "StereoSGBM"))
+    )
+    # both keep as many pixels
+    assert kept.split(",")[0].split(":")[1] == sgbm.split(",")[0].split(":")[1]

@@ -47,13 +47,13 @@ def _image_gradient(grey: torch.Tensor) -> torch.Tensor:
 
 
 class ConfidenceHead(nn.Module):
-    """Three 3x3 convolutions (dilations 1, 2, 4) and a 1x1 to one logit on 1/2 of the camera."""
+    """Four 3x3 convolutions (dilations 1, 2, 4, 8) and a 1x1 to one logit on 1/2 of the camera."""
 
     def __init__(self, radii: tuple[int, int], width: int) -> None:
         super().__init__()
         channels = CUE_CHANNELS + 2 * radii[0] + 1 + 2 * radii[1] + 1
         layers: list[nn.Module] = []
-        for dilation in (1, 2, 4):
+        for dilation in (1, 2, 4, 8):
             layers += [
                 nn.Conv2d(channels, width, 3, padding=dilation, dilation=dilation),
                 nn.LeakyReLU(0.1, inplace=True),

@@ -53,7 +53,8 @@ class TracedEdgeStereo(nn.Module):
 
     def __init__(self, model: EdgeStereo) -> None:
         super().__init__()
-        self.nets = {flag: _TensorOutputs(model.eval(), flag) for flag in (False, True)}
+        # registered, so that the predictor's channels_last conversion reaches the weights
+        self.nets = nn.ModuleList([_TensorOutputs(model.eval(), flag) for flag in (False, True)])
         self.config = model.config
         self._graphs: dict[tuple, tuple[torch.jit.ScriptModule, tuple[str, ...]]] = {}
         self._tracing = threading.Lock()
@@ -66,7 +67,7 @@ class TracedEdgeStereo(nn.Module):
         if key not in self._graphs:
             with self._tracing:
                 if key not in self._graphs:
-                    self._graphs[key] = self._trace(self.nets[confidence], inputs)
+                    self._graphs[key] = self._trace(self.nets[int(confidence)], inputs)
         return self._graphs[key]
 
     @staticmethod

@@ -124,13 +124,12 @@ def edge_to_png(edge: np.ndarray) -> np.ndarray:
 
 
 def titled(image: np.ndarray, title: str) -> np.ndarray:
-    """A copy of an RGB panel with ``title`` in its top-left corner, white outlined in black so
-    that it reads on any panel."""
+    """A copy of an RGB panel with ``title`` in its top-left corner, white on a dark box so that
+    it reads on any panel."""
     out = image.copy()
-    for colour, thickness in (((0, 0, 0), 4), (TEXT, 2)):
-        cv2.putText(
-            out, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, thickness, cv2.LINE_AA
-        )
+    (width, height), _ = cv2.getTextSize(title, cv2.FONT_HERSHEY_SIMPLEX, 0.6, 2)
+    cv2.rectangle(out, (4, 4), (12 + width, 12 + height), BACKGROUND, cv2.FILLED)
+    cv2.putText(out, title, (8, 8 + height), cv2.FONT_HERSHEY_SIMPLEX, 0.6, TEXT, 2, cv2.LINE_AA)
     return out
 
 
