@@ -64,6 +64,14 @@ def _outside_model(module: str) -> bool:
     return package == "edgestereo_ros" and rest[:1] != ["model"]
 
 
+def test_the_traced_predictor_runs_channels_last_weights(tiny_weights):
+    """The predictor's channels_last conversion reaches the weights behind the traced graphs
+    (a graph on contiguous weights converts them on every pair)."""
+    traced = StereoPredictor.from_pretrained(tiny_weights, backend="trace")
+    convs = [m for m in traced.model.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert convs and all(c.weight.is_contiguous(memory_format=torch.channels_last) for c in convs)
+
+
 def test_the_model_subpackage_imports_nothing_of_the_package_outside_it():
     for path in sorted(MODEL.glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
