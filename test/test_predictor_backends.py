@@ -52,7 +52,7 @@ def test_load_predictor_wraps_the_eager_network_once(tiny_weights):
     traced = load_predictor("trace", str(tiny_weights), inference_scale=0.5)
     # the network itself, not a traced one traced again
     assert isinstance(traced.model, TracedEdgeStereo) and all(
-        type(net.model) is EdgeStereo for net in traced.model.nets
+        type(net.model) is EdgeStereo for net in (traced.model.plain, traced.model.with_confidence)
     )
     eager = load_predictor("eager", str(tiny_weights))
     assert type(eager.model) is EdgeStereo

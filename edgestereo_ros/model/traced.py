@@ -53,8 +53,9 @@ class TracedEdgeStereo(nn.Module):
 
     def __init__(self, model: EdgeStereo) -> None:
         super().__init__()
-        # registered, so that the predictor's channels_last conversion reaches the weights
-        self.nets = nn.ModuleList([_TensorOutputs(model.eval(), flag) for flag in (False, True)])
+        # submodules, so that the predictor's channels_last conversion reaches the weights
+        self.plain = _TensorOutputs(model.eval(), confidence=False)
+        self.with_confidence = _TensorOutputs(model, confidence=True)
         self.config = model.config
         self._graphs: dict[tuple, tuple[torch.jit.ScriptModule, tuple[str, ...]]] = {}
         self._tracing = threading.Lock()
@@ -67,7 +68,8 @@ class TracedEdgeStereo(nn.Module):
         if key not in self._graphs:
             with self._tracing:
                 if key not in self._graphs:
-                    self._graphs[key] = self._trace(self.nets[int(confidence)], inputs)
+                    net = self.with_confidence if confidence else self.plain
+                    self._graphs[key] = self._trace(net, inputs)
         return self._graphs[key]
 
     @staticmethod
