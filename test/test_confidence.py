@@ -10,7 +10,7 @@ from model_fixtures import REFINED, tiny_model, train_steps, with_random_outputs
 
 from edgestereo_ros.data.loaders import motorcycle
 from edgestereo_ros.model import EdgeStereo, StereoPredictor, load_weights, save_weights
-from edgestereo_ros.model.confidence import spread_confidence
+from edgestereo_ros.model.confidence import local_max, spread_confidence
 from edgestereo_ros.model.losses import confidence_loss
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.model.traced import TracedEdgeStereo
@@ -160,3 +160,10 @@ def test_train_phase_6_gives_a_network_without_a_head_one_and_writes_it(tmp_path
     # the frozen network's disparity is the base's
     assert np.array_equal(predictor.predict(*pair)[0], plain.predict(*pair)[0])
     assert (tmp_path / "run" / "phase6_log.csv").read_text().count("\n") == 3
+
+
+def test_local_max_is_max_pool_with_the_edges_replicated():
+    values = torch.rand(2, 1, 23, 31)
+    for window in (3, 5):
+        pooled = torch.nn.functional.max_pool2d(values, window, 1, window // 2)
+        assert torch.equal(local_max(values, window), pooled)

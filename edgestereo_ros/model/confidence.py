@@ -20,17 +20,32 @@ from .camera_refinement import Refinement
 from .layers import resize, resize_disparity, spatial_size
 from .residual_pyramid import warp_right_to_left
 
-__all__ = ["ConfidenceHead", "spread_confidence", "local_spread", "CUE_CHANNELS"]
+__all__ = ["local_max", "ConfidenceHead", "spread_confidence", "local_spread", "CUE_CHANNELS"]
 
 # spread, photometric error, |r_4|, |r_2|, disparity, edge, image gradient
 CUE_CHANNELS = 7
 DISPARITY_UNIT = 32.0  # half-grid pixels: brings the disparity cue to about [0, 3]
 
 
+def local_max(values: torch.Tensor, window: int) -> torch.Tensor:
+    """The maximum over a ``window`` x ``window`` neighbourhood (odd window), edges replicated:
+    max_pool2d's result, as shifted maxima along rows then columns (torch's pooling of one
+    channel is 10-30x slower)."""
+    pad, (height, width) = window // 2, values.shape[-2:]
+    padded = F.pad(values, (pad, pad, 0, 0), mode="replicate")
+    rows = padded[..., :width]
+    for shift in range(1, window):
+        rows = torch.maximum(rows, padded[..., shift : shift + width])
+    padded = F.pad(rows, (0, 0, pad, pad), mode="replicate")
+    out = padded[..., :height, :]
+    for shift in range(1, window):
+        out = torch.maximum(out, padded[..., shift : shift + height, :])
+    return out
+
+
 def local_spread(disparity: torch.Tensor, window: int) -> torch.Tensor:
     """max - min of the disparity in a ``window`` x ``window`` neighbourhood (odd window)."""
-    pad = window // 2
-    return F.max_pool2d(disparity, window, 1, pad) + F.max_pool2d(-disparity, window, 1, pad)
+    return local_max(disparity, window) + local_max(-disparity, window)
 
 
 def spread_confidence(disparity: torch.Tensor, window: int = 5) -> torch.Tensor:
@@ -78,7 +93,8 @@ class ConfidenceHead(nn.Module):
             resize_disparity((estimate - start).abs(), size)
             for estimate, start in zip(refinement.estimates, refinement.inputs)
         ]
-        grey = [F.avg_pool2d(view.mean(dim=1, keepdim=True), 2) for view in (left, right)]
+        # the channel mean as a sum of slices: mean() over channels_last channels is 5x slower
+        grey = [F.avg_pool2d(sum(view.split(1, dim=1)) / 3.0, 2) for view in (left, right)]
         grey = [resize(view, size) for view in grey]
         photometric = (grey[0] - warp_right_to_left(grey[1], d_2)).abs()
         edge_cue = resize(edge, size) if edge is not None else torch.zeros_like(d_2)
