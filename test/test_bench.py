@@ -210,11 +210,17 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
                 "--e2e-size",
                 "96x64",
                 *(["--e2e-points", points] if points else []),
+                *(["--e2e-min-confidence", "0.5"] if points else []),
             ]
         )
         == 0
     )
     report = json.loads((out / "e2e.json").read_text())
+    # with points, the node thresholds its confidence too (the tiny weights have no head)
+    assert report["diagnostics"]["confidence source"] == (
+        "spread" if points else "off (publish_confidence false, min_confidence 0)"
+    )
+    assert ("min_confidence 0.5" in (out / "e2e.md").read_text()) is (points is not None)
     assert report["config"]["encoding"] == ("rgb8" if transport == "raw" else "jpeg (quality 95)")
     assert ("decode ms mean" in report["diagnostics"]) is (transport == "compressed")
     assert (

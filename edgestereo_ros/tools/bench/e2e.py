@@ -95,6 +95,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "padded or 16-byte packed points (avoid_point_cloud_padding), and the bench subscribes "
         "to it",
     )
+    group.add_argument(
+        "--e2e-min-confidence",
+        type=float,
+        default=0.0,
+        metavar="C",
+        help="the node's min_confidence, so that it computes the confidence on every pair "
+        "(default 0.0 = off)",
+    )
 
 
 def node_parameters(args: argparse.Namespace, options: PredictorOptions) -> list[str]:
@@ -103,6 +111,7 @@ def node_parameters(args: argparse.Namespace, options: PredictorOptions) -> list
         "image_transport": args.e2e_transport,
         "rectify": str(args.e2e_rectify).lower(),
         "target_rate_hz": float(args.e2e_target_rate),
+        "min_confidence": float(args.e2e_min_confidence),
     }
     if args.e2e_points:
         values |= {
@@ -217,6 +226,7 @@ def _config(args, options: PredictorOptions, label: str, domain: int, last: dict
         "rectify": args.e2e_rectify,
         "camera_refinement": options.camera_refinement,
         "target_rate_hz": args.e2e_target_rate,
+        "min_confidence": args.e2e_min_confidence,
         "ros_domain_id": domain,
         "fastdds_profile": fastdds_profile_path().name,
         "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),
