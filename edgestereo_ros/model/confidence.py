@@ -29,8 +29,8 @@ DISPARITY_UNIT = 32.0  # half-grid pixels: brings the disparity cue to about [0,
 
 def local_max(values: torch.Tensor, window: int) -> torch.Tensor:
     """The maximum over a ``window`` x ``window`` neighbourhood (odd window), edges replicated:
-    max_pool2d's result, as shifted maxima along rows then columns (torch's pooling of one
-    channel is 10-30x slower)."""
+    max_pool2d's result, as shifted maxima along rows then columns (torch's max-pool of one
+    channel is far slower: docs/MODEL.md, "Per-pixel confidence")."""
     pad, (height, width) = window // 2, values.shape[-2:]
     padded = F.pad(values, (pad, pad, 0, 0), mode="replicate")
     rows = padded[..., :width]
@@ -93,7 +93,7 @@ class ConfidenceHead(nn.Module):
             resize_disparity((estimate - start).abs(), size)
             for estimate, start in zip(refinement.estimates, refinement.inputs)
         ]
-        # the channel mean as a sum of slices: mean() over channels_last channels is 5x slower
+        # the channel mean as a sum of slices: mean() over channels_last channels is slower
         grey = [F.avg_pool2d(sum(view.split(1, dim=1)) / 3.0, 2) for view in (left, right)]
         grey = [resize(view, size) for view in grey]
         photometric = (grey[0] - warp_right_to_left(grey[1], d_2)).abs()
