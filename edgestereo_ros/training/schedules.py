@@ -74,7 +74,7 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
             edge_weight=0.5,
         ),
         6: PhaseRecipe(
-            2_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.5, final_lr_fraction=0.05
+            3_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.5, final_lr_fraction=0.05
         ),
     },
 }
