@@ -227,6 +227,11 @@ def _descriptor(name: str, spec: Spec) -> ParameterDescriptor:
 
 def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
     """The checks a descriptor range cannot express; rclpy checks ranges and types first."""
+    choices = {
+        "backend": NODE_BACKENDS,
+        "image_transport": IMAGE_TRANSPORTS,
+        "input_qos": INPUT_QOS_MODES,
+    }
     for parameter in parameters:
         if parameter.name == "inference_scale" and 0.0 < parameter.value < 0.1:
             return SetParametersResult(
@@ -234,22 +239,11 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
                 reason="inference_scale must be 0.0 (weights default) or in [0.1, 1.0], got "
                 f"{parameter.value}",
             )
-        if parameter.name == "backend" and parameter.value not in NODE_BACKENDS:
+        allowed = choices.get(parameter.name)
+        if allowed is not None and parameter.value not in allowed:
             return SetParametersResult(
                 successful=False,
-                reason=f"backend must be one of {', '.join(NODE_BACKENDS)}, got "
-                f"'{parameter.value}'",
-            )
-        if parameter.name == "image_transport" and parameter.value not in IMAGE_TRANSPORTS:
-            return SetParametersResult(
-                successful=False,
-                reason=f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, got "
-                f"'{parameter.value}'",
-            )
-        if parameter.name == "input_qos" and parameter.value not in INPUT_QOS_MODES:
-            return SetParametersResult(
-                successful=False,
-                reason=f"input_qos must be one of {', '.join(INPUT_QOS_MODES)}, got "
+                reason=f"{parameter.name} must be one of {', '.join(allowed)}, got "
                 f"'{parameter.value}'",
             )
     return SetParametersResult(successful=True)
