@@ -67,3 +67,34 @@ def train_steps(model, params, phase, crop, lr, steps=25, **weights):
         losses.append(loss.item())
     assert pred.shape[-2:] == crop
     return losses
+
+
+def train_tiny_phase(tmp_path, phase, iterations, **options):
+    """A tiny ``REFINED`` network with random outputs saved, then ``train_phase`` from it on
+    128x128 crops, as the CLI runs it; the base's path and the weights written."""
+    from edgestereo_ros.model import save_weights
+    from edgestereo_ros.training.train import TrainOptions, train_phase
+
+    base = save_weights(with_random_outputs(tiny_model(**REFINED)), tmp_path / "base.safetensors")
+    options = TrainOptions(
+        phase=phase,
+        out=tmp_path / "run",
+        init=base,
+        iterations=iterations,
+        batch_size=1,
+        crop=(128, 128),
+        workers=0,
+        eval_every=0,
+        **options,
+    )
+    return base, train_phase(options)
+
+
+def motorcycle_quarter(even_sides=False):
+    """Motorcycle's views shrunk to 1/4 (to even sides if asked: whole 1/2 cells): real pixels,
+    small enough for tiny networks."""
+    from edgestereo_ros.data.loaders import motorcycle
+
+    scene = motorcycle()
+    rows, cols = (496, 736) if even_sides else scene["left"].shape[:2]
+    return tuple(scene[view][:rows:4, :cols:4].copy() for view in ("left", "right"))

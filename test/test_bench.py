@@ -495,3 +495,23 @@ def test_confidence_pictures_script_draws_six_panels_and_scores_the_kept_pixels(
     )
     # both keep as many pixels
     assert kept.split(",")[0].split(":")[1] == sgbm.split(",")[0].split(":")[1]
+
+
+def test_upsampling_oracle_script_bounds_the_output_by_its_best_upsampling():
+    script = Path(__file__).resolve().parent.parent / "bench" / "upsampling_oracle.py"
+    cmd = [sys.executable, str(script), "--dataset", "synthetic", "--count", "2", "--threads", "1"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    rows = {
+        cells[1]: [float(v) for part in cells[2:] for v in part.strip(" %|").split(" / ")]
+        for cells in (
+            line.strip("|").split(" | ")
+            for line in result.stdout.splitlines()
+            if line.startswith("| synthetic")
+        )
+    }
+    everywhere, near = rows["all"], rows["near steps"]
+    # the oracle can only be closer: pixel by pixel it is the truth clipped to the cells' range
+    assert everywhere[2] < everywhere[0] and near[2] < near[0]
+    # the errors gather at the depth steps
+    assert near[0] > everywhere[0]

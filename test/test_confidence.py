@@ -6,21 +6,22 @@
 import numpy as np
 import pytest
 import torch
-from model_fixtures import REFINED, tiny_model, train_steps, with_random_outputs
+from model_fixtures import (
+    REFINED,
+    motorcycle_quarter,
+    tiny_model,
+    train_steps,
+    train_tiny_phase,
+    with_random_outputs,
+)
 
-from edgestereo_ros.data.loaders import motorcycle
 from edgestereo_ros.model import EdgeStereo, StereoPredictor, load_weights, save_weights
 from edgestereo_ros.model.confidence import local_max, spread_confidence
 from edgestereo_ros.model.losses import confidence_loss
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.model.traced import TracedEdgeStereo
 from edgestereo_ros.stereo.invalidation import discontinuities
-from edgestereo_ros.training.train import (
-    TrainOptions,
-    set_trainable,
-    train_phase,
-    with_confidence_head,
-)
+from edgestereo_ros.training.train import set_trainable, with_confidence_head
 
 torch.set_num_threads(1)
 HEAD = dict(REFINED, confidence_head=4)
@@ -28,9 +29,7 @@ HEAD = dict(REFINED, confidence_head=4)
 
 @pytest.fixture(scope="module")
 def pair():
-    """Motorcycle's views shrunk to 1/4: real pixels, small enough for tiny networks."""
-    scene = motorcycle()
-    return scene["left"][::4, ::4].copy(), scene["right"][::4, ::4].copy()
+    return motorcycle_quarter()
 
 
 def with_trained_head(seed=0):
@@ -142,18 +141,7 @@ def test_a_head_needs_the_camera_refinement():
 
 
 def test_train_phase_6_gives_a_network_without_a_head_one_and_writes_it(tmp_path, pair):
-    base = save_weights(with_random_outputs(tiny_model(**REFINED)), tmp_path / "base.safetensors")
-    options = TrainOptions(
-        phase=6,
-        out=tmp_path / "run",
-        init=base,
-        iterations=2,
-        batch_size=1,
-        crop=(128, 128),
-        workers=0,
-        eval_every=0,
-    )
-    weights = train_phase(options)
+    base, weights = train_tiny_phase(tmp_path, 6, iterations=2)
     predictor = StereoPredictor.from_pretrained(weights, backend="eager")
     assert predictor.confidence_source == "head"
     plain = StereoPredictor.from_pretrained(base, backend="eager")

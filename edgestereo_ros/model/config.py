@@ -52,6 +52,8 @@ class EdgeStereoConfig:
     camera_refinement_radii: tuple[int, int] = (4, 1)
     # 0 = none; > 0 = hidden width of the ConfidenceHead on the camera refinement's cues
     confidence_head: int = 0
+    # 0 = d_2 upsampled bilinearly; > 0 = hidden width of ConvexUpsampling to the camera grid
+    convex_upsampling: int = 0
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
@@ -106,6 +108,12 @@ class EdgeStereoConfig:
             )
         if not 0.0 <= self.leaky_relu_slope < 1.0:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
+        if self.convex_upsampling < 0 or (self.convex_upsampling and not self.camera_refinement):
+            raise ValueError(
+                "convex_upsampling must be 0 or a width > 0, and it upsamples the camera "
+                f"refinement's d_2 (camera_refinement = {self.camera_refinement}); got "
+                f"{self.convex_upsampling}"
+            )
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
 

@@ -20,6 +20,9 @@ docs/MODEL.md ("Deviations from the paper, and why"); the ``paper`` preset has n
 - ``camera_refinement`` (lite): two more residual scales at 1/4 and 1/2 of the camera image, on
   features of its own pixels (model/camera_refinement.py), while the network's finest estimate
   is coarser than 1/2 of the camera (``EdgeStereoConfig.refines_camera_grid_at``).
+- ``convex_upsampling`` (trained on its own, on the frozen network): d_2 reaches the camera grid
+  by an image-guided convex combination of its neighbours instead of bilinearly
+  (model/convex_upsampling.py).
 - ``confidence_head`` (trained on its own, on the frozen network): a per-pixel confidence from
   the camera refinement's cues (model/confidence.py); not part of the paper.
 - Both presets: features are L2-normalised per pixel before the correlation (F_c holds cosine
@@ -40,6 +43,7 @@ from .camera_refinement import CameraRefinement
 from .confidence import ConfidenceHead
 from .config import EdgeStereoConfig
 from .context_pyramid import ContextPyramid
+from .convex_upsampling import ConvexUpsampling
 from .correlation import correlation_1d, local_correlation, soft_argmin, unit_features
 from .edge_branch import EdgeCues, HEDBeta
 from .layers import conv_relu, resize, resize_disparity, spatial_size
@@ -142,6 +146,9 @@ class EdgeStereo(nn.Module):
             if config.confidence_head
             else None
         )
+        self.convex_upsampling = (
+            ConvexUpsampling(config.convex_upsampling) if config.convex_upsampling else None
+        )
         if config.leaky_relu_slope > 0:
             _use_leaky_relu(self, config.leaky_relu_slope)
         self._init_weights()
@@ -178,6 +185,8 @@ class EdgeStereo(nn.Module):
             d = self.prior_logits.in_channels
             with torch.no_grad():
                 self.prior_logits.weight.copy_(torch.eye(d).view(d, d, 1, 1) * 10.0)
+        if self.convex_upsampling is not None:
+            self.convex_upsampling.start_as_bilinear()
 
     def detect_edges(self, left: torch.Tensor) -> EdgeCues:
         """HED_beta alone on [B, 3, H, W] RGB in [0, 1] (training phase 1); H, W multiples of 64."""
@@ -212,6 +221,14 @@ class EdgeStereo(nn.Module):
             )
 
         return matching
+
+    def _to_camera_grid(
+        self, disparity: torch.Tensor, camera_left: torch.Tensor, edge: torch.Tensor | None
+    ) -> torch.Tensor:
+        """d_2 upsampled to the camera's size: convex where the network has the module."""
+        if self.convex_upsampling is None:
+            return resize_disparity(disparity, spatial_size(camera_left))
+        return self.convex_upsampling(disparity, camera_left, edge)
 
     def forward(
         self,
@@ -303,7 +320,7 @@ class EdgeStereo(nn.Module):
         else:
             refinement = self.camera_refinement(*camera, padder.unpad_coarse(disparities[-1]), edge)
             refinements = refinement.estimates
-            disparity = resize_disparity(refinements[-1], spatial_size(camera[0])).clamp(min=0.0)
+            disparity = self._to_camera_grid(refinements[-1], camera[0], edge).clamp(min=0.0)
             if confidence and self.confidence_head is not None:
                 logits = self.confidence_head(refinement, *camera, edge)
                 conf = resize(torch.sigmoid(logits), spatial_size(camera[0]))

@@ -4,7 +4,7 @@
 
 Phase 4 (no counterpart in the paper) trains the camera refinement alone, the rest frozen;
 phase 5 (neither) every layer with the refinement in the loop; phase 6 (neither) the confidence
-head alone, the rest frozen."""
+head alone, the rest frozen; phase 7 (neither) the convex upsampling alone, the rest frozen."""
 
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
         4: PhaseRecipe(100_000, 2, 1e-4, "steps", (50_000, 80_000), 0.5),
         5: PhaseRecipe(100_000, 2, 1e-5, "steps", (50_000, 80_000), 0.5),
         6: PhaseRecipe(20_000, 4, 1e-3, "steps", (10_000, 15_000), 0.1),
+        7: PhaseRecipe(20_000, 4, 1e-3, "steps", (10_000, 15_000), 0.1),
     },
     "lite": {
         1: PhaseRecipe(100, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
@@ -74,6 +75,9 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
             edge_weight=0.5,
         ),
         6: PhaseRecipe(
+            3_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.5, final_lr_fraction=0.05
+        ),
+        7: PhaseRecipe(
             3_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.5, final_lr_fraction=0.05
         ),
     },

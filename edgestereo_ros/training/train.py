@@ -69,11 +69,13 @@ __all__ = [
     "warm_start",
     "COST_PRIOR_WEIGHT",
     "with_confidence_head",
+    "with_convex_upsampling",
 ]
 
 # phases on camera-size crops, the network on them shrunk by inference_scale
-CAMERA_PHASES = (4, 5, 6)
+CAMERA_PHASES = (4, 5, 6, 7)
 CONFIDENCE_WIDTH = 16  # phase 6: the hidden width of a new confidence head
+CONVEX_WIDTH = 8  # phase 7: the hidden width of a new convex upsampling
 # L1 weight of the soft-argmin cost prior (deviation, see model/edgestereo.py)
 COST_PRIOR_WEIGHT = 0.5
 
@@ -82,10 +84,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--phase",
         type=int,
-        choices=(1, 2, 3, 4, 5, 6),
+        choices=(1, 2, 3, 4, 5, 6, 7),
         required=True,
         help="1-3: Sec. 3.5; 4: the camera refinement alone; 5: every layer, the refinement in "
-        "the loop; 6: the confidence head alone",
+        "the loop; 6: the confidence head alone; 7: the convex upsampling alone",
     )
     parser.add_argument("--preset", default="lite", choices=sorted(RECIPES))
     parser.add_argument(
@@ -175,8 +177,9 @@ def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
 
 def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[torch.nn.Parameter]:
     """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all but
-    the camera refinement; phase 4: the camera refinement alone; phase 5: all; phase 6: the
-    confidence head alone (it is never trained in the others)."""
+    the camera refinement; phase 4: the camera refinement alone; phase 5: all but the confidence
+    head; phase 6: the confidence head alone (it is never trained in the others); phase 7: the
+    convex upsampling alone (phases 1-4 leave it as it is)."""
     if phase in CAMERA_PHASES and model.camera_refinement is None:
         raise ValueError(
             f"--phase {phase} trains the camera refinement, and this network has none "
@@ -196,8 +199,12 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
         in_edge = name.startswith("edge_branch.")
         in_refinement = name.startswith("camera_refinement.")
         in_confidence = name.startswith("confidence_head.")
+        in_upsampling = name.startswith("convex_upsampling.")
         if in_confidence or phase == 6:
             param.requires_grad = in_confidence and phase == 6
+            continue
+        if in_upsampling or phase == 7:
+            param.requires_grad = in_upsampling and phase in (5, 7)
             continue
         if phase == 4:
             param.requires_grad = in_refinement
@@ -238,13 +245,24 @@ def forward_at_scale(
     return model(*network, *camera, confidence=confidence)
 
 
-def with_confidence_head(model: EdgeStereo, width: int = CONFIDENCE_WIDTH) -> EdgeStereo:
-    """``model`` itself if it has a confidence head, else a copy of it with a new one."""
-    if model.confidence_head is not None:
+def _grown(model: EdgeStereo, field: str, width: int) -> EdgeStereo:
+    """``model`` itself if its ``field`` module exists, else a copy of it with a new one."""
+    if getattr(model.config, field):
         return model
-    grown = EdgeStereo(model.config.replace(confidence_head=width))
+    grown = EdgeStereo(model.config.replace(**{field: width}))
     grown.load_state_dict(model.state_dict(), strict=False)
     return grown
+
+
+def with_confidence_head(model: EdgeStereo, width: int = CONFIDENCE_WIDTH) -> EdgeStereo:
+    """``model`` itself if it has a confidence head, else a copy of it with a new one."""
+    return _grown(model, "confidence_head", width)
+
+
+def with_convex_upsampling(model: EdgeStereo, width: int = CONVEX_WIDTH) -> EdgeStereo:
+    """``model`` itself if it has a convex upsampling, else a copy of it with a new one (which
+    begins as bilinear upsampling)."""
+    return _grown(model, "convex_upsampling", width)
 
 
 def refinement_loss(refinements: list[torch.Tensor], gt: torch.Tensor) -> torch.Tensor:
@@ -279,6 +297,10 @@ def phase_loss(
         )
         loss = confidence_loss(out.confidence_logits, out.disparity, batch["disparity"])
         return loss, out.disparity
+    if phase == 7:
+        out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
+        gt = batch["disparity"]
+        return masked_l1(out.disparity, gt, valid_mask(gt)), out.disparity
     if phase == 5:
         out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
         loss = network_loss(out, batch, smoothness_weight=0.0, edge_weight=edge_weight)
@@ -419,6 +441,8 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
         load_vgg16_backbone(model, args.backbone_weights)
     if args.phase == 6:
         model = with_confidence_head(model)
+    if args.phase == 7:
+        model = with_convex_upsampling(model)
     return model.to(ctx.device)
 
 
