@@ -119,7 +119,7 @@ def test_phase_5_supervises_the_network_and_the_refinement_at_the_camera_size():
         model, batch["left"], batch["right"], model.config.inference_scale
     )
     expected = train_module.network_loss(out, batch, 0.0, 0.5) + train_module.refinement_loss(
-        out.refinements, batch["disparity"]
+        out, model, batch["disparity"]
     )
     loss, _ = phase_loss(model, model, batch, 5, smoothness_weight=0.0, edge_weight=0.5)
     torch.testing.assert_close(loss, expected)

@@ -19,8 +19,15 @@ from edgestereo_ros.model import StereoPredictor, load_weights, save_weights
 from edgestereo_ros.model.camera_refinement import GREY_MEAN, GREY_STD
 from edgestereo_ros.model.convex_upsampling import ConvexUpsampling
 from edgestereo_ros.model.layers import resize_disparity
+from edgestereo_ros.model.losses import masked_l1, valid_mask
 from edgestereo_ros.model.traced import TracedEdgeStereo
-from edgestereo_ros.training.train import set_trainable, with_convex_upsampling
+from edgestereo_ros.training.data import synthetic_pairs
+from edgestereo_ros.training.train import (
+    forward_at_scale,
+    phase_loss,
+    set_trainable,
+    with_convex_upsampling,
+)
 
 torch.set_num_threads(1)
 CONVEX = dict(REFINED, convex_upsampling=4)
@@ -128,6 +135,26 @@ def test_phase_5_trains_it_with_the_rest_and_phases_2_to_4_and_6_do_not():
             p.requires_grad for n, p in model.named_parameters() if n.startswith("convex_")
         )
     assert trains == {2: False, 3: False, 4: False, 5: True, 6: False}
+
+
+def test_phases_4_and_5_supervise_its_output_so_phase_5_trains_it():
+    torch.manual_seed(5)
+    model = with_random_outputs(tiny_model(**CONVEX)).train()
+    with torch.no_grad():
+        model.convex_upsampling.logits.weight.normal_(0.0, 0.5)
+    data = synthetic_pairs(6, (128, 256))
+    batch = {k: data[0][k][None] for k in ("left", "right", "disparity", "edge")}
+    set_trainable(model, 5, freeze_backbone=False)
+    loss, _ = phase_loss(model, model, batch, 5, smoothness_weight=0.0)
+    loss.backward()
+    grads = [p.grad for n, p in model.named_parameters() if n.startswith("convex_upsampling.")]
+    assert grads and all(g is not None and g.abs().sum() > 0 for g in grads)
+    # phase 4: the refinement's last term is the module's output, not the bilinear one
+    out = forward_at_scale(model, batch["left"], batch["right"], model.config.inference_scale)
+    gt = batch["disparity"]
+    expected = masked_l1(resize_disparity(out.refinements[0], gt.shape[-2:]), gt, valid_mask(gt))
+    expected = expected + masked_l1(out.disparity, gt, valid_mask(gt))
+    torch.testing.assert_close(phase_loss(model, model, batch, 4, 0.0)[0], expected)
 
 
 def test_it_travels_in_the_weights_file_and_a_file_without_it_still_loads(tmp_path, pair):

@@ -38,7 +38,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from ..data.synthetic import HELD_OUT_SEED
-from ..model import EdgeStereo, build_model, load_weights, save_weights
+from ..model import EdgeStereo, StereoOutput, build_model, load_weights, save_weights
 from ..model.backbone import TORCHVISION_VGG16_LAYERS
 from ..model.layers import resize_disparity
 from ..model.losses import (
@@ -265,11 +265,15 @@ def with_convex_upsampling(model: EdgeStereo, width: int = CONVEX_WIDTH) -> Edge
     return _grown(model, "convex_upsampling", width)
 
 
-def refinement_loss(refinements: list[torch.Tensor], gt: torch.Tensor) -> torch.Tensor:
-    """Phases 4 and 5: L1 of each camera-refinement estimate upsampled to
-    the ground truth's size."""
+def refinement_loss(out: StereoOutput, net: EdgeStereo, gt: torch.Tensor) -> torch.Tensor:
+    """Phases 4 and 5: L1 of each camera-refinement estimate at the ground truth's size,
+    upsampled bilinearly, the last one by the network's convex upsampling where it has one (its
+    output, ``out.disparity``), so that module is in the loop."""
     mask = valid_mask(gt)
-    return sum(masked_l1(resize_disparity(d, tuple(gt.shape[-2:])), gt, mask) for d in refinements)
+    convex = net.convex_upsampling is not None
+    bilinear = out.refinements[:-1] if convex else out.refinements
+    estimates = [resize_disparity(d, tuple(gt.shape[-2:])) for d in bilinear]
+    return sum(masked_l1(d, gt, mask) for d in estimates + ([out.disparity] if convex else []))
 
 
 def phase_loss(
@@ -290,7 +294,7 @@ def phase_loss(
         return edge_supervision(edges.side_logits + [edges.fused_logits], label), None
     if phase == 4:
         out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
-        return refinement_loss(out.refinements, batch["disparity"]), out.disparity
+        return refinement_loss(out, net, batch["disparity"]), out.disparity
     if phase == 6:
         out = forward_at_scale(
             model, batch["left"], batch["right"], net.config.inference_scale, confidence=True
@@ -304,7 +308,7 @@ def phase_loss(
     if phase == 5:
         out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
         loss = network_loss(out, batch, smoothness_weight=0.0, edge_weight=edge_weight)
-        return loss + refinement_loss(out.refinements, batch["disparity"]), out.disparity
+        return loss + refinement_loss(out, net, batch["disparity"]), out.disparity
     out = model(batch["left"], batch["right"])
     return network_loss(
         out,
