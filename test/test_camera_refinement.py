@@ -69,8 +69,9 @@ def test_training_mode_returns_the_two_refinement_estimates():
     assert out.disparities[-1].shape[-2:] == (16, 32)
 
 
-def test_traced_backend_matches_eager_with_a_refinement():
-    model = with_random_outputs(tiny_model(**REFINED))
+@pytest.mark.parametrize("steps", [(1, 1), (2, 2)])
+def test_traced_backend_matches_eager_with_a_refinement(steps):
+    model = with_random_outputs(tiny_model(**REFINED, camera_refinement_steps=steps))
     left, right, _ = scene(80, 144)
     eager = make_predictor("eager", model, inference_scale=0.5).predict(left, right)
     traced = make_predictor("trace", model, inference_scale=0.5).predict(left, right)
@@ -86,7 +87,7 @@ def test_refinement_flops_are_counted_at_the_camera_size():
     assert at_half > 0 and at_full == pytest.approx(4 * at_half, rel=0.05)
 
 
-def test_phase_4_trains_the_refinement_alone_and_lowers_its_loss():
+def test_phase_4_trains_the_refinement_and_nothing_else_and_lowers_its_loss():
     torch.manual_seed(0)
     model = with_random_outputs(tiny_model(**REFINED)).train()
     params = set_trainable(model, 4, freeze_backbone=False)
@@ -136,8 +137,49 @@ def test_phase_5_refuses_a_crop_the_shrunk_network_input_would_pad(tmp_path):
     )
     with pytest.raises(
         ValueError,
-        match="--phase 5 --crop 64 128: the crop shrunk by the network's inference_scale",
+        match="--phase 5 --crop 64 128: the crop shrunk by the scale 0.5",
     ):
+        train_module.train_phase(train_module.train_options(args))
+
+
+def _phase_4_args(tmp_path, *extra):
+    init = save_weights(tiny_model(**REFINED), tmp_path / "init.safetensors")
+    parser = argparse.ArgumentParser()
+    train_module.add_arguments(parser)
+    crop = ["--crop", "64", "128", "--batch-size", "1", "--workers", "0", "--eval-every", "0"]
+    out = ["--out", str(tmp_path / "run")]
+    return parser.parse_args(["--phase", "4", "--init", str(init), *out, *crop, *extra])
+
+
+def test_camera_scales_take_turns_one_per_iteration(tmp_path, monkeypatch):
+    seen = []
+    original = train_module.phase_loss
+
+    def recording(*args):
+        seen.append(args[-1])
+        return original(*args)
+
+    monkeypatch.setattr(train_module, "phase_loss", recording)
+    args = _phase_4_args(tmp_path, "--camera-scales", "0.5", "1.0", "--iterations", "3")
+    train_module.train_phase(train_module.train_options(args))
+    assert seen == [0.5, 1.0, 0.5]
+
+
+def test_a_camera_phase_at_full_scale_runs_the_network_on_the_crop_itself():
+    model = with_random_outputs(tiny_model(**REFINED)).train()
+    sample = synthetic_pairs(6, (128, 256))[0]
+    batch = {k: sample[k][None] for k in ("left", "right", "disparity", "edge")}
+    out = train_module.forward_at_scale(model, batch["left"], batch["right"], 1.0)
+    assert out.disparities[-1].shape[-2:] == (32, 64)  # the network's 1/4 of the crop
+    expected = train_module.refinement_loss(out, model, batch["disparity"])
+    loss, _ = phase_loss(model, model, batch, 4, 0.0, scale=1.0)
+    torch.testing.assert_close(loss, expected)
+    assert not torch.allclose(loss, phase_loss(model, model, batch, 4, 0.0)[0])
+
+
+def test_camera_scales_outside_the_predictors_range_are_refused(tmp_path):
+    args = _phase_4_args(tmp_path, "--camera-scales", "0.5", "1.5", "--iterations", "1")
+    with pytest.raises(ValueError, match=r"--camera-scales \(0.5, 1.5\): each must lie in"):
         train_module.train_phase(train_module.train_options(args))
 
 
@@ -266,3 +308,55 @@ def test_the_node_can_switch_the_refinement_off_and_on(make_rig, tmp_path):
         maps[1], StereoPredictor(refined, inference_scale=0.5).predict(left, right)[0], atol=1e-4
     )
     assert np.abs(maps[1] - maps[0]).max() > 1e-2
+
+
+STEPS = dict(**REFINED, camera_refinement_steps=(2, 2))
+
+
+def test_further_steps_start_at_zero_so_a_grown_network_predicts_as_its_base(tmp_path):
+    base = with_random_outputs(tiny_model(**REFINED), seed=4)
+    grown = train_module.with_refinement_steps(base, (2, 2))
+    assert (
+        len(grown.camera_refinement.steps_quarter) == len(grown.camera_refinement.steps_half) == 1
+    )
+    left, right, _ = scene()
+    np.testing.assert_array_equal(
+        StereoPredictor(grown, inference_scale=0.5).predict(left, right)[0],
+        StereoPredictor(base, inference_scale=0.5).predict(left, right)[0],
+    )
+    # a file of one step per scale loads unchanged; a grown one keeps its steps
+    assert load_weights(save_weights(base, tmp_path / "a.safetensors"))[0].config == base.config
+    loaded, _ = load_weights(save_weights(grown, tmp_path / "b.safetensors"))
+    assert loaded.config.camera_refinement_steps == (2, 2)
+    with pytest.raises(ValueError, match="takes 2 2 steps and can only grow"):
+        train_module.with_refinement_steps(grown, (1, 2))
+
+
+def test_a_further_step_refines_again_around_the_last_estimate():
+    one = with_random_outputs(tiny_model(**REFINED), seed=2).camera_refinement
+    two = with_random_outputs(tiny_model(**STEPS), seed=2).camera_refinement
+    two.load_state_dict(one.state_dict(), strict=False)
+    (left, right), edge = torch.rand(2, 1, 3, 96, 160), torch.rand(1, 1, 48, 80)
+    disparity = torch.full((1, 1, 12, 20), 2.0)
+    with torch.no_grad():
+        once, twice = one(left, right, disparity, edge), two(left, right, disparity, edge)
+    # the first step's start and cost at 1/4 are shared; the second step moves the estimate
+    torch.testing.assert_close(twice.inputs[0], once.inputs[0])
+    torch.testing.assert_close(twice.costs[0], once.costs[0])
+    assert [tuple(d.shape[-2:]) for d in twice.estimates] == [(24, 40), (48, 80)]
+    assert (twice.estimates[0] - once.estimates[0]).abs().max() > 1e-3
+    assert (twice.estimates[1] - once.estimates[1]).abs().max() > 1e-3
+
+
+def test_phase_4_trains_the_further_steps_from_zero():
+    torch.manual_seed(1)
+    model = train_module.with_refinement_steps(with_random_outputs(tiny_model(**REFINED)), (2, 2))
+    params = set_trainable(model.train(), 4, freeze_backbone=False)
+    train_steps(model, params, 4, (64, 128), lr=3e-3, steps=5)
+    for block in (*model.camera_refinement.steps_quarter, *model.camera_refinement.steps_half):
+        assert block.out.weight.abs().sum() > 0
+
+
+def test_bad_step_counts_are_refused():
+    with pytest.raises(ValueError, match="camera_refinement_steps must be 2 step counts >= 1"):
+        preset_config("lite", camera_refinement_steps=(0, 1))

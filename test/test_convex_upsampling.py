@@ -126,7 +126,7 @@ def test_phase_7_trains_it_alone_and_lowers_its_loss():
     assert all(torch.equal(p, frozen[n]) for n, p in model.named_parameters() if n in frozen)
 
 
-def test_phase_5_trains_it_with_the_rest_and_phases_2_to_4_and_6_do_not():
+def test_phases_4_and_5_train_it_and_phases_2_3_and_6_do_not():
     model = tiny_model(**CONVEX, confidence_head=4)
     trains = {}
     for phase in (2, 3, 4, 5, 6):
@@ -134,7 +134,7 @@ def test_phase_5_trains_it_with_the_rest_and_phases_2_to_4_and_6_do_not():
         trains[phase] = any(
             p.requires_grad for n, p in model.named_parameters() if n.startswith("convex_")
         )
-    assert trains == {2: False, 3: False, 4: False, 5: True, 6: False}
+    assert trains == {2: False, 3: False, 4: True, 5: True, 6: False}
 
 
 def test_phases_4_and_5_supervise_its_output_so_phase_5_trains_it():

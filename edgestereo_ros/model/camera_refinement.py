@@ -15,6 +15,10 @@ image centred by a single grey mean and spread, then a stride-2 and a plain 3x3 
 each view on its own), c_s the local matching cost of the unit features at 2 r_s + 1 shifts around
 the upsampled estimate (``local_correlation``), E the network's edge map; the residual blocks have
 two and one hidden layers. d_2 is upsampled bilinearly to the camera size.
+
+With ``steps`` above one, a scale repeats its residual step with a block of its own, the cost read
+again around the estimate the previous step left, as RAFT (Teed and Deng, ECCV 2020) iterates its
+updates; each further block starts at zero, so a network grown by them starts as it was.
 """
 
 from __future__ import annotations
@@ -38,17 +42,24 @@ GREY_MEAN, GREY_STD = 0.45, 0.225
 class Refinement(NamedTuple):
     """The two estimates, and what they were computed from (the confidence head's cues)."""
 
-    estimates: list[torch.Tensor]  # [d_4, d_2], each in its own units
-    inputs: list[torch.Tensor]  # [u(d), u(d_4)]: what each residual was added to
-    costs: list[torch.Tensor]  # [c_4, c_2]: 2 r_s + 1 shifts each
+    estimates: list[torch.Tensor]  # [d_4, d_2] after each scale's last step, in its own units
+    inputs: list[torch.Tensor]  # [u(d), u(d_4)]: what each scale's residuals were added to
+    costs: list[torch.Tensor]  # [c_4, c_2] of each scale's first step: 2 r_s + 1 shifts each
 
 
 class CameraRefinement(nn.Module):
-    """``widths`` = (f_2, f_4, r_4 block, r_2 block) channels; ``radii`` = (r at 1/4, r at 1/2)."""
+    """``widths`` = (f_2, f_4, r_4 block, r_2 block) channels; ``radii`` = (r at 1/4, r at 1/2);
+    ``steps`` = residual steps at (1/4, 1/2)."""
 
     grey_shift: torch.Tensor  # a buffer
 
-    def __init__(self, widths: tuple[int, ...], radii: tuple[int, int], edge: bool) -> None:
+    def __init__(
+        self,
+        widths: tuple[int, ...],
+        radii: tuple[int, int],
+        edge: bool,
+        steps: tuple[int, int] = (1, 1),
+    ) -> None:
         super().__init__()
         half, quarter, block_quarter, block_half = widths
         self.radii = radii
@@ -58,29 +69,39 @@ class CameraRefinement(nn.Module):
         self.features_quarter = nn.Sequential(
             conv_relu(half, quarter, stride=2), conv_relu(quarter, quarter)
         )
-        self.block_quarter = EstimationBlock(
-            quarter + 2 * radii[0] + 1 + 1 + int(edge), block_quarter, depth=2
+        quarter_in = quarter + 2 * radii[0] + 1 + 1 + int(edge)
+        half_in = half + 2 * radii[1] + 1 + 1
+        self.block_quarter = EstimationBlock(quarter_in, block_quarter, depth=2)
+        self.block_half = EstimationBlock(half_in, block_half, depth=1)
+        # the further steps, named apart so that files of one step per scale load unchanged
+        self.steps_quarter = nn.ModuleList(
+            EstimationBlock(quarter_in, block_quarter, depth=2) for _ in range(steps[0] - 1)
         )
-        self.block_half = EstimationBlock(half + 2 * radii[1] + 1 + 1, block_half, depth=1)
+        self.steps_half = nn.ModuleList(
+            EstimationBlock(half_in, block_half, depth=1) for _ in range(steps[1] - 1)
+        )
+
+    def output_convolutions(self) -> list[nn.Conv2d]:
+        """Every block's output convolution: each starts at zero (``EstimationBlock``)."""
+        blocks = [self.block_quarter, self.block_half, *self.steps_quarter, *self.steps_half]
+        return [block.out for block in blocks]
 
     def _scale(
         self,
-        block: EstimationBlock,
+        block: nn.Module,
         radius: int,
-        feat_left: torch.Tensor,
-        feat_right: torch.Tensor,
+        features: list[torch.Tensor],
+        units: list[torch.Tensor],
         disparity: torch.Tensor,
         cues: list[torch.Tensor],
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """d_s = u(d_{s+1}) + r_s(f_s^l, c_s, u(d_{s+1}), cues) on the features' grid; returns
-        d_s, u(d_{s+1}) and c_s."""
-        size = spatial_size(feat_left)
+        """d_s = u(d_{s+1}) + r_s(f_s^l, c_s, u(d_{s+1}), cues) on the features' grid, c_s from
+        the views' unit features ``units``; returns d_s, u(d_{s+1}) and c_s."""
+        size = spatial_size(features[0])
         disp_up = resize_disparity(disparity, size)
-        cost = local_correlation(
-            unit_features(feat_left), unit_features(feat_right), disp_up, radius
-        )
+        cost = local_correlation(units[0], units[1], disp_up, radius)
         residual = block(
-            torch.cat([feat_left, cost, disp_up] + [resize(cue, size) for cue in cues], dim=1)
+            torch.cat([features[0], cost, disp_up] + [resize(cue, size) for cue in cues], dim=1)
         )
         return disp_up + residual, disp_up, cost
 
@@ -98,15 +119,30 @@ class CameraRefinement(nn.Module):
             for view in (left, right)
         ]
         quarter = [self.features_quarter(view) for view in half]
-        quarter_scale = self._scale(
-            self.block_quarter,
+        quarter_scale = self._steps(
+            [self.block_quarter, *self.steps_quarter],
             self.radii[0],
-            quarter[0],
-            quarter[1],
+            quarter,
             disparity,
             [edge] if edge is not None else [],
         )
-        half_scale = self._scale(
-            self.block_half, self.radii[1], half[0], half[1], quarter_scale[0], []
+        half_scale = self._steps(
+            [self.block_half, *self.steps_half], self.radii[1], half, quarter_scale[0], []
         )
         return Refinement(*(list(parts) for parts in zip(quarter_scale, half_scale)))
+
+    def _steps(
+        self,
+        blocks: list[nn.Module],
+        radius: int,
+        features: list[torch.Tensor],
+        disparity: torch.Tensor,
+        cues: list[torch.Tensor],
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One scale's residual steps, a block each; returns its last estimate, u(d_{s+1}) and
+        the first step's cost."""
+        units = [unit_features(view) for view in features]
+        estimate, start, cost = self._scale(blocks[0], radius, features, units, disparity, cues)
+        for block in blocks[1:]:
+            estimate = self._scale(block, radius, features, units, estimate, cues)[0]
+        return estimate, start, cost

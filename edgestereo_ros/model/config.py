@@ -50,6 +50,8 @@ class EdgeStereoConfig:
     camera_refinement: tuple[int, ...] = ()
     # local-cost radii at 1/4 and 1/2 of the camera
     camera_refinement_radii: tuple[int, int] = (4, 1)
+    # residual steps at 1/4 and 1/2 of the camera (1 each = one block per scale)
+    camera_refinement_steps: tuple[int, int] = (1, 1)
     # 0 = none; > 0 = hidden width of the ConfidenceHead on the camera refinement's cues
     confidence_head: int = 0
     # 0 = d_2 upsampled bilinearly; > 0 = hidden width of ConvexUpsampling to the camera grid
@@ -100,6 +102,13 @@ class EdgeStereoConfig:
             raise ValueError(
                 "camera_refinement_radii must be 2 radii >= 0 (at 1/4 and 1/2), got "
                 f"{self.camera_refinement_radii}"
+            )
+        if len(self.camera_refinement_steps) != 2 or any(
+            n < 1 for n in self.camera_refinement_steps
+        ):
+            raise ValueError(
+                "camera_refinement_steps must be 2 step counts >= 1 (at 1/4 and 1/2), got "
+                f"{self.camera_refinement_steps}"
             )
         if self.confidence_head < 0 or (self.confidence_head and not self.camera_refinement):
             raise ValueError(

@@ -137,7 +137,12 @@ class EdgeStereo(nn.Module):
         ]
         self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder, matching_ch)
         self.camera_refinement = (
-            CameraRefinement(config.camera_refinement, config.camera_refinement_radii, config.edge)
+            CameraRefinement(
+                config.camera_refinement,
+                config.camera_refinement_radii,
+                config.edge,
+                config.camera_refinement_steps,
+            )
             if config.camera_refinement
             else None
         )
@@ -164,10 +169,7 @@ class EdgeStereo(nn.Module):
         residual-pyramid outputs start at zero and the cost-prior logits at 10 x identity."""
         outputs = {block.out for block in self.residual_pyramid.blocks}
         if self.camera_refinement is not None:
-            outputs |= {
-                self.camera_refinement.block_quarter.out,
-                self.camera_refinement.block_half.out,
-            }
+            outputs |= set(self.camera_refinement.output_convolutions())
         for module in self.modules():
             if (
                 isinstance(module, nn.Conv2d)

@@ -8,10 +8,11 @@ phase 3 all layers with L1 deep supervision. The paper keeps an ImageNet VGG-16 
 frozen throughout; none exists here, so the backbone is trained unless ``--freeze-backbone``
 (use with ``--backbone-weights``, a torchvision VGG-16 state dict).
 
-Phase 4 (a deviation, see model/camera_refinement.py) trains the camera refinement alone with
-every other layer frozen, on camera-size crops: the network runs on them shrunk by the preset's
-``inference_scale``, as the predictor runs it, and the refinement's two estimates are supervised
-with L1 at the camera's size.
+Phase 4 (a deviation, see model/camera_refinement.py) trains the camera refinement and its convex
+upsampling with every other layer frozen, on camera-size crops: the network runs on them shrunk
+by the preset's ``inference_scale``, as the predictor runs it, and the refinement's two estimates
+are supervised with L1 at the camera's size. ``--refinement-steps`` first grows the refinement
+by further residual steps.
 
 Phase 5 (a deviation as well) trains every layer together on such crops: the network's
 per-scale estimates (upsampled to the crop), its cost prior and the refinement's two estimates
@@ -70,6 +71,7 @@ __all__ = [
     "COST_PRIOR_WEIGHT",
     "with_confidence_head",
     "with_convex_upsampling",
+    "with_refinement_steps",
 ]
 
 # phases on camera-size crops, the network on them shrunk by inference_scale
@@ -86,8 +88,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         choices=(1, 2, 3, 4, 5, 6, 7),
         required=True,
-        help="1-3: Sec. 3.5; 4: the camera refinement alone; 5: every layer, the refinement in "
-        "the loop; 6: the confidence head alone; 7: the convex upsampling alone",
+        help="1-3: Sec. 3.5; 4: the camera refinement and its upsampling; 5: every layer, the "
+        "refinement in the loop; 6: the confidence head alone; 7: the convex upsampling alone",
     )
     parser.add_argument("--preset", default="lite", choices=sorted(RECIPES))
     parser.add_argument(
@@ -139,6 +141,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-every", type=int, default=500)
     parser.add_argument("--grad-clip", type=float, default=1.0)
     parser.add_argument(
+        "--refinement-steps",
+        type=int,
+        nargs=2,
+        metavar=("QUARTER", "HALF"),
+        help="phase 4: grow the camera refinement to this many residual steps at 1/4 and 1/2 of "
+        "the camera (the new blocks start at zero, so training starts from the network as it was)",
+    )
+    parser.add_argument(
+        "--camera-scales",
+        type=float,
+        nargs="+",
+        metavar="SCALE",
+        help="phases 4-7: the network's input scales on the camera-size crops, one per iteration "
+        "in turn (default: the preset's inference_scale); 0.5 1.0 trains the camera refinement "
+        "for both the default scale and the camera's full resolution",
+    )
+    parser.add_argument(
         "--edge-loss-weight",
         type=float,
         help="phase 3: weight of the edge loss beside L1 (recipe default; the paper uses none)",
@@ -177,9 +196,9 @@ def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
 
 def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[torch.nn.Parameter]:
     """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all but
-    the camera refinement; phase 4: the camera refinement alone; phase 5: all but the confidence
-    head; phase 6: the confidence head alone (it is never trained in the others); phase 7: the
-    convex upsampling alone (phases 1-4 leave it as it is)."""
+    the camera refinement; phase 4: the camera refinement and its convex upsampling; phase 5: all
+    but the confidence head; phase 6: the confidence head alone (it is never trained in the
+    others); phase 7: the convex upsampling alone (phases 1-3 leave it as it is)."""
     if phase in CAMERA_PHASES and model.camera_refinement is None:
         raise ValueError(
             f"--phase {phase} trains the camera refinement, and this network has none "
@@ -204,7 +223,7 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
             param.requires_grad = in_confidence and phase == 6
             continue
         if in_upsampling or phase == 7:
-            param.requires_grad = in_upsampling and phase in (5, 7)
+            param.requires_grad = in_upsampling and phase in (4, 5, 7)
             continue
         if phase == 4:
             param.requires_grad = in_refinement
@@ -265,6 +284,23 @@ def with_convex_upsampling(model: EdgeStereo, width: int = CONVEX_WIDTH) -> Edge
     return _grown(model, "convex_upsampling", width)
 
 
+def with_refinement_steps(model: EdgeStereo, steps: tuple[int, int]) -> EdgeStereo:
+    """``model`` itself if its camera refinement takes ``steps``, else a copy grown to them (the
+    new blocks start at zero: the copy predicts what ``model`` does)."""
+    have = model.config.camera_refinement_steps
+    if tuple(steps) == have:
+        return model
+    if model.camera_refinement is None or any(n < h for n, h in zip(steps, have)):
+        raise ValueError(
+            f"--refinement-steps {steps[0]} {steps[1]}: this network's camera refinement takes "
+            f"{have[0]} {have[1]} steps and can only grow (camera_refinement = "
+            f"{model.config.camera_refinement})"
+        )
+    grown = EdgeStereo(model.config.replace(camera_refinement_steps=tuple(steps)))
+    grown.load_state_dict(model.state_dict(), strict=False)
+    return grown
+
+
 def refinement_loss(out: StereoOutput, net: EdgeStereo, gt: torch.Tensor) -> torch.Tensor:
     """Phases 4 and 5: L1 of each camera-refinement estimate at the ground truth's size,
     upsampled bilinearly, the last one by the network's convex upsampling where it has one (its
@@ -283,30 +319,31 @@ def phase_loss(
     phase: int,
     smoothness_weight: float,
     edge_weight: float = 0.0,
+    scale: float | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Loss of one batch and the full-size disparity prediction (None in phase 1).
 
     ``edge_weight`` (phases 3 and 5) keeps the class-balanced edge loss beside L1, a deviation
-    from Sec. 3.5 that keeps the published edge map sharp while the shared layers move."""
+    from Sec. 3.5 that keeps the published edge map sharp while the shared layers move. Phases
+    4-7 run the network at ``scale`` (default: its ``inference_scale``)."""
+    scale = net.config.inference_scale if scale is None else scale
     if phase == 1:
         label = batch["edge"]
         edges = net.detect_edges(batch["left"])
         return edge_supervision(edges.side_logits + [edges.fused_logits], label), None
     if phase == 4:
-        out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
+        out = forward_at_scale(model, batch["left"], batch["right"], scale)
         return refinement_loss(out, net, batch["disparity"]), out.disparity
     if phase == 6:
-        out = forward_at_scale(
-            model, batch["left"], batch["right"], net.config.inference_scale, confidence=True
-        )
+        out = forward_at_scale(model, batch["left"], batch["right"], scale, confidence=True)
         loss = confidence_loss(out.confidence_logits, out.disparity, batch["disparity"])
         return loss, out.disparity
     if phase == 7:
-        out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
+        out = forward_at_scale(model, batch["left"], batch["right"], scale)
         gt = batch["disparity"]
         return masked_l1(out.disparity, gt, valid_mask(gt)), out.disparity
     if phase == 5:
-        out = forward_at_scale(model, batch["left"], batch["right"], net.config.inference_scale)
+        out = forward_at_scale(model, batch["left"], batch["right"], scale)
         loss = network_loss(out, batch, smoothness_weight=0.0, edge_weight=edge_weight)
         return loss + refinement_loss(out, net, batch["disparity"]), out.disparity
     out = model(batch["left"], batch["right"])
@@ -447,6 +484,8 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
         model = with_confidence_head(model)
     if args.phase == 7:
         model = with_convex_upsampling(model)
+    if args.refinement_steps is not None:
+        model = with_refinement_steps(model, args.refinement_steps)
     return model.to(ctx.device)
 
 
@@ -478,12 +517,22 @@ class TrainOptions:
     eval_every: int = 500
     grad_clip: float = 1.0
     edge_loss_weight: float | None = None
+    refinement_steps: tuple[int, int] | None = None
+    camera_scales: tuple[float, ...] | None = None
 
 
 def train_options(args: argparse.Namespace) -> TrainOptions:
     """The TrainOptions of parsed ``add_arguments`` flags."""
     values = {f.name: getattr(args, f.name) for f in fields(TrainOptions)}
-    return TrainOptions(**{**values, "crop": tuple(values["crop"])})
+    steps, scales = values["refinement_steps"], values["camera_scales"]
+    return TrainOptions(
+        **{
+            **values,
+            "crop": tuple(values["crop"]),
+            "refinement_steps": tuple(steps) if steps else None,
+            "camera_scales": tuple(scales) if scales else None,
+        }
+    )
 
 
 def _check(options: TrainOptions) -> None:
@@ -495,15 +544,20 @@ def _check(options: TrainOptions) -> None:
         )
 
 
-def _check_camera_crop(options: TrainOptions, net: EdgeStereo) -> None:
-    if options.phase == 5 and any(
-        c % 64 for c in scaled_size(*options.crop, net.config.inference_scale)
-    ):
-        raise ValueError(
-            f"--phase 5 --crop {options.crop[0]} {options.crop[1]}: the crop shrunk by the "
-            f"network's inference_scale ({net.config.inference_scale}) must be a multiple of 64 "
-            "too, so its estimates lie on the crop's grid (e.g. 256 512 at 0.5)"
-        )
+def camera_scales(options: TrainOptions, net: EdgeStereo) -> tuple[float, ...]:
+    """The network's input scales of the camera phases, one per iteration in turn."""
+    scales = options.camera_scales or (net.config.inference_scale,)
+    if any(not 0.1 <= s <= 1.0 for s in scales):
+        raise ValueError(f"--camera-scales {scales}: each must lie in 0.1..1.0")
+    if options.phase == 5:
+        for scale in scales:
+            if any(c % 64 for c in scaled_size(*options.crop, scale)):
+                raise ValueError(
+                    f"--phase 5 --crop {options.crop[0]} {options.crop[1]}: the crop shrunk by "
+                    f"the scale {scale} must be a multiple of 64 too, so the network's estimates "
+                    "lie on the crop's grid (e.g. 256 512 at 0.5)"
+                )
+    return scales
 
 
 def _resume(options: TrainOptions, net: EdgeStereo, optimizer: torch.optim.Optimizer) -> int:
@@ -594,7 +648,7 @@ def train_phase(options: TrainOptions) -> Path:
     torch.manual_seed(options.seed + ctx.rank)
     options.out.mkdir(parents=True, exist_ok=True)
     net = _initial_model(options, ctx)
-    _check_camera_crop(options, net)
+    scales = camera_scales(options, net)
     params = set_trainable(net, options.phase, options.freeze_backbone)
     optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.999))
     start = _resume(options, net, optimizer)
@@ -622,7 +676,13 @@ def train_phase(options: TrainOptions) -> Path:
             for group in optimizer.param_groups:
                 group["lr"] = lr
             loss, pred = phase_loss(
-                model, net, batch, options.phase, recipe.smoothness_weight, edge_weight
+                model,
+                net,
+                batch,
+                options.phase,
+                recipe.smoothness_weight,
+                edge_weight,
+                scales[step % len(scales)],
             )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
