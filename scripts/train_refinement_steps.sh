@@ -6,7 +6,8 @@
 # new block starts at zero) and trains with the convex upsampling, the rest frozen, the network
 # at the default scale 0.5 in two iterations of three and at full scale in the third. Usage:
 # scripts/train_refinement_steps.sh OUT_DIR PHOTOS [TRAIN_ARGS...], as scripts/phase_on_photos.sh
-# (which says what they are).
+# (which says what they are). Stage U is this from stage T (BASE=T.safetensors, T's file: `git show
+# 6a6a406:edgestereo_ros/weights/edgestereo_lite.safetensors`); from the shipped U it trains U on.
 set -euo pipefail
 exec "$(dirname "$0")/phase_on_photos.sh" 4 \
   "${1:?usage: scripts/train_refinement_steps.sh OUT_DIR PHOTOS}" \
