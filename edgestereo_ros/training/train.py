@@ -10,9 +10,9 @@ frozen throughout; none exists here, so the backbone is trained unless ``--freez
 
 Phase 4 (a deviation, see model/camera_refinement.py) trains the camera refinement and its convex
 upsampling with every other layer frozen, on camera-size crops: the network runs on them shrunk
-by the preset's ``inference_scale``, as the predictor runs it, and the refinement's two estimates
-are supervised with L1 at the camera's size. ``--refinement-steps`` first grows the refinement
-by further residual steps.
+by the preset's ``inference_scale``, as the predictor runs it (or by each of ``--camera-scales``
+in turn), and the refinement's two estimates are supervised with L1 at the camera's size.
+``--refinement-steps`` first grows the refinement by further residual steps.
 
 Phase 5 (a deviation as well) trains every layer together on such crops: the network's
 per-scale estimates (upsampled to the crop), its cost prior and the refinement's two estimates
