@@ -98,3 +98,39 @@ def motorcycle_quarter(even_sides=False):
     scene = motorcycle()
     rows, cols = (496, 736) if even_sides else scene["left"].shape[:2]
     return tuple(scene[view][:rows:4, :cols:4].copy() for view in ("left", "right"))
+
+
+def run_phase_4_recipe(script, tmp_path, crop=(128, 128)):
+    """A scripts/ recipe of phase 4 at two iterations, from a tiny refined base with a convex
+    upsampling, on a photo directory of two of scikit-image's photographs; the weights written
+    and their metadata."""
+    import os
+    import subprocess
+    import sys
+
+    import cv2
+    from skimage import data
+
+    from edgestereo_ros.model import load_weights, save_weights
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for name in ("astronaut", "coffee"):
+        rgb = getattr(data, name)()
+        cv2.imwrite(str(photos / f"{name}.jpg"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    (photos / "SOURCES.tsv").write_text("file\tpackage\n")
+    base = save_weights(
+        with_random_outputs(tiny_model(**REFINED, convex_upsampling=4)),
+        tmp_path / "base.safetensors",
+    )
+    env = {**os.environ, "PYTHON": sys.executable, "THREADS": "1", "BASE": str(base)}
+    result = subprocess.run(
+        ["bash", str(script), str(tmp_path / "run"), str(photos), "--iterations", "2"]
+        + ["--crop", *map(str, crop), "--batch-size", "1", "--workers", "0"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return load_weights(tmp_path / "run" / "phase4.safetensors")

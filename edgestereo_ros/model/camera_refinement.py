@@ -19,6 +19,12 @@ two and one hidden layers. d_2 is upsampled bilinearly to the camera size.
 With ``steps`` above one, a scale repeats its residual step with a block of its own, the cost read
 again around the estimate the previous step left, as RAFT (Teed and Deng, ECCV 2020) iterates its
 updates; each further block starts at zero, so a network grown by them starts as it was.
+
+With ``search`` > 0, the 1/4 steps also see the best match of a full-range 1-D correlation
+(Sec. 3.1) of the unit features on 1/4 of the camera, d = 0..``search`` cells: its offset from
+the step's estimate and its cost. The local cost reaches only ``radius`` cells around the
+network's estimate, and a thin structure the network merged into the background lies further
+off than that (docs/MODEL.md).
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
-from .correlation import local_correlation, unit_features
+from .correlation import best_match, local_correlation, unit_features
 from .layers import conv_relu, resize, resize_disparity, spatial_size
 from .residual_pyramid import EstimationBlock
 
@@ -37,6 +43,7 @@ __all__ = ["CameraRefinement", "Refinement"]
 
 # one scalar pair: per-channel ImageNet statistics cost a broadcast per camera pixel
 GREY_MEAN, GREY_STD = 0.45, 0.225
+SEARCH_UNIT = 8.0  # 1/4-grid cells: brings the best match's offsets to about [-6, 6]
 
 
 class Refinement(NamedTuple):
@@ -47,9 +54,21 @@ class Refinement(NamedTuple):
     costs: list[torch.Tensor]  # [c_4, c_2] of each scale's first step: 2 r_s + 1 shifts each
 
 
+class _ScaleInputs(NamedTuple):
+    """What every residual step of one scale reads besides the estimate: the local cost's
+    radius, both views' features and unit features, the cues and the best match (or None)."""
+
+    radius: int
+    features: list[torch.Tensor]
+    units: list[torch.Tensor]
+    cues: list[torch.Tensor]
+    match: tuple[torch.Tensor, torch.Tensor] | None
+
+
 class CameraRefinement(nn.Module):
     """``widths`` = (f_2, f_4, r_4 block, r_2 block) channels; ``radii`` = (r at 1/4, r at 1/2);
-    ``steps`` = residual steps at (1/4, 1/2)."""
+    ``steps`` = residual steps at (1/4, 1/2); ``search``: the best match's range at 1/4 (0: no
+    search)."""
 
     grey_shift: torch.Tensor  # a buffer
 
@@ -59,17 +78,19 @@ class CameraRefinement(nn.Module):
         radii: tuple[int, int],
         edge: bool,
         steps: tuple[int, int] = (1, 1),
+        search: int = 0,
     ) -> None:
         super().__init__()
         half, quarter, block_quarter, block_half = widths
         self.radii = radii
+        self.search = search
         # (x - mean) / std = shift + x / std
         self.register_buffer("grey_shift", torch.tensor(-GREY_MEAN / GREY_STD), persistent=False)
         self.features_half = conv_relu(3, half, stride=2)
         self.features_quarter = nn.Sequential(
             conv_relu(half, quarter, stride=2), conv_relu(quarter, quarter)
         )
-        quarter_in = quarter + 2 * radii[0] + 1 + 1 + int(edge)
+        quarter_in = quarter + 2 * radii[0] + 1 + 1 + int(edge) + (2 if search else 0)
         half_in = half + 2 * radii[1] + 1 + 1
         self.block_quarter = EstimationBlock(quarter_in, block_quarter, depth=2)
         self.block_half = EstimationBlock(half_in, block_half, depth=1)
@@ -87,22 +108,18 @@ class CameraRefinement(nn.Module):
         return [block.out for block in blocks]
 
     def _scale(
-        self,
-        block: nn.Module,
-        radius: int,
-        features: list[torch.Tensor],
-        units: list[torch.Tensor],
-        disparity: torch.Tensor,
-        cues: list[torch.Tensor],
+        self, block: nn.Module, scale: _ScaleInputs, disparity: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """d_s = u(d_{s+1}) + r_s(f_s^l, c_s, u(d_{s+1}), cues) on the features' grid, c_s from
-        the views' unit features ``units``; returns d_s, u(d_{s+1}) and c_s."""
-        size = spatial_size(features[0])
+        the views' unit features, with the best match (its offset and cost) where there is
+        one; returns d_s, u(d_{s+1}) and c_s."""
+        size = spatial_size(scale.features[0])
         disp_up = resize_disparity(disparity, size)
-        cost = local_correlation(units[0], units[1], disp_up, radius)
-        residual = block(
-            torch.cat([features[0], cost, disp_up] + [resize(cue, size) for cue in cues], dim=1)
-        )
+        cost = local_correlation(scale.units[0], scale.units[1], disp_up, scale.radius)
+        inputs = [scale.features[0], cost, disp_up] + [resize(cue, size) for cue in scale.cues]
+        if scale.match is not None:
+            inputs += [(scale.match[0] - disp_up) / SEARCH_UNIT, scale.match[1]]
+        residual = block(torch.cat(inputs, dim=1))
         return disp_up + residual, disp_up, cost
 
     def forward(
@@ -125,9 +142,10 @@ class CameraRefinement(nn.Module):
             quarter,
             disparity,
             [edge] if edge is not None else [],
+            self.search,
         )
         half_scale = self._steps(
-            [self.block_half, *self.steps_half], self.radii[1], half, quarter_scale[0], []
+            [self.block_half, *self.steps_half], self.radii[1], half, quarter_scale[0], [], 0
         )
         return Refinement(*(list(parts) for parts in zip(quarter_scale, half_scale)))
 
@@ -138,11 +156,14 @@ class CameraRefinement(nn.Module):
         features: list[torch.Tensor],
         disparity: torch.Tensor,
         cues: list[torch.Tensor],
+        search: int,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One scale's residual steps, a block each; returns its last estimate, u(d_{s+1}) and
-        the first step's cost."""
+        """One scale's residual steps, a block each, each seeing the best match over ``search``
+        cells (0: none); returns its last estimate, u(d_{s+1}) and the first step's cost."""
         units = [unit_features(view) for view in features]
-        estimate, start, cost = self._scale(blocks[0], radius, features, units, disparity, cues)
+        match = best_match(units[0], units[1], search) if search else None
+        scale = _ScaleInputs(radius, features, units, cues, match)
+        estimate, start, cost = self._scale(blocks[0], scale, disparity)
         for block in blocks[1:]:
-            estimate = self._scale(block, radius, features, units, estimate, cues)[0]
+            estimate = self._scale(block, scale, estimate)[0]
         return estimate, start, cost

@@ -52,6 +52,9 @@ class EdgeStereoConfig:
     camera_refinement_radii: tuple[int, int] = (4, 1)
     # residual steps at 1/4 and 1/2 of the camera (1 each = one block per scale)
     camera_refinement_steps: tuple[int, int] = (1, 1)
+    # 0 = none; > 0 = the 1/4 steps also see the best match over d = 0..this many cells of a
+    # full-range correlation on 1/4 of the camera (deviation: model/camera_refinement.py)
+    camera_refinement_search: int = 0
     # 0 = none; > 0 = hidden width of the ConfidenceHead on the camera refinement's cues
     confidence_head: int = 0
     # 0 = d_2 upsampled bilinearly; > 0 = hidden width of ConvexUpsampling to the camera grid
@@ -109,6 +112,14 @@ class EdgeStereoConfig:
             raise ValueError(
                 "camera_refinement_steps must be 2 step counts >= 1 (at 1/4 and 1/2), got "
                 f"{self.camera_refinement_steps}"
+            )
+        if self.camera_refinement_search < 0 or (
+            self.camera_refinement_search and not self.camera_refinement
+        ):
+            raise ValueError(
+                "camera_refinement_search must be 0 or a range > 0 of 1/4-grid cells, and it "
+                f"feeds the camera refinement (camera_refinement = {self.camera_refinement}); "
+                f"got {self.camera_refinement_search}"
             )
         if self.confidence_head < 0 or (self.confidence_head and not self.camera_refinement):
             raise ValueError(

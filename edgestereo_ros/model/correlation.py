@@ -22,6 +22,7 @@ import torch.nn.functional as F
 
 __all__ = [
     "correlation_1d",
+    "best_match",
     "local_correlation",
     "soft_argmin",
     "unit_features",
@@ -87,16 +88,29 @@ def correlation_1d(
     return volume.view(b, h, w, d_count).permute(0, 3, 1, 2)
 
 
+def _outside(volume: torch.Tensor) -> torch.Tensor:
+    """[1, D+1, 1, W] mask of a cost volume's displacements d > x (outside the right view)."""
+    d_count, w = volume.shape[1], volume.shape[-1]
+    d = torch.arange(d_count, device=volume.device).view(-1, 1)
+    return (d > torch.arange(w, device=volume.device).view(1, -1)).view(1, d_count, 1, w)
+
+
+def best_match(
+    feat_left: torch.Tensor, feat_right: torch.Tensor, max_displacement: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Winner-take-all over ``correlation_1d``: per pixel the displacement d = 0..D (d <= x) of
+    the highest cost, and that cost. Shapes: [B, C, H, W] x2 -> [B, 1, H, W] x2."""
+    volume = correlation_1d(feat_left, feat_right, max_displacement)
+    peak, index = volume.masked_fill(_outside(volume), float("-inf")).max(dim=1, keepdim=True)
+    return index.to(feat_left.dtype), peak
+
+
 def soft_argmin(logits: torch.Tensor) -> torch.Tensor:
     """Expected displacement under softmax(logits) over dim 1: [B, D+1, H, W] -> [B, 1, H, W].
 
     Displacements d > x (the right pixel would lie outside the image) are left out.
     """
-    d_max, w = logits.shape[1], logits.shape[-1]
-    outside = torch.arange(d_max, device=logits.device).view(-1, 1) > torch.arange(
-        w, device=logits.device
-    ).view(1, -1)
-    logits = logits.masked_fill(outside.view(1, d_max, 1, w), float("-inf"))
+    logits = logits.masked_fill(_outside(logits), float("-inf"))
     prob = torch.softmax(logits, dim=1)
     disp = torch.arange(logits.shape[1], dtype=logits.dtype, device=logits.device).view(1, -1, 1, 1)
     return (prob * disp).sum(dim=1, keepdim=True)

@@ -142,6 +142,7 @@ class EdgeStereo(nn.Module):
                 config.camera_refinement_radii,
                 config.edge,
                 config.camera_refinement_steps,
+                config.camera_refinement_search,
             )
             if config.camera_refinement
             else None

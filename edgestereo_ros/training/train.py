@@ -12,7 +12,8 @@ Phase 4 (a deviation, see model/camera_refinement.py) trains the camera refineme
 upsampling with every other layer frozen, on camera-size crops: the network runs on them shrunk
 by the preset's ``inference_scale``, as the predictor runs it (or by each of ``--camera-scales``
 in turn), and the refinement's two estimates are supervised with L1 at the camera's size.
-``--refinement-steps`` first grows the refinement by further residual steps.
+``--refinement-steps`` first grows the refinement by further residual steps, and
+``--refinement-search`` gives its 1/4 steps the best match of a full-range correlation.
 
 Phase 5 (a deviation as well) trains every layer together on such crops: the network's
 per-scale estimates (upsampled to the crop), its cost prior and the refinement's two estimates
@@ -72,6 +73,7 @@ __all__ = [
     "with_confidence_head",
     "with_convex_upsampling",
     "with_refinement_steps",
+    "with_refinement_search",
 ]
 
 # phases on camera-size crops, the network on them shrunk by inference_scale
@@ -147,6 +149,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar=("QUARTER", "HALF"),
         help="phase 4: grow the camera refinement to this many residual steps at 1/4 and 1/2 of "
         "the camera (the new blocks start at zero, so training starts from the network as it was)",
+    )
+    parser.add_argument(
+        "--refinement-search",
+        type=int,
+        metavar="CELLS",
+        help="phase 4: the camera refinement's 1/4 steps also see the best match of a "
+        "full-range correlation over this many 1/4-grid cells (the new inputs start at zero)",
     )
     parser.add_argument(
         "--camera-scales",
@@ -298,6 +307,28 @@ def with_refinement_steps(model: EdgeStereo, steps: tuple[int, int]) -> EdgeSter
         )
     grown = EdgeStereo(model.config.replace(camera_refinement_steps=tuple(steps)))
     grown.load_state_dict(model.state_dict(), strict=False)
+    return grown
+
+
+def with_refinement_search(model: EdgeStereo, search: int) -> EdgeStereo:
+    """``model`` itself if its 1/4 refinement steps search ``search`` cells, else a copy that
+    does; the best match's new input channels start at zero, so the copy predicts what
+    ``model`` does."""
+    if model.camera_refinement is None or search < 1:
+        raise ValueError(
+            f"--refinement-search {search}: expected a range >= 1 for a network with a camera "
+            f"refinement (camera_refinement = {model.config.camera_refinement})"
+        )
+    if model.config.camera_refinement_search == search:
+        return model
+    grown = EdgeStereo(model.config.replace(camera_refinement_search=search))
+    own = grown.state_dict()
+    for name, value in model.state_dict().items():
+        target = own[name]
+        if value.shape == target.shape:
+            target.copy_(value)
+        else:  # a 1/4 block's first convolution gains input channels: the old ones lead
+            target.zero_()[:, : value.shape[1]].copy_(value)
     return grown
 
 
@@ -486,6 +517,8 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
         model = with_convex_upsampling(model)
     if args.refinement_steps is not None:
         model = with_refinement_steps(model, args.refinement_steps)
+    if args.refinement_search is not None:
+        model = with_refinement_search(model, args.refinement_search)
     return model.to(ctx.device)
 
 
@@ -518,6 +551,7 @@ class TrainOptions:
     grad_clip: float = 1.0
     edge_loss_weight: float | None = None
     refinement_steps: tuple[int, int] | None = None
+    refinement_search: int | None = None
     camera_scales: tuple[float, ...] | None = None
 
 
