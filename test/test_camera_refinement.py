@@ -142,8 +142,8 @@ def test_phase_5_refuses_a_crop_the_shrunk_network_input_would_pad(tmp_path):
         train_module.train_phase(train_module.train_options(args))
 
 
-def _phase_4_args(tmp_path, *extra):
-    init = save_weights(tiny_model(**REFINED), tmp_path / "init.safetensors")
+def _phase_4_args(tmp_path, *extra, config=REFINED):
+    init = save_weights(tiny_model(**config), tmp_path / "init.safetensors")
     parser = argparse.ArgumentParser()
     train_module.add_arguments(parser)
     crop = ["--crop", "64", "128", "--batch-size", "1", "--workers", "0", "--eval-every", "0"]
@@ -180,6 +180,15 @@ def test_a_camera_phase_at_full_scale_runs_the_network_on_the_crop_itself():
 def test_camera_scales_outside_the_predictors_range_are_refused(tmp_path):
     args = _phase_4_args(tmp_path, "--camera-scales", "0.5", "1.5", "--iterations", "1")
     with pytest.raises(ValueError, match=r"--camera-scales \(0.5, 1.5\): each must lie in"):
+        train_module.train_phase(train_module.train_options(args))
+
+
+def test_camera_scales_where_the_refinement_has_no_work_are_refused(tmp_path):
+    # a network to 1/2 of its input: at scale 1.0 its estimate already lies on 1/2 of the camera
+    args = _phase_4_args(
+        tmp_path, "--camera-scales", "0.5", "1.0", config=dict(**HALF, **REFINED)
+    )
+    with pytest.raises(ValueError, match=r"at \[1.0\] the camera refinement has no work"):
         train_module.train_phase(train_module.train_options(args))
 
 

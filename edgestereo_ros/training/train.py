@@ -583,6 +583,13 @@ def camera_scales(options: TrainOptions, net: EdgeStereo) -> tuple[float, ...]:
     scales = options.camera_scales or (net.config.inference_scale,)
     if any(not 0.1 <= s <= 1.0 for s in scales):
         raise ValueError(f"--camera-scales {scales}: each must lie in 0.1..1.0")
+    idle = [s for s in scales if not net.config.refines_camera_grid_at(s)]
+    if options.phase in CAMERA_PHASES and idle:
+        raise ValueError(
+            f"--camera-scales {scales}: at {idle} the camera refinement has no work (this "
+            f"network's 1/{net.config.finest_scale} estimate already lies on 1/2 of the camera)"
+            ", so nothing there would train"
+        )
     if options.phase == 5:
         for scale in scales:
             if any(c % 64 for c in scaled_size(*options.crop, scale)):
