@@ -185,9 +185,7 @@ def test_camera_scales_outside_the_predictors_range_are_refused(tmp_path):
 
 def test_camera_scales_where_the_refinement_has_no_work_are_refused(tmp_path):
     # a network to 1/2 of its input: at scale 1.0 its estimate already lies on 1/2 of the camera
-    args = _phase_4_args(
-        tmp_path, "--camera-scales", "0.5", "1.0", config=dict(**HALF, **REFINED)
-    )
+    args = _phase_4_args(tmp_path, "--camera-scales", "0.5", "1.0", config=dict(**HALF, **REFINED))
     with pytest.raises(ValueError, match=r"at \[1.0\] the camera refinement has no work"):
         train_module.train_phase(train_module.train_options(args))
 
