@@ -46,10 +46,15 @@ def support_offsets(subpixel: int) -> list[tuple[int, int]]:
 class ConvexUpsampling(nn.Module):
     """A 3x3 convolution of ``width`` channels and a 1x1 to 4 x 4 logits, on 1/2 of the camera."""
 
+    support: torch.Tensor  # a buffer
+
     def __init__(self, width: int) -> None:
         super().__init__()
         self.hidden = nn.Conv2d(GUIDE_CHANNELS, width, 3, padding=1)
         self.logits = nn.Conv2d(width, SUPPORT * SUBPIXELS, 1)
+        # each sub-pixel's support cells among the 3x3 neighbours (row-major), in logit order
+        support = [3 * (1 + dy) + 1 + dx for s in range(SUBPIXELS) for dy, dx in support_offsets(s)]
+        self.register_buffer("support", torch.tensor(support), persistent=False)
 
     def start_as_bilinear(self) -> None:
         """Zero the output weights and set its biases so the module begins as u(d_2)."""
@@ -64,27 +69,37 @@ class ConvexUpsampling(nn.Module):
         """d_2 [B, 1, h, w] in its own units, the camera's left view [B, 3, H, W] in [0, 1]
         (h = ceil(H / 2)) and the edge map (any grid, or None) -> d_1 [B, 1, H, W] in camera
         pixels."""
-        h, w = disparity.shape[-2:]
+        b, _, h, w = disparity.shape
         height, width = left.shape[-2:]
         padded = F.pad(2.0 * disparity, (1, 1, 1, 1), mode="replicate")
-
-        def cell(dy: int, dx: int) -> torch.Tensor:
-            return padded[..., 1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
-
-        neighbours = torch.cat([cell(y, x) for y in (-1, 0, 1) for x in (-1, 0, 1)], dim=1)
+        neighbours = torch.cat(
+            [
+                padded[..., 1 + y : 1 + y + h, 1 + x : 1 + x + w]
+                for y in (-1, 0, 1)
+                for x in (-1, 0, 1)
+            ],
+            dim=1,
+        )
         edge_cue = resize(edge, (h, w)) if edge is not None else torch.zeros_like(disparity)
         cues = torch.cat([(neighbours - 2.0 * disparity) / DIFFERENCE_UNIT, edge_cue], dim=1)
         hidden = self._from_pixels(left, (h, w)) + F.conv2d(
-            cues, self.hidden.weight[:, 3 * SUBPIXELS :], padding=1
+            cues.contiguous(memory_format=torch.channels_last),
+            self.hidden.weight[:, 3 * SUBPIXELS :],
+            padding=1,
         )
-        logits = self.logits(F.leaky_relu(hidden, 0.1)).contiguous()
-        cells = []
-        for subpixel in range(SUBPIXELS):
-            part = logits[:, SUPPORT * subpixel : SUPPORT * (subpixel + 1)]
-            weights = (part - part.amax(dim=1, keepdim=True)).exp()
-            values = torch.cat([cell(dy, dx) for dy, dx in support_offsets(subpixel)], dim=1)
-            cells.append((weights * values).sum(1, keepdim=True) / weights.sum(1, keepdim=True))
-        return F.pixel_shuffle(torch.cat(cells, dim=1), 2)[..., :height, :width]
+        logits = self._logits(F.leaky_relu(hidden, 0.1)).view(b, SUBPIXELS, SUPPORT, h, w)
+        values = neighbours.index_select(1, self.support).view(b, SUBPIXELS, SUPPORT, h, w)
+        cells = (torch.softmax(logits, dim=2) * values).sum(2)
+        return F.pixel_shuffle(cells, 2)[..., :height, :width]
+
+    def _logits(self, hidden: torch.Tensor) -> torch.Tensor:
+        """The 1x1 output convolution as one matmul that writes channel-major [B, 16, h, w]
+        whatever ``hidden``'s layout, so the softmax reduces over planes, not 4-wide rows."""
+        b, c, h, w = hidden.shape
+        assert self.logits.bias is not None  # built with one
+        bias = self.logits.bias.view(1, -1, 1).expand(b, -1, h * w)
+        weight = self.logits.weight.view(1, -1, c).expand(b, -1, -1)
+        return torch.baddbmm(bias, weight, hidden.flatten(2)).view(b, -1, h, w)
 
     def _from_pixels(self, left: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
         """The hidden convolution's share of the cell's 2x2 camera pixels (normalised), with its
