@@ -24,7 +24,7 @@ from skimage import data
 from edgestereo_ros.model import StereoPredictor, load_weights, save_weights
 from edgestereo_ros.model.camera_refinement import SEARCH_UNIT
 from edgestereo_ros.model.config import preset_config
-from edgestereo_ros.model.correlation import best_match, unit_features
+from edgestereo_ros.model.correlation import best_match, correlation_1d, unit_features
 from edgestereo_ros.stereo.backends import make_predictor
 from edgestereo_ros.training import train as train_module
 from edgestereo_ros.training.train import set_trainable
@@ -50,6 +50,26 @@ def test_best_match_finds_the_shift_and_never_looks_outside_the_right_view():
     assert torch.equal(index[..., 7:], torch.full_like(index[..., 7:], 7.0))
     torch.testing.assert_close(peak[..., 7:], torch.ones_like(peak[..., 7:]))
     assert (index[0, 0] <= torch.arange(40)).all()
+
+
+def test_best_match_is_the_winner_of_the_cost_volume_across_tiles():
+    """The in-place maxima of the row products equal the arg max and max of correlation_1d's
+    volume over d <= x, on features of a real photograph wider than one tile."""
+    torch.manual_seed(1)
+    left_rgb, right_rgb = camera_pair(9, height=24, width=150)
+    conv = torch.nn.Conv2d(3, 8, 3, padding=1)
+    left, right = (
+        unit_features(conv(torch.from_numpy(view).permute(2, 0, 1)[None].float() / 255.0))
+        for view in (left_rgb, right_rgb)
+    )
+    with torch.no_grad():
+        index, peak = best_match(left, right, 48)
+        volume = correlation_1d(left, right, 48)
+    d = torch.arange(49).view(1, -1, 1, 1)
+    outside = d > torch.arange(150).view(1, 1, 1, -1)
+    expected_peak, expected_index = volume.masked_fill(outside, -torch.inf).max(1, keepdim=True)
+    assert torch.equal(index, expected_index.float())
+    torch.testing.assert_close(peak, expected_peak)
 
 
 def test_a_network_grown_by_the_search_predicts_as_its_base(tmp_path):

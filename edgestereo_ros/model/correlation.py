@@ -99,9 +99,32 @@ def best_match(
     feat_left: torch.Tensor, feat_right: torch.Tensor, max_displacement: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Winner-take-all over ``correlation_1d``: per pixel the displacement d = 0..D (d <= x) of
-    the highest cost, and that cost. Shapes: [B, C, H, W] x2 -> [B, 1, H, W] x2."""
-    volume = correlation_1d(feat_left, feat_right, max_displacement)
-    peak, index = volume.masked_fill(_outside(volume), float("-inf")).max(dim=1, keepdim=True)
+    the highest cost (the smallest d among equal ones), and that cost. Each tile's row products
+    are maximised in place, the band outside 0..D at -inf, instead of gathering a volume.
+    Shapes: [B, C, H, W] x2 -> [B, 1, H, W] x2."""
+    b, c, h, w = feat_left.shape
+    rows_left = feat_left.permute(0, 2, 3, 1).reshape(b * h, w, c)
+    # the right view's columns last to first, so the first of equal maxima has the smallest d
+    rows_right = feat_right.flip(3).permute(0, 2, 1, 3).reshape(b * h, c, w)
+    peaks, shifts = [], []
+    for x0 in range(0, w, TILE):
+        x1 = min(x0 + TILE, w)
+        r0 = max(x0 - max_displacement, 0)
+        x = torch.arange(x0, x1, device=feat_left.device).view(-1, 1)
+        d = x - (x1 - 1 - torch.arange(x1 - r0, device=feat_left.device).view(1, -1))
+        band = torch.zeros(d.shape, device=feat_left.device, dtype=feat_left.dtype)
+        band.masked_fill_((d < 0) | (d > max_displacement), float("-inf"))
+        products = torch.baddbmm(
+            band.expand(b * h, -1, -1),
+            rows_left[:, x0:x1],
+            rows_right[:, :, w - x1 : w - r0],
+            alpha=1.0 / c,
+        )
+        peak, column = products.max(dim=2)  # [N, x1 - x0]
+        peaks.append(peak)
+        shifts.append(column + (x.view(1, -1) - x1 + 1))
+    peak = torch.cat(peaks, dim=1).view(b, h, 1, w).permute(0, 2, 1, 3)
+    index = torch.cat(shifts, dim=1).view(b, h, 1, w).permute(0, 2, 1, 3)
     return index.to(feat_left.dtype), peak
 
 
