@@ -8,6 +8,8 @@
 # in two iterations of three and at full scale in the third. Usage:
 # scripts/train_refinement_search.sh OUT_DIR PHOTOS [TRAIN_ARGS...], as scripts/phase_on_photos.sh
 # (which says what they are); the base is the shipped weights unless BASE names another file.
+# Stage W is this script from stage U (BASE=U.safetensors); stage W2 the same again from W
+# (BASE=W.safetensors: the search is already there, so only the training repeats).
 set -euo pipefail
 exec "$(dirname "$0")/phase_on_photos.sh" 4 \
   "${1:?usage: scripts/train_refinement_search.sh OUT_DIR PHOTOS}" \
