@@ -17,7 +17,9 @@ import pytest
 import torch
 from model_fixtures import FULL_SIZE, REFINED, TINY
 
-from edgestereo_ros.model import build_model, save_weights
+from edgestereo_ros.evaluation import ErrorCounts, error_counts, open_pairs
+from edgestereo_ros.model import StereoPredictor, build_model, save_weights
+from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.stereo.backends import BACKENDS, make_predictor
 from edgestereo_ros.tools.bench.cpu import thread_cpu_seconds
 from edgestereo_ros.tools.cli import main
@@ -515,3 +517,21 @@ def test_upsampling_oracle_script_bounds_the_output_by_its_best_upsampling():
     assert everywhere[2] < everywhere[0] and near[2] < near[0]
     # the errors gather at the depth steps
     assert near[0] > everywhere[0]
+
+
+def test_step_accuracy_script_splits_the_evaluators_error_at_the_depth_steps():
+    script = Path(__file__).resolve().parent.parent / "bench" / "step_accuracy.py"
+    cmd = [sys.executable, str(script), str(DEFAULT_WEIGHTS), "--dataset", "synthetic"]
+    cmd += ["--synthetic-count", "2", "--threads", "1"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    rows = [line.strip("| ").split(" | ") for line in result.stdout.splitlines()]
+    network, sgbm = (row for row in rows if row[0] == "synthetic")
+    assert sgbm[1] == "StereoSGBM_3WAY" and network[2] == sgbm[2]
+    share, near, far = float(network[2]) / 100.0, float(network[3]), float(network[6])
+    assert 0.0 < share < 1.0 and near > far  # the steps hold the larger errors
+    predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS, backend="eager")
+    pooled = ErrorCounts()
+    for pair in open_pairs("synthetic", synthetic_count=2):
+        pooled += error_counts(predictor.predict(pair["left"], pair["right"])[0], pair["disparity"])
+    assert share * near + (1.0 - share) * far == pytest.approx(pooled.summary().epe, abs=2e-3)

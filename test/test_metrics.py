@@ -7,6 +7,7 @@ import pytest
 
 from edgestereo_ros.evaluation.metrics import (
     ErrorCounts,
+    depth_steps,
     disparity_metrics,
     error_counts,
     valid_mask,
@@ -66,3 +67,21 @@ def test_errors():
         disparity_metrics(np.ones((2, 3)), np.ones((3, 2)))
     with pytest.raises(ValueError, match="not dense: 1 non-finite"):
         disparity_metrics(np.array([[np.nan, 1.0, np.nan]]), np.array([[1.0, 1.0, 0.0]]))
+
+
+def test_depth_steps_mark_the_pixels_within_reach_of_a_jump():
+    gt = np.full((9, 12), 20.0, np.float32)
+    gt[:, 6:] = 30.0  # a 10 px step between columns 5 and 6
+    gt[:, 9:] += np.arange(3, dtype=np.float32)  # a slant of 1 px a column: no step
+    near = depth_steps(gt, jump=2.0, reach=2)
+    assert near[:, 3:9].all()  # columns 5 and 6 and 2 px either side
+    assert not near[:, :3].any() and not near[:, 9:].any()
+
+
+def test_depth_steps_ignore_jumps_to_pixels_without_ground_truth():
+    gt = np.full((5, 8), 40.0, np.float32)
+    gt[:, 4] = np.nan  # an occlusion hole: no step beside it
+    gt[0, 0] = 0.0
+    assert not depth_steps(gt, jump=2.0, reach=1).any()
+    with pytest.raises(ValueError, match="jump"):
+        depth_steps(gt, jump=0.0)

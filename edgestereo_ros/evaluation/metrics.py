@@ -5,7 +5,8 @@
 Valid ground truth is finite and > 0. bad-t is the percentage of valid pixels with
 |d - d_gt| > t px (Middlebury); D1 the percentage with |d - d_gt| > 3 px and > 5 % of d_gt
 (KITTI 2015, Menze and Geiger). Predictions must be dense: finite at every valid pixel.
-Several pairs pool their pixels, as the KITTI devkit does.
+Several pairs pool their pixels, as the KITTI devkit does. ``depth_steps`` marks the pixels near
+a true depth discontinuity, where issue 20 found most of the bad-3 pixels of both real pairs.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
 __all__ = [
@@ -22,6 +24,7 @@ __all__ = [
     "valid_mask",
     "error_counts",
     "disparity_metrics",
+    "depth_steps",
 ]
 
 BAD_THRESHOLDS = (1.0, 2.0, 3.0)
@@ -97,3 +100,23 @@ def error_counts(pred: np.ndarray, gt: np.ndarray) -> ErrorCounts:
 def disparity_metrics(pred: np.ndarray, gt: np.ndarray) -> DisparityMetrics:
     """EPE, bad-1/2/3 and D1 of one prediction (see the module docstring)."""
     return error_counts(pred, gt).summary()
+
+
+def depth_steps(gt: np.ndarray, jump: float = 2.0, reach: int = 3) -> np.ndarray:
+    """H x W bool: pixels within ``reach`` px (a square window) of a true depth step, a jump of
+    more than ``jump`` px between two valid 4-neighbours of ``gt``."""
+    if jump <= 0 or reach < 0:
+        raise ValueError(f"jump must be > 0 px and reach >= 0 px, got {jump} and {reach}")
+    gt = np.asarray(gt, dtype=np.float32)
+    valid = valid_mask(gt)
+    steps = np.zeros(gt.shape, np.uint8)
+    for axis in (0, 1):
+        pair = np.diff(np.where(valid, gt, 0.0), axis=axis)
+        both = valid[1:, :] & valid[:-1, :] if axis == 0 else valid[:, 1:] & valid[:, :-1]
+        step = (np.abs(pair) > jump) & both
+        lead = (slice(1, None), slice(None)) if axis == 0 else (slice(None), slice(1, None))
+        trail = (slice(None, -1), slice(None)) if axis == 0 else (slice(None), slice(None, -1))
+        steps[lead] |= step
+        steps[trail] |= step
+    window = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
+    return cv2.dilate(steps, window, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
