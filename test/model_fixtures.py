@@ -100,10 +100,10 @@ def motorcycle_quarter(even_sides=False):
     return tuple(scene[view][:rows:4, :cols:4].copy() for view in ("left", "right"))
 
 
-def run_phase_4_recipe(script, tmp_path, crop=(128, 128)):
+def run_phase_4_recipe(script, tmp_path, crop=(128, 128), env=None):
     """A scripts/ recipe of phase 4 at two iterations, from a tiny refined base with a convex
-    upsampling, on a photo directory of two of scikit-image's photographs; the weights written
-    and their metadata."""
+    upsampling, on a photo directory of two of scikit-image's photographs, with ``env`` added
+    to the environment; the weights written and their metadata."""
     import os
     import subprocess
     import sys
@@ -123,7 +123,7 @@ def run_phase_4_recipe(script, tmp_path, crop=(128, 128)):
         with_random_outputs(tiny_model(**REFINED, convex_upsampling=4)),
         tmp_path / "base.safetensors",
     )
-    env = {**os.environ, "PYTHON": sys.executable, "THREADS": "1", "BASE": str(base)}
+    env = {**os.environ, "PYTHON": sys.executable, "THREADS": "1", "BASE": str(base), **(env or {})}
     result = subprocess.run(
         ["bash", str(script), str(tmp_path / "run"), str(photos), "--iterations", "2"]
         + ["--crop", *map(str, crop), "--batch-size", "1", "--workers", "0"],

@@ -1,11 +1,14 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
 """The camera refinement's best match over a full-range correlation on 1/4 of the camera
-(``camera_refinement_search``, model/camera_refinement.py), and its recipe
-scripts/train_refinement_search.sh."""
+(``camera_refinement_search``, model/camera_refinement.py), and its recipes
+scripts/train_refinement_search.sh and scripts/train_refinement_cycles.sh."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -31,7 +34,8 @@ from edgestereo_ros.training.train import set_trainable
 
 torch.set_num_threads(1)
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_refinement_search.sh"
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+SCRIPT = SCRIPTS / "train_refinement_search.sh"
 
 
 def camera_pair(shift: int, height: int = 96, width: int = 160) -> tuple[np.ndarray, ...]:
@@ -143,3 +147,28 @@ def test_the_script_gives_the_refinement_the_search_and_trains_it(tmp_path):
     assert meta["phase"] == "4" and model.config.camera_refinement_search == 48
     weight = model.camera_refinement.block_quarter.body[0][0].weight
     assert weight[:, -2:].abs().sum() > 0, "the new inputs stayed at zero"
+
+
+def test_the_cycles_script_trains_each_cycle_from_the_last_and_skips_finished_ones(tmp_path):
+    cycles = SCRIPTS / "train_refinement_cycles.sh"
+    model, _ = run_phase_4_recipe(cycles, tmp_path, crop=(128, 192), env={"SEEDS": "3 4"})
+    run = tmp_path / "run"
+    first, second = (load_weights(run / f"cycle{i}" / "phase4.safetensors")[0] for i in (1, 2))
+    assert model.config.camera_refinement_search == 48
+    assert (run / "phase4.safetensors").read_bytes() == (
+        run / "cycle2" / "phase4.safetensors"
+    ).read_bytes()
+    weight = [m.camera_refinement.block_quarter.body[0][0].weight for m in (first, second)]
+    assert weight[0][:, -2:].abs().sum() > 0 and not torch.equal(*weight)
+    finished = [(run / f"cycle{i}" / "phase4.safetensors").stat().st_mtime_ns for i in (1, 2)]
+    again = subprocess.run(
+        ["bash", str(cycles), str(run), str(tmp_path / "photos")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "SEEDS": "3 4", "PYTHON": sys.executable},
+    )
+    assert again.returncode == 0 and "2 cycles" in again.stdout, again.stderr[-2000:]
+    assert [
+        (run / f"cycle{i}" / "phase4.safetensors").stat().st_mtime_ns for i in (1, 2)
+    ] == finished
