@@ -107,16 +107,14 @@ def depth_steps(gt: np.ndarray, jump: float = 2.0, reach: int = 3) -> np.ndarray
     more than ``jump`` px between two valid 4-neighbours of ``gt``."""
     if jump <= 0 or reach < 0:
         raise ValueError(f"jump must be > 0 px and reach >= 0 px, got {jump} and {reach}")
-    gt = np.asarray(gt, dtype=np.float32)
-    valid = valid_mask(gt)
-    steps = np.zeros(gt.shape, np.uint8)
-    for axis in (0, 1):
-        pair = np.diff(np.where(valid, gt, 0.0), axis=axis)
-        both = valid[1:, :] & valid[:-1, :] if axis == 0 else valid[:, 1:] & valid[:, :-1]
-        step = (np.abs(pair) > jump) & both
-        lead = (slice(1, None), slice(None)) if axis == 0 else (slice(None), slice(1, None))
-        trail = (slice(None, -1), slice(None)) if axis == 0 else (slice(None), slice(None, -1))
-        steps[lead] |= step
-        steps[trail] |= step
+    known = np.where(valid_mask(gt), np.asarray(gt, dtype=np.float32), np.float32(np.nan))
+    with np.errstate(invalid="ignore"):  # a pair with a NaN is never a step
+        down = np.abs(known[1:] - known[:-1]) > jump
+        right = np.abs(known[:, 1:] - known[:, :-1]) > jump
+    steps = np.zeros(known.shape, np.uint8)
+    steps[1:] |= down
+    steps[:-1] |= down
+    steps[:, 1:] |= right
+    steps[:, :-1] |= right
     window = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
     return cv2.dilate(steps, window, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
