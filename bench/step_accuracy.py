@@ -17,7 +17,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from edgestereo_ros.evaluation import (
     SGBM,
@@ -46,13 +45,14 @@ def _row(dataset: str, method: str, near: ErrorCounts, far: ErrorCounts) -> str:
 
 
 def step_table(
-    predictors: list[StereoPredictor],
+    predictors: dict[str, StereoPredictor],
     datasets: list[str],
     jump: float,
     reach: int,
     synthetic_count: int,
 ) -> str:
-    """The markdown table of every method on every dataset."""
+    """The markdown table of every method (``predictors`` by their row names, then SGBM) on every
+    dataset."""
     lines = [
         f"Near = within {reach} px of a true jump above {jump:g} px; StereoSGBM_3WAY with holes "
         "filled.",
@@ -67,10 +67,7 @@ def step_table(
             gt = np.asarray(pair["disparity"], dtype=np.float32)
             near = depth_steps(gt, jump, reach)
             maps = {
-                f"{Path(p.source).name} (scale {p.inference_scale:g})": p.predict(
-                    pair["left"], pair["right"]
-                )[0]
-                for p in predictors
+                name: p.predict(pair["left"], pair["right"])[0] for name, p in predictors.items()
             }
             top = float(gt[valid_mask(gt)].max(initial=0.0))
             maps[SGBM.name] = SGBM(num_disparities_for(top))(pair["left"], pair["right"])
@@ -103,11 +100,15 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     if args.jump <= 0 or args.reach < 0 or args.synthetic_count < 1 or args.threads < 1:
         parser.error("--jump must be > 0, --reach >= 0, --synthetic-count and --threads >= 1")
-    torch.set_num_threads(args.threads)
-    predictors = [
-        StereoPredictor.from_pretrained(w, inference_scale=args.inference_scale, backend="eager")
-        for w in args.weights
-    ]
+    # file names, or whole paths where two files share a name
+    names = [w.name for w in args.weights]
+    labels = names if len(set(names)) == len(names) else [str(w) for w in args.weights]
+    if len(set(labels)) < len(labels):
+        parser.error("a weights file is named twice")
+    predictors = {}
+    for label, path in zip(labels, args.weights):
+        p = StereoPredictor.from_pretrained(path, args.threads, args.inference_scale, "eager")
+        predictors[f"{label} (scale {p.inference_scale:g})"] = p
     datasets = args.dataset or ["motorcycle", "synthetic:thin"]
     print(step_table(predictors, datasets, args.jump, args.reach, args.synthetic_count))
     return 0
