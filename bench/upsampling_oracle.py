@@ -18,24 +18,11 @@ import argparse
 import numpy as np
 import torch
 
-from edgestereo_ros.evaluation import open_pairs, valid_mask
+from edgestereo_ros.evaluation import depth_steps, open_pairs, valid_mask
 from edgestereo_ros.model import load_weights
-from edgestereo_ros.model.confidence import local_max
 from edgestereo_ros.model.convex_upsampling import support_bounds
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS, image_to_tensor
 from edgestereo_ros.training.train import forward_at_scale
-
-STEP = 2.0  # px: a ground-truth depth step
-NEAR = 3  # px: "near a step"
-
-
-def near_steps(gt: np.ndarray) -> np.ndarray:
-    """Pixels within NEAR px of a ground-truth disparity step of more than STEP px."""
-    filled = np.nan_to_num(gt)
-    step = np.zeros(gt.shape, np.float32)
-    step[:, 1:] = np.abs(np.diff(filled, axis=1)) > STEP
-    step[1:] = np.maximum(step[1:], np.abs(np.diff(filled, axis=0)) > STEP)
-    return local_max(torch.from_numpy(step)[None, None], 2 * NEAR + 1)[0, 0].numpy() > 0
 
 
 @torch.no_grad()
@@ -51,7 +38,7 @@ def score(model, dataset: str, count: int) -> dict[str, list[float]]:
         output = out.disparity[0, 0].numpy()
         low, high = support_bounds(out.refinements[-1], gt.shape)
         oracle = np.clip(gt, low[0, 0].numpy(), high[0, 0].numpy())
-        for name, keep in (("", valid), (" near steps", valid & near_steps(gt))):
+        for name, keep in (("", valid), (" near steps", valid & depth_steps(gt))):
             for method, disparity in (("output", output), ("oracle", oracle)):
                 error = np.abs(disparity - gt)[keep]
                 sums[method + name] += (error.sum(), (error > 3.0).sum(), error.size)
