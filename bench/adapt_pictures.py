@@ -18,10 +18,10 @@ import numpy as np
 
 from edgestereo_ros.data.loaders import read_rgb
 from edgestereo_ros.evaluation import SGBM
+from edgestereo_ros.evaluation.confident_sgbm import confident_sgbm
 from edgestereo_ros.model import StereoPredictor
 from edgestereo_ros.tools.visualize import colorize_disparity, titled
 from edgestereo_ros.training.adaptation import AdaptPair, PreparedPair, pair_scores
-from edgestereo_ros.training.proxy_labels import sgbm_proxy_labels
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         str(args.out), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 85]
     )
     print(f"colours: turbo from {vmin:.1f} px (blue) to {vmax:.1f} px (red), black: no value")
-    confident = sgbm_proxy_labels(left, right, args.num_disparities)
+    confident = confident_sgbm(left, right, args.num_disparities)
     prepared = PreparedPair(
         AdaptPair(left, right, args.left.stem), confident, confident, maps["base"]
     )

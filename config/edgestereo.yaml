@@ -37,6 +37,11 @@
     # Mark pixels whose confidence is below this invalid, 0..1, as max_disparity_spread does;
     # both rules apply together. 0.0 = off.
     min_confidence: 0.0
+    # Replace the network's disparity with StereoSGBM's where SGBM is confident and the images
+    # support it (more accurate on real cameras near depth steps; two SGBM runs a pair).
+    sgbm_fusion: false
+    # SGBM's range for sgbm_fusion, a multiple of 16; 0 = from the network's own output.
+    sgbm_num_disparities: 0
     # Publish the depth image 'depth' (32FC1, metres, NaN where invalid; REP 118).
     publish_depth: false
     # Publish the organized point cloud 'points2' (as stereo_image_proc's point_cloud_node).

@@ -15,16 +15,15 @@ from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
 from edgestereo_ros.data.synthetic import SceneSettings, render_scene
+from edgestereo_ros.evaluation.confident_sgbm import (
+    confident_sgbm,
+    left_right_consistent,
+    right_view_disparity,
+    textured,
+)
 from edgestereo_ros.evaluation.sgbm import SGBM
 from edgestereo_ros.model import StereoPredictor, load_weights
 from edgestereo_ros.tools.cli import main
-from edgestereo_ros.training.adaptation import AdaptPair, supported_labels
-from edgestereo_ros.training.proxy_labels import (
-    left_right_consistent,
-    right_view_disparity,
-    sgbm_proxy_labels,
-    textured,
-)
 from edgestereo_ros.training.self_supervision import (
     occluded,
     out_of_view,
@@ -81,7 +80,7 @@ def test_right_view_disparity_matches_from_the_right():
 
 def test_proxy_labels_are_confident_pixels_of_a_synthetic_scene():
     scene = render_scene(3, 0, SCENE)
-    labels = sgbm_proxy_labels(scene["left"], scene["right"], 32)
+    labels = confident_sgbm(scene["left"], scene["right"], 32)
     kept = np.isfinite(labels)
     assert 0.4 < kept.mean() < 1.0
     assert not kept[:, :8].any()  # SGBM has no match left of its range
@@ -90,23 +89,6 @@ def test_proxy_labels_are_confident_pixels_of_a_synthetic_scene():
     raw = SGBM(32, fill=False)(scene["left"], scene["right"])
     raw_error = np.abs(raw - scene["disparity"])[np.isfinite(raw)]
     assert np.mean(raw_error > 3.0) > np.mean(error > 3.0)  # the left-right check drops outliers
-
-
-def test_labels_that_disagree_with_the_base_are_kept_only_with_photometric_support():
-    rng = np.random.default_rng(3)
-    texture = rng.integers(0, 256, (64, 128 + 4, 3), dtype=np.uint8)
-    pair = AdaptPair(
-        np.ascontiguousarray(texture[:, :128]), np.ascontiguousarray(texture[:, 4:]), "shift 4"
-    )
-    truth = np.full((64, 128), 4.0, np.float32)
-    wrong = truth.copy()
-    wrong[20:40, 40:60] = 12.0
-    labels = wrong.copy()
-    labels[0:5, 100:110] = np.nan
-    kept = np.isfinite(supported_labels(pair, labels, truth))  # the labels are wrong in the block
-    assert not kept[24:36, 44:56].any() and kept[45:, :].all() and not kept[0:5, 100:110].any()
-    kept = np.isfinite(supported_labels(pair, truth, wrong))  # the base is wrong in the block
-    assert kept.all()
 
 
 def test_photometric_loss_is_zero_at_the_true_disparity():

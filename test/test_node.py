@@ -332,6 +332,7 @@ def test_invalid_parameters_are_refused_with_name_and_range(make_rig, context):
             ["approximate_sync_tolerance_seconds", "Min: 0.0"],
         ),
         "min_confidence": (1.5, ["min_confidence", "Max: 1.0"]),
+        "sgbm_num_disparities": (40, ["sgbm_num_disparities", "multiple of 16", "40"]),
     }
     for name, (value, words) in refused.items():
         result = rig.node.set_parameters([Parameter(name, value=value)])[0]
@@ -705,6 +706,23 @@ def test_points2_reproject_the_published_disparity_with_discontinuities_invalid(
     np.testing.assert_array_equal(bgr[..., ::-1], left)
     _, report = rig.wait_status(lambda v: v.get("depth/points2 ms mean", "n/a") != "n/a")
     assert float(report["depth/points2 ms mean"]) > 0
+
+
+def test_sgbm_fusion_publishes_sgbm_where_it_is_confident(make_rig):
+    """A random-init network is far off a pair of one disparity; SGBM's confident pixels are not."""
+    right, left = random_pair(96, 160, shift=8)  # swapped: the left sees the scene 8 px right
+
+    def published(rig) -> np.ndarray:
+        rig.send_pair(S, left, right)
+        assert _count(rig, "disparity", 1)
+        msg = rig.messages("disparity")[0].image
+        return np.frombuffer(msg.data, np.float32).reshape(96, 160)[:, 32:128]
+
+    assert np.mean(np.abs(published(make_rig()) - 8.0) <= 1.0) < 0.5
+    rig = make_rig(sgbm_fusion=True, sgbm_num_disparities=32)
+    assert np.mean(np.abs(published(rig) - 8.0) <= 1.0) > 0.9
+    _, report = rig.wait_status(lambda v: v.get("sgbm_fusion ms mean", "n/a") != "n/a")
+    assert float(report["sgbm_fusion ms mean"]) > 0
 
 
 def _floats(msg: Image) -> np.ndarray:

@@ -234,11 +234,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="fixed SGBM range, a multiple of 16 (default: cover each pair's ground truth)",
     )
     parser.add_argument(
+        "--sgbm-fusion",
+        action="store_true",
+        help="score the network with SGBM's supported confident pixels in its place, as the "
+        "node's sgbm_fusion",
+    )
+    parser.add_argument(
         "--json",
         type=Path,
         metavar="FILE",
         help="also write the tables, with per-pair rows, as JSON",
     )
+
+
+def _fusing(predictor) -> PredictFn:
+    """``predictor.predict`` followed by the node's ``sgbm_fusion``."""
+    from ..stereo.pipeline import fuse_with_sgbm
+
+    def predict(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        return fuse_with_sgbm(predictor, predictor.predict(left, right)[0], left, right)
+
+    return predict
 
 
 def run(args: argparse.Namespace) -> int:
@@ -252,7 +268,8 @@ def run(args: argparse.Namespace) -> int:
         if args.threads is not None:
             cv2.setNumThreads(args.threads)
         predictor = predictor_options(args).load()
-        method = f"EdgeStereo {predictor.name}"
+        method = f"EdgeStereo {predictor.name}" + (" + SGBM fusion" if args.sgbm_fusion else "")
+        predict_fn = _fusing(predictor) if args.sgbm_fusion else predictor.predict
         sgbm_range = (
             args.sgbm_num_disparities
             or "the smallest multiple of 16 covering each pair's ground truth"
@@ -267,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
         for spec in args.dataset or DEFAULT_DATASETS:
             pairs = open_pairs(spec, args.limit, args.synthetic_count, tuple(args.synthetic_size))
             table = evaluate_pairs(
-                predictor.predict,
+                predict_fn,
                 pairs,
                 method=method,
                 dataset=spec,
@@ -285,6 +302,7 @@ def run(args: argparse.Namespace) -> int:
             "weights": predictor.source,
             "inference_scale": predictor.inference_scale,
             "camera_refinement": predictor.refines_on_camera_grid,
+            "sgbm_fusion": args.sgbm_fusion,
             "tables": [t.as_dict() for t in tables],
         }
         args.json.write_text(json.dumps(payload, indent=2))

@@ -76,6 +76,7 @@ GIL_SWITCH_INTERVAL_S = 0.0005
 # the parameters that decide the network's cost (rate_control.py)
 RATE_PARAMETERS = ("target_rate_hz", "min_inference_scale", "inference_scale", "camera_refinement")
 QOS_REFRESH_S = 0.5
+FUSION_PARAMETERS = ("sgbm_fusion", "sgbm_num_disparities")  # as OutputSelection's fields
 
 
 class Spec(NamedTuple):
@@ -155,6 +156,18 @@ PARAMETERS: dict[str, Spec] = {
         "mark pixels whose confidence is below this invalid; 0.0 = off",
         0.0,
         1.0,
+    ),
+    "sgbm_fusion": Spec(
+        False,
+        "replace the network's disparity with StereoSGBM's where SGBM is confident and the "
+        "images support it",
+    ),
+    "sgbm_num_disparities": Spec(
+        0,
+        "SGBM's disparity range for sgbm_fusion; 0 = from the network's own output",
+        0,
+        4096,
+        constraints="0 or a multiple of 16",
     ),
     "publish_depth": Spec(
         False,
@@ -239,6 +252,12 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
                 reason="inference_scale must be 0.0 (weights default) or in [0.1, 1.0], got "
                 f"{parameter.value}",
             )
+        if parameter.name == "sgbm_num_disparities" and parameter.value % 16:
+            return SetParametersResult(
+                successful=False,
+                reason="sgbm_num_disparities must be 0 (from the network's output) or a multiple "
+                f"of 16, got {parameter.value}",
+            )
         allowed = choices.get(parameter.name)
         if allowed is not None and parameter.value not in allowed:
             return SetParametersResult(
@@ -313,6 +332,7 @@ class EdgeStereoNode(Node):
         self.publish_confidence = p["publish_confidence"]
         self.max_disparity_spread = p["max_disparity_spread"]
         self.min_confidence = p["min_confidence"]
+        self.fusion = {name: p[name] for name in FUSION_PARAMETERS}
         self.outputs_3d = {
             name: p[name]
             for name in (
@@ -491,6 +511,7 @@ class EdgeStereoNode(Node):
         self.publish_confidence = values.get("publish_confidence", self.publish_confidence)
         self.max_disparity_spread = values.get("max_disparity_spread", self.max_disparity_spread)
         self.min_confidence = values.get("min_confidence", self.min_confidence)
+        self.fusion = {name: values.get(name, value) for name, value in self.fusion.items()}
         self.outputs_3d = {name: values.get(name, value) for name, value in self.outputs_3d.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
         if set(RATE_PARAMETERS) & set(values):
@@ -684,6 +705,7 @@ class EdgeStereoNode(Node):
             max_disparity_spread=self.max_disparity_spread,
             confidence=self.publish_confidence and self.pub_confidence.get_subscription_count() > 0,
             min_confidence=self.min_confidence,
+            **self.fusion,
         )
 
     def _process(self, job: Job) -> Inferred:
@@ -772,6 +794,7 @@ class EdgeStereoNode(Node):
                 ("receive", True),
                 ("decode", self.compressed),
                 ("rectify", self.rectifier is not None),
+                ("sgbm_fusion", self.fusion["sgbm_fusion"]),
                 ("build", True),
                 ("depth/points2", outputs_3d),
                 ("publish", True),

@@ -59,6 +59,8 @@ def pair_outputs(
     start = time.perf_counter()
     result = run_pair(predictor, left, right, stereo_camera(*infos), selection)
     span = search_range(predictor.model.config.max_displacement, predictor.inference_scale)
+    if selection.sgbm_fusion:  # SGBM's pixels reach its own range
+        span = max(span, float(selection.sgbm_num_disparities))
     disparity, edge = output_messages(
         mark_invalid(result.disparity, result.invalid),
         result.edge,

@@ -13,7 +13,13 @@ from ..model import StereoPredictor
 from .backends import BACKENDS, NODE_BACKENDS, load_predictor
 from .workers import MAX_AUTO_WORKERS, default_threads, default_workers
 
-__all__ = ["PredictorOptions", "add_predictor_arguments", "predictor_options", "at_least_one"]
+__all__ = [
+    "PredictorOptions",
+    "add_predictor_arguments",
+    "predictor_options",
+    "at_least_one",
+    "disparity_count",
+]
 
 
 @dataclass(frozen=True)
@@ -51,6 +57,15 @@ def at_least_one(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return value
+
+
+def disparity_count(text: str) -> int:
+    """argparse type: SGBM's range for the fusion, 0 (from the network's output) or a positive
+    multiple of 16."""
+    value = int(text)
+    if value < 0 or value % 16:
+        raise argparse.ArgumentTypeError(f"expected 0 or a multiple of 16, got {text}")
     return value
 
 

@@ -34,7 +34,12 @@ from ..ros.conversions import MAX_IMAGE_PIXELS, image_to_array, validate_pair
 from ..ros.outputs import CloudLayout, PairOutputs, pair_outputs
 from ..stereo.camera import ImageError
 from ..stereo.invalidation import WINDOW
-from ..stereo.options import add_predictor_arguments, at_least_one, predictor_options
+from ..stereo.options import (
+    add_predictor_arguments,
+    at_least_one,
+    disparity_count,
+    predictor_options,
+)
 from ..stereo.pipeline import OutputSelection
 from ..stereo.rectification import StereoRectifier
 from ..stereo.sync import LEFT, RIGHT, StereoSynchronizer
@@ -180,6 +185,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="mark pixels whose confidence is below C (0..1) invalid, as the node's parameter "
         "(default 0: off)",
     )
+    parser.add_argument(
+        "--sgbm-fusion",
+        action="store_true",
+        help="replace the network's disparity with SGBM's where SGBM is confident and the images "
+        "support it, as the node's sgbm_fusion",
+    )
+    parser.add_argument(
+        "--sgbm-num-disparities",
+        type=disparity_count,
+        default=0,
+        metavar="N",
+        help="SGBM's range for --sgbm-fusion, a multiple of 16 (default 0: from the network's "
+        "output)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -224,6 +243,8 @@ def bag_job(args: argparse.Namespace) -> BagJob:
             max_disparity_spread=args.max_disparity_spread,
             confidence=args.confidence,
             min_confidence=args.min_confidence,
+            sgbm_fusion=args.sgbm_fusion,
+            sgbm_num_disparities=args.sgbm_num_disparities,
         ),
         layout=CloudLayout(color=not args.no_color, packed=args.points == "packed"),
         progress=not args.quiet,

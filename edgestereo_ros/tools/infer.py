@@ -25,7 +25,8 @@ import cv2
 import numpy as np
 
 from ..stereo.invalidation import invalid_pixels
-from ..stereo.options import add_predictor_arguments, predictor_options
+from ..stereo.options import add_predictor_arguments, disparity_count, predictor_options
+from ..stereo.pipeline import fuse_with_sgbm
 
 __all__ = ["add_arguments", "run", "write_outputs", "write_3d"]
 
@@ -71,6 +72,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="C",
         help="in depth and the cloud, leave out pixels whose confidence lies below C, in [0, 1] "
         "(default 0: none)",
+    )
+    parser.add_argument(
+        "--sgbm-fusion",
+        action="store_true",
+        help="replace the network's disparity with SGBM's where SGBM is confident and the images "
+        "support it, as the node's sgbm_fusion",
+    )
+    parser.add_argument(
+        "--sgbm-num-disparities",
+        type=disparity_count,
+        default=0,
+        metavar="N",
+        help="SGBM's range for --sgbm-fusion, a multiple of 16 (default 0: from the network's "
+        "output)",
     )
     parser.add_argument(
         "--vmin",
@@ -210,6 +225,8 @@ def run(args: argparse.Namespace) -> int:
         predictor = predictor_options(args).load()
         start = time.perf_counter()
         disp, edge, confidence = predictor.predict(left, right, confidence=True)
+        if args.sgbm_fusion:
+            disp = fuse_with_sgbm(predictor, disp, left, right, args.sgbm_num_disparities)
         elapsed_ms = 1000.0 * (time.perf_counter() - start)
         paths = write_outputs(args.out, stem, disp, edge, args.vmin, args.vmax, confidence)
         if calib is not None:
@@ -221,8 +238,10 @@ def run(args: argparse.Namespace) -> int:
         return fail(str(exc))
     h, w = left.shape[:2]
     ih, iw = predictor.inference_size(h, w)
+    fusion = " + SGBM fusion" if args.sgbm_fusion else ""
     print(
-        f"EdgeStereo {predictor.name}: {w}x{h} pair (network at {iw}x{ih}) in {elapsed_ms:.1f} ms"
+        f"EdgeStereo {predictor.name}{fusion}: {w}x{h} pair (network at {iw}x{ih}) in "
+        f"{elapsed_ms:.1f} ms"
         f"; confidence source: {predictor.confidence_source}"
     )
     if gt is not None:

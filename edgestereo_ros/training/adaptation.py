@@ -9,12 +9,11 @@ docs/MODEL.md), since a crop cuts matches out of view and changes what its conte
 pools over, and adapting on crops taught it that shift. Four terms
 (docs/MODEL.md, "Adapting to a camera"):
 
-- ``proxy``: a robust loss to StereoSGBM's confident pixels (``proxy_labels.py``) that the
-  photometric evidence supports: a label more than ``AGREEMENT_PX`` from the base network's
-  output is kept only where its photometric error, over an ``EVIDENCE_WINDOW`` square, is
-  below ``EVIDENCE_RATIO`` times the base's; and a pair where SGBM is confident on fewer than
-  ``MIN_LABEL_FRACTION`` of the pixels gives no labels (what few it has were mostly wrong,
-  docs/MODEL.md);
+- ``proxy``: a robust loss to StereoSGBM's confident pixels that the photometric evidence
+  supports, by the rule of the node's ``sgbm_fusion`` (``stereo/fusion.py``): a label far from
+  the base network's output is kept only where it explains the images clearly better, and a
+  pair where SGBM is confident on too few pixels gives no labels (what few it has were mostly
+  wrong, docs/MODEL.md);
 - ``photometric``: SSIM + L1 reconstruction of the left view from the right (occlusions masked);
 - ``smoothness``: the paper's edge-aware smoothness (Eq. 2) with the network's own edge map;
 - ``distillation``: a robust loss to the base network's own output where SGBM gives no label,
@@ -35,18 +34,18 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Callable, Sequence
 
-import cv2
 import numpy as np
 import torch
 
+from ..evaluation.confident_sgbm import confident_sgbm
 from ..evaluation.metrics import ErrorCounts, error_counts
-from ..evaluation.sgbm import num_disparities_for
 from ..model import EdgeStereo, StereoPredictor
 from ..model.layers import resize_disparity
 from ..model.losses import masked_l1
 from ..model.predictor import image_to_tensor
+from ..stereo.camera import search_range
+from ..stereo.fusion import MIN_LABEL_FRACTION, sgbm_range, supported_labels
 from .data import synthetic_pairs
-from .proxy_labels import sgbm_proxy_labels
 from .self_supervision import (
     normalised_smoothness,
     photometric_error,
@@ -72,14 +71,9 @@ __all__ = [
     "MIN_LABEL_FRACTION",
 ]
 
-MIN_LABEL_FRACTION = 0.05  # of a pair's pixels: fewer confident SGBM pixels give no labels
-AGREEMENT_PX = 3.0  # labels this close to the base network's output are kept as they are
-EVIDENCE_WINDOW = 9  # px: the square over which photometric errors are compared
-EVIDENCE_RATIO = 0.6  # a disagreeing label must explain the images this much better
 REPLAY_SCENES = 32
 REPLAY_SEED = 9_000_000  # apart from the training seeds and from HELD_OUT_SEED
 REPLAY_SIZE = (256, 384)  # the generator's training size
-RANGE_MARGIN = 1.25  # SGBM's range covers the base network's 99.5th percentile disparity times this
 LR_FLOOR = 0.1  # the cosine ends at this fraction of the learning rate
 
 
@@ -163,37 +157,6 @@ def _check_pairs(pairs: Sequence[AdaptPair]) -> None:
             )
 
 
-def _range_from(base: Sequence[np.ndarray], model: EdgeStereo, scale: float) -> int:
-    """SGBM's num_disparities: the base network's 99.5th percentile times the margin, within
-    the network's own search range."""
-    high = max(float(np.percentile(d, 99.5)) for d in base)
-    span = 4.0 * model.config.max_displacement / scale
-    return num_disparities_for(min(RANGE_MARGIN * high, span))
-
-
-def _window_error(pair: AdaptPair, disparity: np.ndarray) -> np.ndarray:
-    """The photometric error of ``disparity`` averaged over ``EVIDENCE_WINDOW`` squares."""
-    with torch.no_grad():
-        error, _ = photometric_error(
-            image_to_tensor(pair.left),
-            image_to_tensor(pair.right),
-            torch.from_numpy(np.ascontiguousarray(disparity))[None, None],
-        )
-    return cv2.blur(error[0, 0].numpy(), (EVIDENCE_WINDOW, EVIDENCE_WINDOW))
-
-
-def supported_labels(pair: AdaptPair, labels: np.ndarray, base: np.ndarray) -> np.ndarray:
-    """``labels`` less those that disagree with ``base`` without clearly explaining the images
-    better than it; none where fewer than ``MIN_LABEL_FRACTION`` of the pixels have one."""
-    labelled = np.isfinite(labels)
-    if labelled.mean() < MIN_LABEL_FRACTION:
-        return np.full_like(labels, np.nan)
-    filled = np.where(labelled, labels, base).astype(np.float32)
-    agree = np.abs(filled - base) <= AGREEMENT_PX
-    better = _window_error(pair, filled) < EVIDENCE_RATIO * _window_error(pair, base)
-    return np.where(labelled & (agree | better), labels, np.float32(np.nan))
-
-
 def prepare_pairs(
     model: EdgeStereo, pairs: Sequence[AdaptPair], num_disparities: int | None = None
 ) -> tuple[list[PreparedPair], int]:
@@ -202,10 +165,13 @@ def prepare_pairs(
     _check_pairs(pairs)
     predictor = StereoPredictor(copy.deepcopy(model))
     base = [predictor.predict(p.left, p.right)[0] for p in pairs]
-    span = num_disparities or _range_from(base, model, predictor.inference_scale)
-    sgbm = [sgbm_proxy_labels(p.left, p.right, span) for p in pairs]
+    span = num_disparities or sgbm_range(
+        base, search_range(model.config.max_displacement, predictor.inference_scale)
+    )
+    sgbm = [confident_sgbm(p.left, p.right, span) for p in pairs]
     prepared = [
-        PreparedPair(p, c, supported_labels(p, c, b), b) for p, c, b in zip(pairs, sgbm, base)
+        PreparedPair(p, c, supported_labels(p.left, p.right, c, b), b)
+        for p, c, b in zip(pairs, sgbm, base)
     ]
     return prepared, span
 

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
-"""Proxy disparity labels from StereoSGBM_3WAY, kept only where the classical matcher is sure.
+"""StereoSGBM_3WAY's confident pixels: ``edgestereo adapt``'s proxy labels and the node's
+``sgbm_fusion``.
 
 Tonioni et al. (ICCV 2017) adapt a stereo network to a new domain on the confident pixels of
 a classical matcher. Here a pixel is kept when SGBM passes its uniqueness test there (no hole
@@ -14,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..evaluation.sgbm import SGBM
+from .sgbm import SGBM
 
 __all__ = [
     "LEFT_RIGHT_MAX_DIFF",
@@ -22,7 +23,7 @@ __all__ = [
     "left_right_consistent",
     "right_view_disparity",
     "textured",
-    "sgbm_proxy_labels",
+    "confident_sgbm",
 ]
 
 LEFT_RIGHT_MAX_DIFF = 1.0  # px
@@ -64,7 +65,7 @@ def right_view_disparity(matcher: SGBM, left: np.ndarray, right: np.ndarray) -> 
     ]
 
 
-def sgbm_proxy_labels(left: np.ndarray, right: np.ndarray, num_disparities: int) -> np.ndarray:
+def confident_sgbm(left: np.ndarray, right: np.ndarray, num_disparities: int) -> np.ndarray:
     """float32 H x W disparity of the confident SGBM pixels, NaN elsewhere."""
     matcher = SGBM(num_disparities, BLOCK_SIZE, fill=False)
     left_disp = matcher(left, right)

@@ -1,0 +1,96 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
+"""StereoSGBM's confident pixels, where the images support them, over the network's disparity:
+the node's ``sgbm_fusion``, and the rule behind ``edgestereo adapt``'s proxy labels.
+
+On real pairs the classical matcher's confident pixels are more accurate than the network near
+depth steps, where most of the network's large errors lie (docs/MODEL.md, "Fusion with confident
+SGBM"). A confident pixel (``evaluation/confident_sgbm.py``) is taken where it agrees with the
+network within ``AGREEMENT_PX``, or where it explains the images clearly better: its photometric
+error over an ``EVIDENCE_WINDOW`` square is below ``EVIDENCE_RATIO`` times the network's. A pair
+where SGBM is confident on fewer than ``MIN_LABEL_FRACTION`` of the pixels keeps the network's
+map, and the network fills the rest everywhere: occlusions, blank walls.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import cv2
+import numpy as np
+import torch
+
+from ..evaluation.confident_sgbm import confident_sgbm
+from ..evaluation.sgbm import num_disparities_for
+from ..model.predictor import image_to_tensor
+from ..training.self_supervision import photometric_error
+
+__all__ = [
+    "MIN_LABEL_FRACTION",
+    "AGREEMENT_PX",
+    "EVIDENCE_WINDOW",
+    "EVIDENCE_RATIO",
+    "RANGE_MARGIN",
+    "sgbm_range",
+    "supported_labels",
+    "fuse_confident_sgbm",
+]
+
+MIN_LABEL_FRACTION = 0.05  # of a pair's pixels: fewer confident SGBM pixels are not used
+AGREEMENT_PX = 3.0  # confident pixels this close to the network's output are taken as they are
+EVIDENCE_WINDOW = 9  # px: the square over which photometric errors are compared
+EVIDENCE_RATIO = 0.6  # a disagreeing pixel must explain the images this much better
+RANGE_MARGIN = 1.25  # SGBM's range covers the network's 99.5th percentile disparity times this
+
+
+def sgbm_range(disparities: Sequence[np.ndarray], span: float) -> int:
+    """SGBM's num_disparities for pairs the network gave ``disparities``: their 99.5th
+    percentile times ``RANGE_MARGIN``, within the network's own search ``span`` (px)."""
+    high = max(float(np.nanpercentile(d, 99.5)) for d in disparities)
+    return num_disparities_for(min(RANGE_MARGIN * high, span))
+
+
+def _window_error(left: np.ndarray, right: np.ndarray, disparity: np.ndarray) -> np.ndarray:
+    """The photometric error of ``disparity`` averaged over ``EVIDENCE_WINDOW`` squares."""
+    with torch.no_grad():
+        error, _ = photometric_error(
+            image_to_tensor(left),
+            image_to_tensor(right),
+            torch.from_numpy(np.ascontiguousarray(disparity, dtype=np.float32))[None, None],
+        )
+    return cv2.blur(error[0, 0].numpy(), (EVIDENCE_WINDOW, EVIDENCE_WINDOW))
+
+
+def supported_labels(
+    left: np.ndarray, right: np.ndarray, labels: np.ndarray, base: np.ndarray
+) -> np.ndarray:
+    """``labels`` (NaN = none) less those that disagree with ``base`` without clearly explaining
+    the images better than it; all NaN where fewer than ``MIN_LABEL_FRACTION`` have one."""
+    labelled = np.isfinite(labels)
+    if labelled.mean() < MIN_LABEL_FRACTION:
+        return np.full_like(labels, np.nan)
+    filled = np.where(labelled, labels, base).astype(np.float32)
+    agree = np.abs(filled - base) <= AGREEMENT_PX
+    better = _window_error(left, right, filled) < EVIDENCE_RATIO * _window_error(left, right, base)
+    return np.where(labelled & (agree | better), labels, np.float32(np.nan))
+
+
+def _uint8(image: np.ndarray) -> np.ndarray:
+    """The image as SGBM takes it: uint8 as it is, uint16 by its high byte, float [0, 1] x 255."""
+    if image.dtype == np.uint8:
+        return image
+    if image.dtype == np.uint16:
+        return (image >> 8).astype(np.uint8)
+    return np.clip(np.rint(np.asarray(image, np.float32) * 255.0), 0, 255).astype(np.uint8)
+
+
+def fuse_confident_sgbm(
+    disparity: np.ndarray, left: np.ndarray, right: np.ndarray, num_disparities: int
+) -> np.ndarray:
+    """The network's ``disparity`` (px, H x W) with SGBM's supported confident pixels in its
+    place, SGBM matching over ``num_disparities`` (a multiple of 16)."""
+    left, right = _uint8(np.asarray(left)), _uint8(np.asarray(right))
+    if left.ndim == 3 and left.shape[2] == 1:
+        left, right = left[..., 0], right[..., 0]
+    labels = supported_labels(left, right, confident_sgbm(left, right, num_disparities), disparity)
+    return np.where(np.isfinite(labels), labels, disparity).astype(np.float32)
