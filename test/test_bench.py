@@ -212,7 +212,7 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
                 "--e2e-size",
                 "96x64",
                 *(["--e2e-points", points] if points else []),
-                *(["--e2e-min-confidence", "0.5"] if points else []),
+                *(["--e2e-min-confidence", "0.5", "--e2e-sgbm-fusion"] if points else []),
             ]
         )
         == 0
@@ -223,6 +223,8 @@ def test_e2e_bench_runs_the_node(tiny_weights, tmp_path, points, transport, rect
         "spread" if points else "off (publish_confidence false, min_confidence 0)"
     )
     assert ("min_confidence 0.5" in (out / "e2e.md").read_text()) is (points is not None)
+    assert ("sgbm_fusion on" in (out / "e2e.md").read_text()) is (points is not None)
+    assert ("sgbm_fusion ms mean" in report["diagnostics"]) is (points is not None)
     assert report["config"]["encoding"] == ("rgb8" if transport == "raw" else "jpeg (quality 95)")
     assert ("decode ms mean" in report["diagnostics"]) is (transport == "compressed")
     assert (

@@ -103,6 +103,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the node's min_confidence, so that it computes the confidence on every pair "
         "(default 0.0 = off)",
     )
+    group.add_argument(
+        "--e2e-sgbm-fusion",
+        action="store_true",
+        help="the node's sgbm_fusion on: SGBM's confident pixels over the network's disparity",
+    )
 
 
 def node_parameters(args: argparse.Namespace, options: PredictorOptions) -> list[str]:
@@ -112,6 +117,7 @@ def node_parameters(args: argparse.Namespace, options: PredictorOptions) -> list
         "rectify": str(args.e2e_rectify).lower(),
         "target_rate_hz": float(args.e2e_target_rate),
         "min_confidence": float(args.e2e_min_confidence),
+        "sgbm_fusion": str(args.e2e_sgbm_fusion).lower(),
     }
     if args.e2e_points:
         values |= {
@@ -227,6 +233,7 @@ def _config(args, options: PredictorOptions, label: str, domain: int, last: dict
         "camera_refinement": options.camera_refinement,
         "target_rate_hz": args.e2e_target_rate,
         "min_confidence": args.e2e_min_confidence,
+        "sgbm_fusion": args.e2e_sgbm_fusion,
         "ros_domain_id": domain,
         "fastdds_profile": fastdds_profile_path().name,
         "rmw": os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)"),

@@ -111,6 +111,8 @@ def _setup_line(config: dict) -> str:
     refinement = "" if config.get("camera_refinement", True) else ", camera refinement off"
     if config.get("min_confidence"):
         refinement += f", min_confidence {config['min_confidence']:g} (confidence on every pair)"
+    if config.get("sgbm_fusion"):
+        refinement += ", sgbm_fusion on"
     points = (
         f"; points2 ({config['points2']} points) published (max_disparity_spread 2) and received"
         if config.get("points2")
