@@ -21,6 +21,7 @@ from edgestereo_ros.evaluation import ErrorCounts, error_counts, open_pairs
 from edgestereo_ros.model import StereoPredictor, build_model, save_weights
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.stereo.backends import BACKENDS, make_predictor
+from edgestereo_ros.stereo.pipeline import fuse_with_sgbm
 from edgestereo_ros.tools.bench.cpu import thread_cpu_seconds
 from edgestereo_ros.tools.cli import main
 
@@ -537,3 +538,22 @@ def test_step_accuracy_script_splits_the_evaluators_error_at_the_depth_steps():
     for pair in open_pairs("synthetic", synthetic_count=2):
         pooled += error_counts(predictor.predict(pair["left"], pair["right"])[0], pair["disparity"])
     assert share * near + (1.0 - share) * far == pytest.approx(pooled.summary().epe, abs=2e-3)
+
+
+def test_fusion_accuracy_script_scores_the_pipelines_fusion():
+    script = Path(__file__).resolve().parent.parent / "bench" / "fusion_accuracy.py"
+    cmd = [sys.executable, str(script), "--dataset", "synthetic", "--synthetic-count", "2"]
+    result = subprocess.run(cmd + ["--threads", "1"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    rows = [line.strip("| ").split(" | ") for line in result.stdout.splitlines()]
+    network, every, fused, sgbm = (row for row in rows if row[0] == "synthetic")
+    assert [network[1], fused[1], sgbm[1]] == ["network", "+ sgbm_fusion", "StereoSGBM_3WAY"]
+    # the support test keeps a subset of the confident pixels; the network alone takes none
+    assert float(network[7]) == 0.0 < float(fused[7]) <= float(every[7]) < float(sgbm[7]) == 100
+    predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS, backend="eager")
+    pooled = ErrorCounts()
+    for pair in open_pairs("synthetic", synthetic_count=2):
+        left, right = pair["left"], pair["right"]
+        disparity = fuse_with_sgbm(predictor, predictor.predict(left, right)[0], left, right)
+        pooled += error_counts(disparity, pair["disparity"])
+    assert float(fused[2]) == pytest.approx(pooled.summary().epe, abs=1e-3)

@@ -14,10 +14,16 @@ from skimage.data import stereo_motorcycle
 from edgestereo_ros.evaluation.confident_sgbm import confident_sgbm
 from edgestereo_ros.evaluation.metrics import disparity_metrics
 from edgestereo_ros.model import StereoPredictor
-from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
-from edgestereo_ros.stereo.fusion import fuse_confident_sgbm, supported_labels
+from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS, image_to_tensor
+from edgestereo_ros.stereo.fusion import (
+    EVIDENCE_WINDOW,
+    fuse_confident_sgbm,
+    supported_labels,
+    window_photometric_error,
+)
 from edgestereo_ros.stereo.pipeline import OutputSelection, fuse_with_sgbm, run_pair
 from edgestereo_ros.tools.cli import main
+from edgestereo_ros.training.self_supervision import photometric_error
 
 torch.set_num_threads(1)
 SIZE = (250, 370)  # half of Motorcycle
@@ -40,6 +46,22 @@ def motorcycle():
 @pytest.fixture(scope="module")
 def predictor():
     return StereoPredictor.from_pretrained(DEFAULT_WEIGHTS, num_threads=1, backend="eager")
+
+
+@pytest.mark.parametrize("mono", [False, True])
+def test_window_photometric_error_is_the_training_losss_error(motorcycle, predictor, mono):
+    left, right, _ = motorcycle
+    if mono:
+        left, right = (cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) for image in (left, right))
+    disparity = predictor.predict(left, right)[0]
+    with torch.no_grad():
+        error, _ = photometric_error(
+            image_to_tensor(left), image_to_tensor(right), torch.from_numpy(disparity)[None, None]
+        )
+    expected = cv2.blur(error[0, 0].numpy(), (EVIDENCE_WINDOW, EVIDENCE_WINDOW))
+    np.testing.assert_allclose(
+        window_photometric_error(left, right, disparity), expected, atol=1e-4
+    )
 
 
 def test_labels_that_disagree_with_the_base_are_kept_only_with_photometric_support():

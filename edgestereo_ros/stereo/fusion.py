@@ -18,12 +18,9 @@ from typing import Sequence
 
 import cv2
 import numpy as np
-import torch
 
 from ..evaluation.confident_sgbm import confident_sgbm
 from ..evaluation.sgbm import num_disparities_for
-from ..model.predictor import image_to_tensor
-from ..training.self_supervision import photometric_error
 
 __all__ = [
     "MIN_LABEL_FRACTION",
@@ -32,6 +29,7 @@ __all__ = [
     "EVIDENCE_RATIO",
     "RANGE_MARGIN",
     "sgbm_range",
+    "window_photometric_error",
     "supported_labels",
     "fuse_confident_sgbm",
 ]
@@ -41,6 +39,8 @@ AGREEMENT_PX = 3.0  # confident pixels this close to the network's output are ta
 EVIDENCE_WINDOW = 9  # px: the square over which photometric errors are compared
 EVIDENCE_RATIO = 0.6  # a disagreeing pixel must explain the images this much better
 RANGE_MARGIN = 1.25  # SGBM's range covers the network's 99.5th percentile disparity times this
+SSIM_WEIGHT = 0.85  # Monodepth's alpha, as training/self_supervision.py
+SSIM_C1, SSIM_C2 = 0.01**2, 0.03**2
 
 
 def sgbm_range(disparities: Sequence[np.ndarray], span: float) -> int:
@@ -50,15 +50,48 @@ def sgbm_range(disparities: Sequence[np.ndarray], span: float) -> int:
     return num_disparities_for(min(RANGE_MARGIN * high, span))
 
 
-def _window_error(left: np.ndarray, right: np.ndarray, disparity: np.ndarray) -> np.ndarray:
-    """The photometric error of ``disparity`` averaged over ``EVIDENCE_WINDOW`` squares."""
-    with torch.no_grad():
-        error, _ = photometric_error(
-            image_to_tensor(left),
-            image_to_tensor(right),
-            torch.from_numpy(np.ascontiguousarray(disparity, dtype=np.float32))[None, None],
-        )
-    return cv2.blur(error[0, 0].numpy(), (EVIDENCE_WINDOW, EVIDENCE_WINDOW))
+def _unit_float(image: np.ndarray) -> np.ndarray:
+    """H x W x C float32 in [0, 1] (C = 1 for mono), as the network reads images."""
+    scale = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}.get(image.dtype, 1.0)
+    array = np.asarray(image, np.float32) / np.float32(scale)
+    return array[..., None] if array.ndim == 2 else array
+
+
+def _box3(image: np.ndarray) -> np.ndarray:
+    """3 x 3 mean, reflect-padded as SSIM's window, keeping the channel axis."""
+    return cv2.blur(image, (3, 3), borderType=cv2.BORDER_REFLECT_101).reshape(image.shape)
+
+
+def _ssim(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per-pixel SSIM over 3 x 3 windows, as Monodepth computes it."""
+    mu_x, mu_y = _box3(x), _box3(y)
+    var_x, var_y = _box3(x * x) - mu_x**2, _box3(y * y) - mu_y**2
+    cov = _box3(x * y) - mu_x * mu_y
+    num = (2 * mu_x * mu_y + SSIM_C1) * (2 * cov + SSIM_C2)
+    return np.clip(num / ((mu_x**2 + mu_y**2 + SSIM_C1) * (var_x + var_y + SSIM_C2)), -1.0, 1.0)
+
+
+def window_photometric_error(
+    left: np.ndarray, right: np.ndarray, disparity: np.ndarray
+) -> np.ndarray:
+    """SSIM + L1 error of the left view rebuilt from the right through ``disparity`` (bilinear,
+    zeros outside), averaged over channels and ``EVIDENCE_WINDOW`` squares: the values of
+    ``training.self_supervision.photometric_error``, with OpenCV on numpy for the node's time."""
+    height, width = disparity.shape
+    columns = np.arange(width, dtype=np.float32)[None, :] - disparity.astype(np.float32)
+    rows = np.broadcast_to(np.arange(height, dtype=np.float32)[:, None], (height, width))
+    target = _unit_float(left)
+    warped = cv2.remap(
+        _unit_float(right),
+        columns,
+        np.ascontiguousarray(rows),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    ).reshape(target.shape)
+    error = SSIM_WEIGHT * (1.0 - _ssim(target, warped)) / 2.0
+    error += (1.0 - SSIM_WEIGHT) * np.abs(target - warped)
+    return cv2.blur(error.mean(-1), (EVIDENCE_WINDOW, EVIDENCE_WINDOW))
 
 
 def supported_labels(
@@ -71,7 +104,8 @@ def supported_labels(
         return np.full_like(labels, np.nan)
     filled = np.where(labelled, labels, base).astype(np.float32)
     agree = np.abs(filled - base) <= AGREEMENT_PX
-    better = _window_error(left, right, filled) < EVIDENCE_RATIO * _window_error(left, right, base)
+    error = window_photometric_error(left, right, base)
+    better = window_photometric_error(left, right, filled) < EVIDENCE_RATIO * error
     return np.where(labelled & (agree | better), labels, np.float32(np.nan))
 
 
