@@ -3,6 +3,7 @@
 """``sgbm_fusion``: StereoSGBM's confident pixels that the images support, over the network's
 disparity, on hand-made pairs and on the real Motorcycle pair with the shipped weights."""
 
+import argparse
 import json
 
 import cv2
@@ -22,6 +23,7 @@ from edgestereo_ros.stereo.fusion import (
     window_photometric_error,
 )
 from edgestereo_ros.stereo.pipeline import OutputSelection, fuse_with_sgbm, run_pair
+from edgestereo_ros.tools import bag
 from edgestereo_ros.tools.cli import main
 from edgestereo_ros.training.self_supervision import photometric_error
 
@@ -148,3 +150,14 @@ def test_eval_and_infer_take_the_fusion(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(infer + ["--sgbm-num-disparities", "40"])
     assert "expected 0 or a multiple of 16, got 40" in capsys.readouterr().err
+
+
+def test_the_bag_commands_flags_reach_its_pipeline():
+    parser = argparse.ArgumentParser()
+    bag.add_arguments(parser)
+    topics = ["in.db3", "out", "--left", "/left/image_rect", "--right", "/right/image_rect"]
+    plain = bag.bag_job(parser.parse_args(topics)).selection
+    assert not plain.sgbm_fusion and plain.sgbm_num_disparities == 0
+    args = parser.parse_args(topics + ["--sgbm-fusion", "--sgbm-num-disparities", "64"])
+    selection = bag.bag_job(args).selection
+    assert selection.sgbm_fusion and selection.sgbm_num_disparities == 64
