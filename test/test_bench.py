@@ -17,7 +17,8 @@ import pytest
 import torch
 from model_fixtures import FULL_SIZE, REFINED, TINY
 
-from edgestereo_ros.evaluation import ErrorCounts, error_counts, open_pairs
+from edgestereo_ros.data.loaders import motorcycle
+from edgestereo_ros.evaluation import ErrorCounts, disparity_metrics, error_counts, open_pairs
 from edgestereo_ros.model import StereoPredictor, build_model, save_weights
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.stereo.backends import BACKENDS, make_predictor
@@ -557,3 +558,19 @@ def test_fusion_accuracy_script_scores_the_pipelines_fusion():
         disparity = fuse_with_sgbm(predictor, predictor.predict(left, right)[0], left, right)
         pooled += error_counts(disparity, pair["disparity"])
     assert float(fused[2]) == pytest.approx(pooled.summary().epe, abs=1e-3)
+
+
+def test_fusion_pictures_script_draws_the_pipelines_fusion(tmp_path):
+    script = Path(__file__).resolve().parent.parent / "bench" / "fusion_pictures.py"
+    out = tmp_path / "fusion.jpg"
+    cmd = [sys.executable, str(script), "--example", "motorcycle", "--out", str(out)]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    picture = cv2.imread(str(out))
+    assert picture.shape == (216, 5 * 320, 3)  # one pair, five panels of 320 px
+    sample = motorcycle()
+    predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS)
+    network = predictor.predict(sample["left"], sample["right"])[0]
+    fused = fuse_with_sgbm(predictor, network, sample["left"], sample["right"])
+    assert f"{100 * np.mean(fused != network):.1f} % of the pixels from SGBM" in result.stdout
+    assert f"EPE {disparity_metrics(fused, sample['disparity']).epe:.3f} px" in result.stdout
