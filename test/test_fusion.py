@@ -99,6 +99,19 @@ def test_without_confident_pixels_the_network_stays():
     np.testing.assert_array_equal(fuse_confident_sgbm(network, blank, blank, 32), network)
 
 
+def test_a_range_beyond_the_image_is_cut_to_what_sgbm_can_match():
+    left, right = _shifted(8, width=40)
+    network = np.full((64, 40), 3.0, np.float32)
+    np.testing.assert_array_equal(
+        fuse_confident_sgbm(network, left, right, 1024),
+        fuse_confident_sgbm(network, left, right, 32),
+    )
+    narrow = np.full((64, 16), 3.0, np.float32)
+    np.testing.assert_array_equal(
+        fuse_confident_sgbm(narrow, left[:, :16], right[:, :16], 16), narrow
+    )
+
+
 def test_mono_uint16_and_float_images_fuse_as_their_uint8_grey():
     left, right = (cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) for image in _shifted(6))
     network = np.full((64, 128), 2.0, np.float32)

@@ -725,6 +725,28 @@ def test_sgbm_fusion_publishes_sgbm_where_it_is_confident(make_rig):
     assert float(report["sgbm_fusion ms mean"]) > 0
 
 
+def test_an_opencv_failure_in_a_pair_is_counted_and_the_next_pair_processed(make_rig, monkeypatch):
+    from edgestereo_ros.stereo import pipeline
+
+    fuse = pipeline.fuse_with_sgbm
+    calls = []
+
+    def failing_once(*args):
+        calls.append(1)
+        if len(calls) == 1:
+            raise cv2.error("an OpenCV failure")
+        return fuse(*args)
+
+    monkeypatch.setattr(pipeline, "fuse_with_sgbm", failing_once)
+    rig = make_rig(sgbm_fusion=True)
+    rig.send_pair(S, *random_pair(96, 160))
+    status, _ = rig.wait_status(lambda v: v.get("rejected inputs") == "1")
+    assert "inference failed" in status.message and "an OpenCV failure" in status.message
+    rig.send_pair(2 * S, *random_pair(96, 160))
+    assert _count(rig, "disparity", 1)
+    assert [ns_of(m.header.stamp) for m in rig.messages("disparity")] == [2 * S]
+
+
 def _floats(msg: Image) -> np.ndarray:
     assert (msg.encoding, msg.step) == ("32FC1", msg.width * 4)
     return np.frombuffer(msg.data, np.float32).reshape(msg.height, msg.width)

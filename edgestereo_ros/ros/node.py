@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, NamedTuple
 
+import cv2
 import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray
@@ -658,7 +659,7 @@ class EdgeStereoNode(Node):
             return step(*args)
         except ImageError as exc:
             self._reject(exc)
-        except (RuntimeError, ValueError) as exc:
+        except (RuntimeError, ValueError, cv2.error) as exc:
             if self.context.ok():  # else shutting down: the publishers are gone
                 self.stats.rejected(f"{step_name} failed: {exc}")
                 stamp = f"{job.header.stamp.sec}.{job.header.stamp.nanosec:09d}"

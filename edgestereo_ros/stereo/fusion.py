@@ -122,9 +122,14 @@ def fuse_confident_sgbm(
     disparity: np.ndarray, left: np.ndarray, right: np.ndarray, num_disparities: int
 ) -> np.ndarray:
     """The network's ``disparity`` (px, H x W) with SGBM's supported confident pixels in its
-    place, SGBM matching over ``num_disparities`` (a multiple of 16)."""
+    place, SGBM matching over ``num_disparities`` (a multiple of 16), or over the widest multiple
+    of 16 below the image's width where that is less: SGBM matches no further. An image at most
+    16 px wide keeps the network's map."""
+    count = min(num_disparities, 16 * ((disparity.shape[1] - 1) // 16))
+    if count < 16:
+        return disparity
     left, right = _uint8(np.asarray(left)), _uint8(np.asarray(right))
     if left.ndim == 3 and left.shape[2] == 1:
         left, right = left[..., 0], right[..., 0]
-    labels = supported_labels(left, right, confident_sgbm(left, right, num_disparities), disparity)
+    labels = supported_labels(left, right, confident_sgbm(left, right, count), disparity)
     return np.where(np.isfinite(labels), labels, disparity).astype(np.float32)
