@@ -2,7 +2,8 @@
 # Copyright 2026 the edgestereo_ros maintainers
 """How the network runs, said the same way by every tool and the node: one options type and one
 set of command-line flags (``--weights``, ``--backend``, ``--inference-scale``,
-``--no-camera-refinement``, ``--threads``, ``--workers``)."""
+``--no-camera-refinement``, ``--threads``, ``--workers``), and the fusion's for the tools that
+run the node's pipeline (``--sgbm-fusion``, ``--sgbm-num-disparities``)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ __all__ = [
     "predictor_options",
     "at_least_one",
     "disparity_count",
+    "add_fusion_arguments",
 ]
 
 
@@ -121,6 +123,24 @@ def add_predictor_arguments(
             help="pairs run side by side, one thread each; default: one per usable core, at most "
             f"{MAX_AUTO_WORKERS}",
         )
+
+
+def add_fusion_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--sgbm-fusion`` and ``--sgbm-num-disparities``, as the node's sgbm_* parameters."""
+    parser.add_argument(
+        "--sgbm-fusion",
+        action="store_true",
+        help="replace the network's disparity with SGBM's where SGBM is confident and the images "
+        "support it, as the node's sgbm_fusion",
+    )
+    parser.add_argument(
+        "--sgbm-num-disparities",
+        type=disparity_count,
+        default=0,
+        metavar="N",
+        help="SGBM's range for --sgbm-fusion, a multiple of 16 (default 0: from the network's "
+        "output)",
+    )
 
 
 def predictor_options(args: argparse.Namespace) -> PredictorOptions:

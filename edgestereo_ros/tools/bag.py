@@ -35,9 +35,9 @@ from ..ros.outputs import CloudLayout, PairOutputs, pair_outputs
 from ..stereo.camera import ImageError
 from ..stereo.invalidation import WINDOW
 from ..stereo.options import (
+    add_fusion_arguments,
     add_predictor_arguments,
     at_least_one,
-    disparity_count,
     predictor_options,
 )
 from ..stereo.pipeline import OutputSelection
@@ -185,20 +185,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="mark pixels whose confidence is below C (0..1) invalid, as the node's parameter "
         "(default 0: off)",
     )
-    parser.add_argument(
-        "--sgbm-fusion",
-        action="store_true",
-        help="replace the network's disparity with SGBM's where SGBM is confident and the images "
-        "support it, as the node's sgbm_fusion",
-    )
-    parser.add_argument(
-        "--sgbm-num-disparities",
-        type=disparity_count,
-        default=0,
-        metavar="N",
-        help="SGBM's range for --sgbm-fusion, a multiple of 16 (default 0: from the network's "
-        "output)",
-    )
+    add_fusion_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from ..stereo.invalidation import invalid_pixels
-from ..stereo.options import add_predictor_arguments, disparity_count, predictor_options
+from ..stereo.options import add_fusion_arguments, add_predictor_arguments, predictor_options
 from ..stereo.pipeline import fuse_with_sgbm
 
 __all__ = ["add_arguments", "run", "write_outputs", "write_3d"]
@@ -73,20 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="in depth and the cloud, leave out pixels whose confidence lies below C, in [0, 1] "
         "(default 0: none)",
     )
-    parser.add_argument(
-        "--sgbm-fusion",
-        action="store_true",
-        help="replace the network's disparity with SGBM's where SGBM is confident and the images "
-        "support it, as the node's sgbm_fusion",
-    )
-    parser.add_argument(
-        "--sgbm-num-disparities",
-        type=disparity_count,
-        default=0,
-        metavar="N",
-        help="SGBM's range for --sgbm-fusion, a multiple of 16 (default 0: from the network's "
-        "output)",
-    )
+    add_fusion_arguments(parser)
     parser.add_argument(
         "--vmin",
         type=float,
