@@ -574,3 +574,27 @@ def test_fusion_pictures_script_draws_the_pipelines_fusion(tmp_path):
     fused = fuse_with_sgbm(predictor, network, sample["left"], sample["right"])
     assert f"{100 * np.mean(fused != network):.1f} % of the pixels from SGBM" in result.stdout
     assert f"EPE {disparity_metrics(fused, sample['disparity']).epe:.3f} px" in result.stdout
+
+
+def test_disparity_range_script_measures_the_delivered_range_and_the_error_by_disparity():
+    script = Path(__file__).resolve().parent.parent / "bench" / "disparity_range.py"
+    cmd = [sys.executable, str(script), "--size", "128x96", "--inference-scale", "0.5"]
+    cmd += ["--dataset", "synthetic", "--synthetic-count", "2", "--threads", "1"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    rows = [line.strip("| ").split(" | ") for line in result.stdout.splitlines()]
+    (shipped,) = (row for row in rows if row[0] == "shipped (scale 0.5)" and len(row) == 7)
+    searched, delivered, medians = float(shipped[1]), int(shipped[2]), shipped[3:]
+    assert searched == 320 and 16 <= delivered <= 64 and delivered % 16 == 0
+    for shift, median in zip((16, 32, 48, 64), map(float, medians)):
+        # the cells are the medians furthest from the shift: within 1 px up to the delivered range
+        assert abs(median - shift) <= 1.0 + 0.5 or shift > delivered
+    counts = next(row for row in rows if row[0] == "n")
+    pairs = list(open_pairs("synthetic", synthetic_count=2))
+    valid = sum(int(np.sum(np.isfinite(p["disparity"]) & (p["disparity"] > 0))) for p in pairs)
+    assert sum(map(int, counts[1:])) == valid
+    for method in ("shipped (scale 0.5)", "StereoSGBM_3WAY"):
+        (row,) = (r for r in rows if r[0] == method and len(r) == len(counts))
+        for cell in row[1:]:
+            epe, signed = map(float, cell.split(" / "))
+            assert epe >= abs(signed) - 0.01
