@@ -197,3 +197,14 @@ def test_the_mix_alternates_original_and_v2_scenes():
     assert v2.dataset.settings.thin_probability > 0.0
     np.testing.assert_array_equal(data[0]["left"].numpy(), original[0]["left"].numpy())
     np.testing.assert_array_equal(data[3]["left"].numpy(), v2[1]["left"].numpy())
+
+
+def test_a_disparity_range_sets_both_generators_of_the_mix():
+    from edgestereo_ros.training.data import training_pairs
+
+    default = training_pairs("synthetic", 7, (128, 192))
+    data = training_pairs("synthetic-mix", 7, (128, 192), max_disparity=(60.0, 70.0))
+    assert all(d.dataset.settings.max_disparity == (60.0, 70.0) for d in data.datasets)
+    largest = [float(data[i]["disparity"].max()) for i in range(6)]
+    assert min(largest) >= 50.0  # the original generator's 10-80 px draws went below 30 here
+    assert min(float(default[i]["disparity"].max()) for i in range(6)) < 30.0

@@ -127,6 +127,18 @@ def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
     assert state["step"] == 9
 
 
+def test_max_disparity_reaches_the_loader_and_a_reversed_range_is_refused(tmp_path):
+    init = save_weights(tiny_model(), tmp_path / "init.safetensors")
+    options = make_options(tmp_path, init, extra=("--max-disparity", "40", "48"))
+    assert options.max_disparity == (40.0, 48.0)
+    loader = train_module._loader(options, batch_size=2, rank=0, start=0)
+    assert loader.dataset.dataset.settings.max_disparity == (40.0, 48.0)
+    with pytest.raises(ValueError, match="--max-disparity 48 40"):
+        train_module.train_phase(
+            make_options(tmp_path, init, extra=("--max-disparity", "48", "40"))
+        )
+
+
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
     init = save_weights(tiny_model(), tmp_path / "init.safetensors")
     with pytest.raises(FileNotFoundError, match="phase2_last.pt"):

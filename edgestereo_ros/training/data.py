@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 
 from ..data.loaders import TorchDataset, open_dataset
@@ -28,27 +30,43 @@ class Alternating(torch.utils.data.Dataset):
         return self.datasets[index % n][index // n]
 
 
-def synthetic_pairs(seed: int, crop: tuple[int, int], length: int = 10_000_000) -> TorchDataset:
-    """Synthetic scenes rendered straight at the crop size."""
-    return TorchDataset(
-        SyntheticStereo(
-            seed=seed, length=length, settings=SceneSettings(height=crop[0], width=crop[1])
-        )
-    )
+def synthetic_pairs(
+    seed: int,
+    crop: tuple[int, int],
+    length: int = 10_000_000,
+    max_disparity: tuple[float, float] | None = None,
+) -> TorchDataset:
+    """Synthetic scenes rendered straight at the crop size; ``max_disparity``: the range each
+    scene's largest disparity is drawn from (None: the generator's own)."""
+    settings = _with_range(SceneSettings(height=crop[0], width=crop[1]), max_disparity)
+    return TorchDataset(SyntheticStereo(seed=seed, length=length, settings=settings))
+
+
+def _with_range(
+    settings: SceneSettings, max_disparity: tuple[float, float] | None
+) -> SceneSettings:
+    if max_disparity is None:
+        return settings
+    return dataclasses.replace(settings, max_disparity=max_disparity)
 
 
 def training_pairs(
-    spec: str, seed: int, crop: tuple[int, int], photo_dir: str | None = None
+    spec: str,
+    seed: int,
+    crop: tuple[int, int],
+    photo_dir: str | None = None,
+    max_disparity: tuple[float, float] | None = None,
 ) -> TorchDataset:
     """``synthetic`` (the original scenes), ``synthetic-v2`` (data/splits.py, with the photos of
     ``photo_dir`` beside the bundled ones), ``synthetic-mix`` (the two in turn) or ``KIND:ROOT``
-    (a real dataset in its published layout, randomly cropped)."""
+    (a real dataset in its published layout, randomly cropped). ``max_disparity`` sets the
+    synthetic scenes' range of largest disparities, as ``synthetic_pairs``."""
     if spec == "synthetic":
-        return synthetic_pairs(seed, crop)
-    settings = scenes_v2(crop[0], crop[1], photo_dir)
+        return synthetic_pairs(seed, crop, max_disparity=max_disparity)
+    settings = _with_range(scenes_v2(crop[0], crop[1], photo_dir), max_disparity)
     v2 = TorchDataset(SyntheticStereo(seed=seed, length=10_000_000, settings=settings))
     if spec == "synthetic-v2":
         return v2
     if spec == "synthetic-mix":
-        return Alternating([synthetic_pairs(seed, crop), v2])
+        return Alternating([synthetic_pairs(seed, crop, max_disparity=max_disparity), v2])
     return TorchDataset(open_dataset(spec), crop_size=crop)

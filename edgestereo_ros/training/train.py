@@ -131,6 +131,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="synthetic-v2: a directory of photographs used beside the bundled ones "
         "(fill one with `edgestereo photos DIR`)",
     )
+    parser.add_argument(
+        "--max-disparity",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        help="synthetic scenes: draw each scene's largest disparity from LO..HI px (default: "
+        "each generator's own, 10-80 and 8 to 0.3 of the width)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--threads", type=int, help="torch intra-op threads")
@@ -540,6 +548,7 @@ class TrainOptions:
     crop: tuple[int, int] = (256, 384)
     dataset: str = "synthetic"
     photos: Path | None = None
+    max_disparity: tuple[float, float] | None = None
     seed: int = 0
     workers: int = 1
     threads: int | None = None
@@ -563,6 +572,7 @@ def train_options(args: argparse.Namespace) -> TrainOptions:
         **{
             **values,
             "crop": tuple(values["crop"]),
+            "max_disparity": tuple(values["max_disparity"]) if values["max_disparity"] else None,
             "refinement_steps": tuple(steps) if steps else None,
             "camera_scales": tuple(scales) if scales else None,
         }
@@ -572,6 +582,9 @@ def train_options(args: argparse.Namespace) -> TrainOptions:
 def _check(options: TrainOptions) -> None:
     if options.phase == 1 and options.no_edge:
         raise ValueError("--phase 1 trains the edge branch; CP-RPN (--no-edge) has none")
+    low, high = options.max_disparity or (1.0, 1.0)
+    if not 0 < low <= high:
+        raise ValueError(f"--max-disparity {low:g} {high:g}: expected 0 < LO <= HI")
     if any(c % 64 for c in options.crop):
         raise ValueError(
             f"--crop {options.crop[0]} {options.crop[1]}: both must be multiples of 64"
@@ -623,6 +636,7 @@ def _loader(options: TrainOptions, batch_size: int, rank: int, start: int) -> Da
         options.seed * 1000 + rank * 100_003 + start,
         options.crop,
         None if options.photos is None else str(options.photos),
+        options.max_disparity,
     )
     return DataLoader(
         data,
