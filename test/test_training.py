@@ -133,6 +133,8 @@ def test_max_disparity_reaches_the_loader_and_a_reversed_range_is_refused(tmp_pa
     assert options.max_disparity == (40.0, 48.0)
     loader = train_module._loader(options, batch_size=2, rank=0, start=0)
     assert loader.dataset.dataset.settings.max_disparity == (40.0, 48.0)
+    _, meta = load_weights(train_module.train_phase(options))
+    assert meta["max_disparity"] == "40 48"  # the weights say what they were trained on
     with pytest.raises(ValueError, match="--max-disparity 48 40"):
         train_module.train_phase(
             make_options(tmp_path, init, extra=("--max-disparity", "48", "40"))

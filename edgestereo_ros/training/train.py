@@ -759,6 +759,8 @@ def train_phase(options: TrainOptions) -> Path:
     if ctx.is_main:
         save_checkpoint(checkpoint, net, optimizer, step, options.phase)
         metadata = {"phase": options.phase, "iterations": step, "dataset": options.dataset}
+        if options.max_disparity is not None:
+            metadata["max_disparity"] = "{:g} {:g}".format(*options.max_disparity)
         save_weights(net, weights, metadata=metadata)
     if ctx.enabled:
         torch.distributed.barrier()
