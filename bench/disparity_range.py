@@ -33,21 +33,25 @@ MATCH_MARGIN = 8  # px right of x = D where the median starts: the left border h
 TOLERANCE = 1.0  # px: a shift is delivered when every photograph's median is this close
 
 
-def shifted_pair(photo: np.ndarray, shift: int, size: tuple[int, int]) -> tuple[np.ndarray, ...]:
-    """Left and right views (``size`` = width, height) of ``photo`` as a plane at disparity
-    ``shift``: the right view sees every column ``shift`` px further left."""
+def widened(photo: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``photo`` resized to ``size``'s height and 1.5 times its width: room for every shift."""
     width, height = size
-    wide = cv2.resize(photo, (width + width // 2, height), interpolation=cv2.INTER_AREA)
+    return cv2.resize(photo, (width + width // 2, height), interpolation=cv2.INTER_AREA)
+
+
+def shifted_pair(wide: np.ndarray, shift: int, width: int) -> tuple[np.ndarray, ...]:
+    """Left and right views ``width`` px wide of a ``widened`` photograph as a plane at
+    disparity ``shift``: the right view sees every column ``shift`` px further left."""
     return np.ascontiguousarray(wide[:, :width]), np.ascontiguousarray(wide[:, shift:][:, :width])
 
 
 def recovered(predictor: StereoPredictor, shifts: list[int], size: tuple[int, int]) -> np.ndarray:
     """[photographs, shifts] median disparity over the matched pixels of each shifted pair."""
-    photos = [photo_textures()[PHOTO_NAMES.index(name)] for name in PHOTOS]
+    photos = [widened(photo_textures()[PHOTO_NAMES.index(name)], size) for name in PHOTOS]
     medians = np.zeros((len(photos), len(shifts)))
-    for i, photo in enumerate(photos):
+    for i, wide in enumerate(photos):
         for j, shift in enumerate(shifts):
-            disparity = predictor.predict(*shifted_pair(photo, shift, size))[0]
+            disparity = predictor.predict(*shifted_pair(wide, shift, size[0]))[0]
             medians[i, j] = np.median(disparity[:, shift + MATCH_MARGIN :])
     return medians
 
@@ -167,10 +171,11 @@ def main(argv: list[str]) -> int:
         parser.error("--bin must be > 0, --synthetic-count and --threads >= 1, --size >= 64x64")
     predictors = {}
     for path in args.weights or [None]:
-        base = StereoPredictor.from_pretrained(path, args.threads)
-        for scale in dict.fromkeys(args.inference_scale or [base.inference_scale, 1.0]):
+        own = StereoPredictor.from_pretrained(path, args.threads)
+        for scale in dict.fromkeys(args.inference_scale or [own.inference_scale, 1.0]):
             name = f"{path.name if path else 'shipped'} (scale {scale:g})"
-            predictors[name] = StereoPredictor.from_pretrained(path, args.threads, scale)
+            same = scale == own.inference_scale
+            predictors[name] = own if same else StereoPredictor.from_pretrained(path, None, scale)
     print(range_table(predictors, args.size))
     print()
     datasets = args.dataset or ["motorcycle", "synthetic:large_disparity"]
