@@ -9,6 +9,7 @@ import torch
 from edgestereo_ros.data.synthetic import (
     SceneSettings,
     SyntheticStereo,
+    _largest_disparity,
     render_scene,
     write_dataset,
 )
@@ -46,6 +47,25 @@ def test_scene_contents_and_ranges():
     assert np.all(scene["disparity"] >= 0) and scene["disparity"].max() <= 90 * 1.3
     assert set(np.unique(scene["edge"])) <= {0.0, 1.0} and scene["edge"].mean() > 0.005
     assert not np.array_equal(scene["left"], scene["right"])
+
+
+def test_a_log_uniform_range_keeps_small_disparities_common():
+    wide = SceneSettings(max_disparity=(10.0, 160.0))
+    rng = np.random.default_rng(0)
+    uniform = np.array([_largest_disparity(rng, wide) for _ in range(4000)])
+    log_wide = SceneSettings(max_disparity=(10.0, 160.0), range_prior="log-uniform")
+    log = np.array([_largest_disparity(rng, log_wide) for _ in range(4000)])
+    assert 10.0 <= log.min() and log.max() <= 160.0
+    assert np.median(log) == pytest.approx(40.0, rel=0.08)  # the range's geometric mean
+    assert np.median(uniform) == pytest.approx(85.0, rel=0.05)
+    # each octave (10-20, 20-40, 40-80, 80-160) holds about a quarter of the scenes
+    octaves = np.histogram(log, bins=[10, 20, 40, 80, 160])[0] / len(log)
+    np.testing.assert_allclose(octaves, 0.25, atol=0.03)
+
+
+def test_an_unknown_range_prior_is_refused():
+    with pytest.raises(ValueError, match="range_prior 'normal'"):
+        render_scene(0, 0, SceneSettings(height=64, width=128, range_prior="normal"))
 
 
 def test_deterministic_by_seed_and_index():

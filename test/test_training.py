@@ -129,12 +129,14 @@ def test_cli_run_writes_log_checkpoint_weights_and_resumes(tmp_path):
 
 def test_max_disparity_reaches_the_loader_and_a_reversed_range_is_refused(tmp_path):
     init = save_weights(tiny_model(), tmp_path / "init.safetensors")
-    options = make_options(tmp_path, init, extra=("--max-disparity", "40", "48"))
+    extra = ("--max-disparity", "40", "48", "--range-prior", "log-uniform")
+    options = make_options(tmp_path, init, extra=extra)
     assert options.max_disparity == (40.0, 48.0)
-    loader = train_module._loader(options, batch_size=2, rank=0, start=0)
-    assert loader.dataset.dataset.settings.max_disparity == (40.0, 48.0)
+    settings = train_module._loader(options, batch_size=2, rank=0, start=0).dataset.dataset.settings
+    assert (settings.max_disparity, settings.range_prior) == ((40.0, 48.0), "log-uniform")
     _, meta = load_weights(train_module.train_phase(options))
-    assert meta["max_disparity"] == "40 48"  # the weights say what they were trained on
+    # the weights say what they were trained on
+    assert (meta["max_disparity"], meta["range_prior"]) == ("40 48", "log-uniform")
     with pytest.raises(ValueError, match="--max-disparity 48 40"):
         train_module.train_phase(
             make_options(tmp_path, init, extra=("--max-disparity", "48", "40"))

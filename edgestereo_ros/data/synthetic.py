@@ -29,6 +29,8 @@ from .textures import photo_textures, procedural_texture, tiled_texture
 
 __all__ = ["SyntheticStereo", "SceneSettings", "render_scene", "write_dataset", "HELD_OUT_SEED"]
 
+RANGE_PRIORS = ("uniform", "log-uniform")
+
 # scenes for evaluation during and after training; training seeds stay far below
 HELD_OUT_SEED = 7_000_000
 
@@ -37,8 +39,10 @@ HELD_OUT_SEED = 7_000_000
 class SceneSettings:
     height: int = 256
     width: int = 384
-    # the scene's largest disparity is drawn from this range
+    # the scene's largest disparity is drawn from this range, uniformly or log-uniformly (as
+    # many scenes per octave, so a wide range keeps the small disparities of ordinary scenes)
     max_disparity: tuple[float, float] = (10.0, 80.0)
+    range_prior: str = "uniform"
     layers: tuple[int, int] = (4, 12)
     # a ground plane below a horizon, rising to near d_max at the bottom
     ground_probability: float = 0.5
@@ -165,13 +169,24 @@ def _photometric(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
 
 
+def _largest_disparity(rng: np.random.Generator, settings: SceneSettings) -> float:
+    low, high = settings.max_disparity
+    if settings.range_prior == "log-uniform":
+        return float(np.exp(rng.uniform(np.log(low), np.log(high))))
+    if settings.range_prior != "uniform":
+        raise ValueError(
+            f"SceneSettings.range_prior {settings.range_prior!r}: expected one of {RANGE_PRIORS}"
+        )
+    return rng.uniform(low, high)
+
+
 def render_scene(seed: int, index: int, settings: SceneSettings = SceneSettings()) -> dict:
     """One scene: 'left', 'right' (H x W x 3 uint8 RGB), 'disparity' (float32, left view),
     'edge' (float32 0/1 on layer boundaries) and 'occlusion' (float32 1 where the right view
     does not see the left pixel)."""
     rng = np.random.default_rng([seed, index])
     h, w = settings.height, settings.width
-    d_max = rng.uniform(*settings.max_disparity)
+    d_max = _largest_disparity(rng, settings)
     margin = int(np.ceil(d_max * 1.3)) + 2
     cw = w + margin  # left-view canvas wide enough for every right-view pixel: x_l = x_r + d
     ys, xs = np.mgrid[0:h, 0:cw].astype(np.float32)

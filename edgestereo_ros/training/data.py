@@ -35,19 +35,23 @@ def synthetic_pairs(
     crop: tuple[int, int],
     length: int = 10_000_000,
     max_disparity: tuple[float, float] | None = None,
+    range_prior: str = "uniform",
 ) -> TorchDataset:
     """Synthetic scenes rendered straight at the crop size; ``max_disparity``: the range each
-    scene's largest disparity is drawn from (None: the generator's own)."""
-    settings = _with_range(SceneSettings(height=crop[0], width=crop[1]), max_disparity)
+    scene's largest disparity is drawn from (None: the generator's own), with ``range_prior``."""
+    settings = SceneSettings(height=crop[0], width=crop[1])
+    settings = _with_range(settings, max_disparity, range_prior)
     return TorchDataset(SyntheticStereo(seed=seed, length=length, settings=settings))
 
 
 def _with_range(
-    settings: SceneSettings, max_disparity: tuple[float, float] | None
+    settings: SceneSettings, max_disparity: tuple[float, float] | None, range_prior: str
 ) -> SceneSettings:
-    if max_disparity is None:
-        return settings
-    return dataclasses.replace(settings, max_disparity=max_disparity)
+    return dataclasses.replace(
+        settings,
+        max_disparity=max_disparity or settings.max_disparity,
+        range_prior=range_prior,
+    )
 
 
 def training_pairs(
@@ -56,17 +60,23 @@ def training_pairs(
     crop: tuple[int, int],
     photo_dir: str | None = None,
     max_disparity: tuple[float, float] | None = None,
+    range_prior: str = "uniform",
 ) -> TorchDataset:
     """``synthetic`` (the original scenes), ``synthetic-v2`` (data/splits.py, with the photos of
     ``photo_dir`` beside the bundled ones), ``synthetic-mix`` (the two in turn) or ``KIND:ROOT``
     (a real dataset in its published layout, randomly cropped). ``max_disparity`` sets the
-    synthetic scenes' range of largest disparities, as ``synthetic_pairs``."""
+    synthetic scenes' range of largest disparities and ``range_prior`` how it is drawn, as
+    ``synthetic_pairs``."""
+
+    def original() -> TorchDataset:
+        return synthetic_pairs(seed, crop, max_disparity=max_disparity, range_prior=range_prior)
+
     if spec == "synthetic":
-        return synthetic_pairs(seed, crop, max_disparity=max_disparity)
-    settings = _with_range(scenes_v2(crop[0], crop[1], photo_dir), max_disparity)
+        return original()
+    settings = _with_range(scenes_v2(crop[0], crop[1], photo_dir), max_disparity, range_prior)
     v2 = TorchDataset(SyntheticStereo(seed=seed, length=10_000_000, settings=settings))
     if spec == "synthetic-v2":
         return v2
     if spec == "synthetic-mix":
-        return Alternating([synthetic_pairs(seed, crop, max_disparity=max_disparity), v2])
+        return Alternating([original(), v2])
     return TorchDataset(open_dataset(spec), crop_size=crop)

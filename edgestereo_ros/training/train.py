@@ -39,7 +39,7 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from ..data.synthetic import HELD_OUT_SEED
+from ..data.synthetic import HELD_OUT_SEED, RANGE_PRIORS
 from ..model import EdgeStereo, StereoOutput, build_model, load_weights, save_weights
 from ..model.backbone import TORCHVISION_VGG16_LAYERS
 from ..model.layers import resize_disparity
@@ -138,6 +138,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar=("LO", "HI"),
         help="synthetic scenes: draw each scene's largest disparity from LO..HI px (default: "
         "each generator's own, 10-80 and 8 to 0.3 of the width)",
+    )
+    parser.add_argument(
+        "--range-prior",
+        choices=RANGE_PRIORS,
+        default="uniform",
+        help="synthetic scenes: how the largest disparity is drawn from its range; log-uniform "
+        "gives every octave as many scenes, so a wide range keeps ordinary scenes common",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
@@ -549,6 +556,7 @@ class TrainOptions:
     dataset: str = "synthetic"
     photos: Path | None = None
     max_disparity: tuple[float, float] | None = None
+    range_prior: str = "uniform"
     seed: int = 0
     workers: int = 1
     threads: int | None = None
@@ -637,6 +645,7 @@ def _loader(options: TrainOptions, batch_size: int, rank: int, start: int) -> Da
         options.crop,
         None if options.photos is None else str(options.photos),
         options.max_disparity,
+        options.range_prior,
     )
     return DataLoader(
         data,
@@ -761,6 +770,8 @@ def train_phase(options: TrainOptions) -> Path:
         metadata = {"phase": options.phase, "iterations": step, "dataset": options.dataset}
         if options.max_disparity is not None:
             metadata["max_disparity"] = "{:g} {:g}".format(*options.max_disparity)
+        if options.range_prior != "uniform":
+            metadata["range_prior"] = options.range_prior
         save_weights(net, weights, metadata=metadata)
     if ctx.enabled:
         torch.distributed.barrier()
