@@ -100,10 +100,10 @@ def motorcycle_quarter(even_sides=False):
     return tuple(scene[view][:rows:4, :cols:4].copy() for view in ("left", "right"))
 
 
-def run_phase_4_recipe(script, tmp_path, crop=(128, 128), env=None):
-    """A scripts/ recipe of phase 4 at two iterations, from a tiny refined base with a convex
-    upsampling, on a photo directory of two of scikit-image's photographs, with ``env`` added
-    to the environment; the weights written and their metadata."""
+def run_recipe(script, tmp_path, crop=(128, 128), env=None, weights="phase4.safetensors"):
+    """A scripts/ recipe of the camera phases at two iterations, from a tiny refined base with a
+    convex upsampling, on a photo directory of two of scikit-image's photographs, with ``env``
+    added to the environment; the weights it wrote to ``run/<weights>`` and their metadata."""
     import os
     import subprocess
     import sys
@@ -133,4 +133,4 @@ def run_phase_4_recipe(script, tmp_path, crop=(128, 128), env=None):
         env=env,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    return load_weights(tmp_path / "run" / "phase4.safetensors")
+    return load_weights(tmp_path / "run" / weights)

@@ -17,7 +17,7 @@ import pytest
 import torch
 from model_fixtures import (
     REFINED,
-    run_phase_4_recipe,
+    run_recipe,
     tiny_model,
     train_steps,
     with_random_outputs,
@@ -143,7 +143,7 @@ def test_bad_searches_are_refused():
 
 
 def test_the_script_gives_the_refinement_the_search_and_trains_it(tmp_path):
-    model, meta = run_phase_4_recipe(SCRIPT, tmp_path, crop=(128, 192))
+    model, meta = run_recipe(SCRIPT, tmp_path, crop=(128, 192))
     assert meta["phase"] == "4" and model.config.camera_refinement_search == 48
     weight = model.camera_refinement.block_quarter.body[0][0].weight
     assert weight[:, -2:].abs().sum() > 0, "the new inputs stayed at zero"
@@ -151,7 +151,7 @@ def test_the_script_gives_the_refinement_the_search_and_trains_it(tmp_path):
 
 def test_the_cycles_script_trains_each_cycle_from_the_last_and_skips_finished_ones(tmp_path):
     cycles = SCRIPTS / "train_refinement_cycles.sh"
-    model, _ = run_phase_4_recipe(cycles, tmp_path, crop=(128, 192), env={"SEEDS": "3 4"})
+    model, _ = run_recipe(cycles, tmp_path, crop=(128, 192), env={"SEEDS": "3 4"})
     run = tmp_path / "run"
     first, second = (load_weights(run / f"cycle{i}" / "phase4.safetensors")[0] for i in (1, 2))
     assert model.config.camera_refinement_search == 48

@@ -1,0 +1,44 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
+"""scripts/train_range_soup.sh: phase-5 runs on a log-uniform range of disparities, one per
+entry of RUNS, and the mean of their weights."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+from model_fixtures import run_recipe
+
+from edgestereo_ros.model import load_weights
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_range_soup.sh"
+
+
+def test_the_soup_is_the_mean_of_its_runs_and_finished_runs_are_skipped(tmp_path):
+    runs = {"RUNS": "synthetic:3 synthetic-mix:4"}
+    soup, meta = run_recipe(SCRIPT, tmp_path, env=runs, weights="soup.safetensors")
+    run = tmp_path / "run"
+    trained = [load_weights(run / f"run{i}" / "phase5.safetensors") for i in (1, 2)]
+    assert [m["dataset"] for _, m in trained] == ["synthetic", "synthetic-mix"]
+    assert all(
+        (m["max_disparity"], m["range_prior"]) == ("10 160", "log-uniform") for _, m in trained
+    )
+    assert (meta["max_disparity"], meta["range_prior"]) == ("10 160", "log-uniform")
+    first, second = (m.state_dict() for m, _ in trained)
+    name = "camera_refinement.block_quarter.body.0.0.weight"
+    assert not torch.equal(first[name], second[name])
+    torch.testing.assert_close(soup.state_dict()[name], (first[name] + second[name]) / 2)
+    finished = [(run / f"run{i}" / "phase5.safetensors").stat().st_mtime_ns for i in (1, 2)]
+    again = subprocess.run(
+        ["bash", str(SCRIPT), str(run), str(tmp_path / "photos")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, **runs, "PYTHON": sys.executable},
+    )
+    assert again.returncode == 0 and "2 runs" in again.stdout, again.stderr[-2000:]
+    assert [(run / f"run{i}" / "phase5.safetensors").stat().st_mtime_ns for i in (1, 2)] == finished
