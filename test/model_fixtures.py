@@ -100,10 +100,11 @@ def motorcycle_quarter(even_sides=False):
     return tuple(scene[view][:rows:4, :cols:4].copy() for view in ("left", "right"))
 
 
-def run_recipe(script, tmp_path, crop=(128, 128), env=None, weights="phase4.safetensors"):
+def run_recipe(script, tmp_path, crop=(128, 128), env=None, weights="phase4.safetensors", args=()):
     """A scripts/ recipe of the camera phases at two iterations, from a tiny refined base with a
     convex upsampling, on a photo directory of two of scikit-image's photographs, with ``env``
-    added to the environment; the weights it wrote to ``run/<weights>`` and their metadata."""
+    added to the environment and ``args`` to the training flags; the weights it wrote to
+    ``run/<weights>`` and their metadata."""
     import os
     import subprocess
     import sys
@@ -126,7 +127,7 @@ def run_recipe(script, tmp_path, crop=(128, 128), env=None, weights="phase4.safe
     env = {**os.environ, "PYTHON": sys.executable, "THREADS": "1", "BASE": str(base), **(env or {})}
     result = subprocess.run(
         ["bash", str(script), str(tmp_path / "run"), str(photos), "--iterations", "2"]
-        + ["--crop", *map(str, crop), "--batch-size", "1", "--workers", "0"],
+        + ["--crop", *map(str, crop), "--batch-size", "1", "--workers", "0", *args],
         capture_output=True,
         text=True,
         timeout=600,

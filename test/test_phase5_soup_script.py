@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
-"""scripts/train_range_soup.sh: phase-5 runs on a log-uniform range of disparities, one per
-entry of RUNS, and the mean of their weights."""
+"""scripts/train_phase5_soup.sh: phase-5 runs, one per entry DATASET:SEED of RUNS, and the mean
+of their weights."""
 
 from __future__ import annotations
 
@@ -15,12 +15,13 @@ from model_fixtures import run_recipe
 
 from edgestereo_ros.model import load_weights
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_range_soup.sh"
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_phase5_soup.sh"
 
 
 def test_the_soup_is_the_mean_of_its_runs_and_finished_runs_are_skipped(tmp_path):
     runs = {"RUNS": "synthetic:3 synthetic-mix:4"}
-    soup, meta = run_recipe(SCRIPT, tmp_path, env=runs, weights="soup.safetensors")
+    wide = ("--max-disparity", "10", "160", "--range-prior", "log-uniform")  # TRAIN_ARGS: every run
+    soup, meta = run_recipe(SCRIPT, tmp_path, env=runs, weights="soup.safetensors", args=wide)
     run = tmp_path / "run"
     trained = [load_weights(run / f"run{i}" / "phase5.safetensors") for i in (1, 2)]
     assert [m["dataset"] for _, m in trained] == ["synthetic", "synthetic-mix"]
