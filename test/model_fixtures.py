@@ -135,3 +135,22 @@ def run_recipe(script, tmp_path, crop=(128, 128), env=None, weights="phase4.safe
     )
     assert result.returncode == 0, result.stderr[-3000:]
     return load_weights(tmp_path / "run" / weights)
+
+
+def assert_rerun_skips(script, tmp_path, env, finished, expect):
+    """Run a scripts/ recipe again on ``tmp_path/run``: it succeeds, prints ``expect`` and
+    leaves the ``finished`` weights files as they were (a finished step is skipped)."""
+    import os
+    import subprocess
+    import sys
+
+    stamps = [path.stat().st_mtime_ns for path in finished]
+    again = subprocess.run(
+        ["bash", str(script), str(tmp_path / "run"), str(tmp_path / "photos")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, **env, "PYTHON": sys.executable},
+    )
+    assert again.returncode == 0 and expect in again.stdout, again.stderr[-2000:]
+    assert [path.stat().st_mtime_ns for path in finished] == stamps

@@ -5,13 +5,10 @@ of their weights."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import torch
-from model_fixtures import run_recipe
+from model_fixtures import assert_rerun_skips, run_recipe
 
 from edgestereo_ros.model import load_weights
 
@@ -33,13 +30,5 @@ def test_the_soup_is_the_mean_of_its_runs_and_finished_runs_are_skipped(tmp_path
     name = "camera_refinement.block_quarter.body.0.0.weight"
     assert not torch.equal(first[name], second[name])
     torch.testing.assert_close(soup.state_dict()[name], (first[name] + second[name]) / 2)
-    finished = [(run / f"run{i}" / "phase5.safetensors").stat().st_mtime_ns for i in (1, 2)]
-    again = subprocess.run(
-        ["bash", str(SCRIPT), str(run), str(tmp_path / "photos")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env={**os.environ, **runs, "PYTHON": sys.executable},
-    )
-    assert again.returncode == 0 and "2 runs" in again.stdout, again.stderr[-2000:]
-    assert [(run / f"run{i}" / "phase5.safetensors").stat().st_mtime_ns for i in (1, 2)] == finished
+    finished = [run / f"run{i}" / "phase5.safetensors" for i in (1, 2)]
+    assert_rerun_skips(SCRIPT, tmp_path, runs, finished, "2 runs")

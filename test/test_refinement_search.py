@@ -6,9 +6,6 @@ scripts/train_refinement_search.sh and scripts/train_refinement_cycles.sh."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import cv2
@@ -17,6 +14,7 @@ import pytest
 import torch
 from model_fixtures import (
     REFINED,
+    assert_rerun_skips,
     run_recipe,
     tiny_model,
     train_steps,
@@ -160,15 +158,5 @@ def test_the_cycles_script_trains_each_cycle_from_the_last_and_skips_finished_on
     ).read_bytes()
     weight = [m.camera_refinement.block_quarter.body[0][0].weight for m in (first, second)]
     assert weight[0][:, -2:].abs().sum() > 0 and not torch.equal(*weight)
-    finished = [(run / f"cycle{i}" / "phase4.safetensors").stat().st_mtime_ns for i in (1, 2)]
-    again = subprocess.run(
-        ["bash", str(cycles), str(run), str(tmp_path / "photos")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env={**os.environ, "SEEDS": "3 4", "PYTHON": sys.executable},
-    )
-    assert again.returncode == 0 and "2 cycles" in again.stdout, again.stderr[-2000:]
-    assert [
-        (run / f"cycle{i}" / "phase4.safetensors").stat().st_mtime_ns for i in (1, 2)
-    ] == finished
+    finished = [run / f"cycle{i}" / "phase4.safetensors" for i in (1, 2)]
+    assert_rerun_skips(cycles, tmp_path, {"SEEDS": "3 4"}, finished, "2 cycles")
