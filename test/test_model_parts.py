@@ -12,6 +12,7 @@ from edgestereo_ros.model.correlation import (
     correlation_1d,
     gathered_features_only,
     local_correlation,
+    row_products,
     soft_argmin,
 )
 from edgestereo_ros.model.layers import resize_disparity
@@ -143,6 +144,17 @@ def test_local_correlation_matches_the_formula_across_both_image_borders(monkeyp
     torch.testing.assert_close(
         local_correlation(fl, fr, disp, 2), naive_local_correlation(fl, fr, disp, 2)
     )
+
+
+def test_row_products_shared_by_two_estimates_give_each_its_own_formula():
+    torch.manual_seed(7)
+    fl, fr = (torch.randn(1, 4, 3, 15, dtype=torch.float64) for _ in range(2))
+    products = row_products(fl, fr)
+    for scale in (6.0, 14.0):
+        disp = torch.rand(1, 1, 3, 15, dtype=torch.float64) * scale - 1.0
+        torch.testing.assert_close(
+            local_correlation(fl, fr, disp, 2, products), naive_local_correlation(fl, fr, disp, 2)
+        )
 
 
 @BOTH_PATHS

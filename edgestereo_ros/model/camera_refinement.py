@@ -34,7 +34,13 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
-from .correlation import best_match, local_correlation, unit_features
+from .correlation import (
+    best_match,
+    local_correlation,
+    row_products,
+    unit_features,
+    uses_row_products,
+)
 from .layers import conv_relu, resize, resize_disparity, spatial_size
 from .residual_pyramid import EstimationBlock
 
@@ -56,13 +62,15 @@ class Refinement(NamedTuple):
 
 class _ScaleInputs(NamedTuple):
     """What every residual step of one scale reads besides the estimate: the local cost's
-    radius, both views' features and unit features, the cues and the best match (or None)."""
+    radius, both views' features and unit features, the cues, the best match (or None) and the
+    unit features' row products where the local cost reads them (or None)."""
 
     radius: int
     features: list[torch.Tensor]
     units: list[torch.Tensor]
     cues: list[torch.Tensor]
     match: tuple[torch.Tensor, torch.Tensor] | None
+    products: torch.Tensor | None
 
 
 class CameraRefinement(nn.Module):
@@ -115,7 +123,9 @@ class CameraRefinement(nn.Module):
         one; returns d_s, u(d_{s+1}) and c_s."""
         size = spatial_size(scale.features[0])
         disp_up = resize_disparity(disparity, size)
-        cost = local_correlation(scale.units[0], scale.units[1], disp_up, scale.radius)
+        cost = local_correlation(
+            scale.units[0], scale.units[1], disp_up, scale.radius, scale.products
+        )
         inputs = [scale.features[0], cost, disp_up] + [resize(cue, size) for cue in scale.cues]
         if scale.match is not None:
             inputs += [(scale.match[0] - disp_up) / SEARCH_UNIT, scale.match[1]]
@@ -159,10 +169,13 @@ class CameraRefinement(nn.Module):
         search: int,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """One scale's residual steps, a block each, each seeing the best match over ``search``
-        cells (0: none); returns its last estimate, u(d_{s+1}) and the first step's cost."""
+        cells (0: none) and reading its local cost from one set of row products where there are
+        several steps; returns its last estimate, u(d_{s+1}) and the first step's cost."""
         units = [unit_features(view) for view in features]
         match = best_match(units[0], units[1], search) if search else None
-        scale = _ScaleInputs(radius, features, units, cues, match)
+        shared = len(blocks) > 1 and uses_row_products(units[0].shape[-1], radius)
+        products = row_products(units[0], units[1]) if shared else None
+        scale = _ScaleInputs(radius, features, units, cues, match, products)
         estimate, start, cost = self._scale(blocks[0], scale, disparity)
         for block in blocks[1:]:
             estimate = self._scale(block, scale, estimate)[0]

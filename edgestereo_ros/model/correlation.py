@@ -24,6 +24,8 @@ __all__ = [
     "correlation_1d",
     "best_match",
     "local_correlation",
+    "row_products",
+    "uses_row_products",
     "soft_argmin",
     "unit_features",
     "gathered_features_only",
@@ -139,8 +141,28 @@ def soft_argmin(logits: torch.Tensor) -> torch.Tensor:
     return (prob * disp).sum(dim=1, keepdim=True)
 
 
+def uses_row_products(width: int, radius: int) -> bool:
+    """Whether ``local_correlation`` at this width and radius reads whole rows of products
+    (``row_products``) rather than gathering the right features."""
+    return _ROW_PRODUCTS.get() and width + 2 <= ROW_PRODUCTS_MAX_RATIO * (2 * radius + 2)
+
+
+def row_products(feat_left: torch.Tensor, feat_right: torch.Tensor) -> torch.Tensor:
+    """Every left pixel's products with its whole right row, padded with one zero pixel on
+    either side, one batched matmul: [B, C, H, W] x2 -> [B*H, W, W + 2]. Steps that read the
+    local cost of the same features around several estimates share them."""
+    b, c, h, w = feat_left.shape
+    left = feat_left.permute(0, 2, 3, 1).reshape(b * h, w, c)
+    padded = F.pad(feat_right, (1, 1))  # the zero pixels at -1 and w
+    return torch.bmm(left, padded.permute(0, 2, 1, 3).reshape(b * h, c, w + 2))
+
+
 def local_correlation(
-    feat_left: torch.Tensor, feat_right: torch.Tensor, disp: torch.Tensor, radius: int
+    feat_left: torch.Tensor,
+    feat_right: torch.Tensor,
+    disp: torch.Tensor,
+    radius: int,
+    products: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Matching cost around an estimate (deviation, see model/edgestereo.py):
 
@@ -152,8 +174,8 @@ def local_correlation(
     sampling the features (the cost is linear in them) at a fraction of grid_sample's time.
     Each row is padded with one zero pixel on either side and every shift outside the image
     reads one of them, so no mask is needed. Narrow rows gather the costs from every left
-    pixel's products with its whole right row, one batched matmul; wide ones gather the right
-    features first (``ROW_PRODUCTS_MAX_RATIO``).
+    pixel's products with its whole right row (``row_products``, or ``products`` where the
+    caller has them); wide ones gather the right features first (``ROW_PRODUCTS_MAX_RATIO``).
     Shapes: [B, C, H, W] x2 and disparity [B, 1, H, W] -> [B, 2r + 1, H, W].
     """
     b, c, h, w = feat_left.shape
@@ -163,17 +185,16 @@ def local_correlation(
     xs = torch.arange(w, dtype=disp.dtype, device=disp.device).view(1, 1, w, 1)
     # [B, H, W, 2r+2] in the padded row
     x_src = (xs - whole.view(b, h, w, 1) - shifts).clamp_(-1, w).long() + 1
-    left = feat_left.permute(0, 2, 3, 1).reshape(b * h, w, c)
-    padded = F.pad(feat_right, (1, 1))  # the zero pixels at -1 and w
-    if _ROW_PRODUCTS.get() and w + 2 <= ROW_PRODUCTS_MAX_RATIO * (2 * radius + 2):
-        # [B*H, W, W+2]: each pixel with its whole row
-        products = torch.bmm(left, padded.permute(0, 2, 1, 3).reshape(b * h, c, w + 2))
+    if products is None and uses_row_products(w, radius):
+        products = row_products(feat_left, feat_right)
+    if products is not None:
         costs = products.gather(2, x_src.view(b * h, w, -1))
     else:
+        left = feat_left.permute(0, 2, 3, 1).reshape(b * h * w, c, 1)
         rows = torch.arange(b * h, device=disp.device).view(b, h, 1, 1) * (w + 2)
         # pixel-major: each gather copies C values
-        right = padded.permute(0, 2, 3, 1).reshape(b * h * (w + 2), c)
+        right = F.pad(feat_right, (1, 1)).permute(0, 2, 3, 1).reshape(b * h * (w + 2), c)
         gathered = right.index_select(0, (rows + x_src).view(-1)).view(b * h * w, 2 * radius + 2, c)
-        costs = torch.bmm(gathered, left.view(b * h * w, c, 1))
+        costs = torch.bmm(gathered, left)
     costs = costs.view(b, h, w, -1).permute(0, 3, 1, 2)  # [B, 2r+2, H, W]
     return torch.lerp(costs[:, :-1], costs[:, 1:], frac) / c
