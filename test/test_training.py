@@ -13,6 +13,7 @@ import pytest
 import torch
 from model_fixtures import HALF, tiny_model
 
+from edgestereo_ros.data.synthetic import SceneSettings
 from edgestereo_ros.model import load_weights, save_weights
 from edgestereo_ros.training import train as train_module
 from edgestereo_ros.training.data import synthetic_pairs
@@ -141,6 +142,21 @@ def test_max_disparity_reaches_the_loader_and_a_reversed_range_is_refused(tmp_pa
         train_module.train_phase(
             make_options(tmp_path, init, extra=("--max-disparity", "48", "40"))
         )
+
+
+def test_range_scope_v2_sets_data_v2_alone_and_needs_the_mix(tmp_path):
+    init = save_weights(tiny_model(), tmp_path / "init.safetensors")
+    wide = ("--max-disparity", "40", "48", "--range-prior", "log-uniform", "--range-scope", "v2")
+    options = make_options(tmp_path, init, extra=("--dataset", "synthetic-mix", *wide))
+    original, v2 = train_module._loader(options, batch_size=2, rank=0, start=0).dataset.datasets
+    assert original.dataset.settings.max_disparity == SceneSettings().max_disparity
+    assert original.dataset.settings.range_prior == "uniform"
+    assert (v2.dataset.settings.max_disparity, v2.dataset.settings.range_prior) == (
+        (40.0, 48.0),
+        "log-uniform",
+    )
+    with pytest.raises(ValueError, match="--range-scope v2 with --dataset synthetic:"):
+        train_module.train_phase(make_options(tmp_path, init, extra=wide))
 
 
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path):

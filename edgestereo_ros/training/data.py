@@ -12,7 +12,10 @@ from ..data.loaders import TorchDataset, open_dataset
 from ..data.splits import scenes_v2
 from ..data.synthetic import SceneSettings, SyntheticStereo
 
-__all__ = ["synthetic_pairs", "training_pairs", "Alternating"]
+__all__ = ["synthetic_pairs", "training_pairs", "Alternating", "RANGE_SCOPES"]
+
+# which synthetic scenes a training range applies to: all, or data v2 alone
+RANGE_SCOPES = ("all", "v2")
 
 
 class Alternating(torch.utils.data.Dataset):
@@ -61,14 +64,20 @@ def training_pairs(
     photo_dir: str | None = None,
     max_disparity: tuple[float, float] | None = None,
     range_prior: str = "uniform",
+    range_scope: str = "all",
 ) -> TorchDataset:
     """``synthetic`` (the original scenes), ``synthetic-v2`` (data/splits.py, with the photos of
     ``photo_dir`` beside the bundled ones), ``synthetic-mix`` (the two in turn) or ``KIND:ROOT``
     (a real dataset in its published layout, randomly cropped). ``max_disparity`` sets the
     synthetic scenes' range of largest disparities and ``range_prior`` how it is drawn, as
-    ``synthetic_pairs``."""
+    ``synthetic_pairs``; ``range_scope`` ``v2`` sets them for data v2 alone, so the original
+    scenes of ``synthetic-mix`` keep their own range."""
+    if range_scope not in RANGE_SCOPES:
+        raise ValueError(f"range scope {range_scope!r}: expected one of {RANGE_SCOPES}")
 
     def original() -> TorchDataset:
+        if range_scope == "v2":
+            return synthetic_pairs(seed, crop)
         return synthetic_pairs(seed, crop, max_disparity=max_disparity, range_prior=range_prior)
 
     if spec == "synthetic":

@@ -53,7 +53,7 @@ from ..model.losses import (
 from ..model.padding import InputPadder
 from ..model.predictor import resize_image, scaled_size
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
-from .data import synthetic_pairs, training_pairs
+from .data import RANGE_SCOPES, synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
 from .schedules import RECIPES, learning_rate
 
@@ -145,6 +145,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="uniform",
         help="synthetic scenes: how the largest disparity is drawn from its range; log-uniform "
         "gives every octave as many scenes, so a wide range keeps ordinary scenes common",
+    )
+    parser.add_argument(
+        "--range-scope",
+        choices=RANGE_SCOPES,
+        default="all",
+        help="synthetic-mix: the scenes --max-disparity and --range-prior set: all, or data v2 "
+        "alone (the original scenes keep their own 10-80)",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
@@ -557,6 +564,7 @@ class TrainOptions:
     photos: Path | None = None
     max_disparity: tuple[float, float] | None = None
     range_prior: str = "uniform"
+    range_scope: str = "all"
     seed: int = 0
     workers: int = 1
     threads: int | None = None
@@ -593,6 +601,11 @@ def _check(options: TrainOptions) -> None:
     low, high = options.max_disparity or (1.0, 1.0)
     if not 0 < low <= high:
         raise ValueError(f"--max-disparity {low:g} {high:g}: expected 0 < LO <= HI")
+    if options.range_scope == "v2" and options.dataset != "synthetic-mix":
+        raise ValueError(
+            f"--range-scope v2 with --dataset {options.dataset}: it splits the range between "
+            "the halves of synthetic-mix, so expected --dataset synthetic-mix"
+        )
     if any(c % 64 for c in options.crop):
         raise ValueError(
             f"--crop {options.crop[0]} {options.crop[1]}: both must be multiples of 64"
@@ -646,6 +659,7 @@ def _loader(options: TrainOptions, batch_size: int, rank: int, start: int) -> Da
         None if options.photos is None else str(options.photos),
         options.max_disparity,
         options.range_prior,
+        options.range_scope,
     )
     return DataLoader(
         data,
@@ -772,6 +786,8 @@ def train_phase(options: TrainOptions) -> Path:
             metadata["max_disparity"] = "{:g} {:g}".format(*options.max_disparity)
         if options.range_prior != "uniform":
             metadata["range_prior"] = options.range_prior
+        if options.range_scope != "all":
+            metadata["range_scope"] = options.range_scope
         save_weights(net, weights, metadata=metadata)
     if ctx.enabled:
         torch.distributed.barrier()
