@@ -7,7 +7,8 @@
 # OUT_DIR/soup.safetensors. The default RUNS from BASE = stage W5 give stage X. Run i writes
 # OUT_DIR/run<i>/ through scripts/phase_on_photos.sh, so a finished run is skipped and an
 # interrupted one resumes. TRAIN_ARGS go to every run (the range runs: --max-disparity 10 160
-# --range-prior log-uniform). Usage: scripts/train_phase5_soup.sh OUT_DIR PHOTOS [TRAIN_ARGS...]
+# --range-prior log-uniform, with --range-scope v2 for data v2 alone); one run is its own soup.
+# Usage: scripts/train_phase5_soup.sh OUT_DIR PHOTOS [TRAIN_ARGS...]
 set -euo pipefail
 usage="usage: scripts/train_phase5_soup.sh OUT_DIR PHOTOS [TRAIN_ARGS...]"
 out=${1:?$usage}
@@ -22,5 +23,9 @@ for run in ${RUNS:-synthetic-mix:78 synthetic:77}; do
     --lr 5e-5 "$@"
   runs+=("$dir/phase5.safetensors")
 done
-$py -m edgestereo_ros.tools.cli average "$out/soup.safetensors" "${runs[@]}"
+if [ ${#runs[@]} -eq 1 ]; then
+  cp "${runs[0]}" "$out/soup.safetensors"  # one run is its own soup
+else
+  $py -m edgestereo_ros.tools.cli average "$out/soup.safetensors" "${runs[@]}"
+fi
 echo "trained: $out/soup.safetensors (${#runs[@]} runs)"

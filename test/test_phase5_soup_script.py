@@ -32,3 +32,13 @@ def test_the_soup_is_the_mean_of_its_runs_and_finished_runs_are_skipped(tmp_path
     torch.testing.assert_close(soup.state_dict()[name], (first[name] + second[name]) / 2)
     finished = [run / f"run{i}" / "phase5.safetensors" for i in (1, 2)]
     assert_rerun_skips(SCRIPT, tmp_path, runs, finished, "2 runs")
+
+
+def test_one_run_is_its_own_soup_and_keeps_its_range_scope(tmp_path):
+    wide = ("--max-disparity", "10", "160", "--range-prior", "log-uniform", "--range-scope", "v2")
+    env = {"RUNS": "synthetic-mix:5"}
+    soup, meta = run_recipe(SCRIPT, tmp_path, env=env, weights="soup.safetensors", args=wide)
+    run, _ = load_weights(tmp_path / "run" / "run1" / "phase5.safetensors")
+    assert (meta["dataset"], meta["range_scope"]) == ("synthetic-mix", "v2")
+    for name, value in run.state_dict().items():
+        torch.testing.assert_close(soup.state_dict()[name], value)
