@@ -40,8 +40,16 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from ..data.synthetic import HELD_OUT_SEED, RANGE_PRIORS
-from ..model import EdgeStereo, StereoOutput, build_model, load_weights, save_weights
+from ..model import (
+    EdgeStereo,
+    EdgeStereoConfig,
+    StereoOutput,
+    build_model,
+    load_weights,
+    save_weights,
+)
 from ..model.backbone import TORCHVISION_VGG16_LAYERS
+from ..model.confidence import CUE_CHANNELS
 from ..model.layers import resize_disparity
 from ..model.losses import (
     confidence_loss,
@@ -74,6 +82,7 @@ __all__ = [
     "with_convex_upsampling",
     "with_refinement_steps",
     "with_refinement_search",
+    "with_refinement_radii",
 ]
 
 # phases on camera-size crops, the network on them shrunk by inference_scale
@@ -178,6 +187,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="CELLS",
         help="phase 4: the camera refinement's 1/4 steps also see the best match of a "
         "full-range correlation over this many 1/4-grid cells (the new inputs start at zero)",
+    )
+    parser.add_argument(
+        "--refinement-radii",
+        type=int,
+        nargs=2,
+        metavar=("QUARTER", "HALF"),
+        help="phase 4: widen the camera refinement's local costs to these radii at 1/4 and 1/2 "
+        "of the camera (the new shifts start at zero, so training starts from the network as it "
+        "was)",
     )
     parser.add_argument(
         "--camera-scales",
@@ -351,6 +369,64 @@ def with_refinement_search(model: EdgeStereo, search: int) -> EdgeStereo:
             target.copy_(value)
         else:  # a 1/4 block's first convolution gains input channels: the old ones lead
             target.zero_()[:, : value.shape[1]].copy_(value)
+    return grown
+
+
+def _cost_layout(name: str, config: EdgeStereoConfig) -> list[tuple[str, int]]:
+    """The leading input channels of the first convolution ``name``: ("keep", count) channels
+    that keep their meaning and ("cost", scale) the local cost at 1/4 (0) or 1/2 (1) of the
+    camera; the channels after them keep theirs."""
+    half, quarter = config.camera_refinement[:2]
+    if name.startswith(("camera_refinement.block_quarter.", "camera_refinement.steps_quarter.")):
+        return [("keep", quarter), ("cost", 0)]
+    if name.startswith(("camera_refinement.block_half.", "camera_refinement.steps_half.")):
+        return [("keep", half), ("cost", 1)]
+    return [("keep", CUE_CHANNELS), ("cost", 0), ("cost", 1)]  # the confidence head
+
+
+def _new_channels(
+    layout: list[tuple[str, int]], have: tuple[int, int], radii: tuple[int, int], channels: int
+) -> list[int]:
+    """Where each of the ``channels`` old input channels lands once the costs widen from radii
+    ``have`` to ``radii``: every old shift keeps its place relative to its cost's centre."""
+    index: list[int] = []
+    new = 0
+    for kind, value in layout:
+        if kind == "keep":
+            index += range(new, new + value)
+            new += value
+        else:
+            r_old, r_new = have[value], radii[value]
+            index += range(new + r_new - r_old, new + r_new + r_old + 1)
+            new += 2 * r_new + 1
+    return index + list(range(new, new + channels - len(index)))
+
+
+def with_refinement_radii(model: EdgeStereo, radii: tuple[int, int]) -> EdgeStereo:
+    """``model`` itself if its camera refinement's local costs have ``radii``, else a copy whose
+    costs reach further: every convolution that reads a cost (the scale's residual blocks, the
+    confidence head) gains the new outer shifts at zero around the old ones, so the copy
+    predicts what ``model`` does."""
+    have = model.config.camera_refinement_radii
+    if tuple(radii) == have:
+        return model
+    if model.camera_refinement is None or any(r < h for r, h in zip(radii, have)):
+        raise ValueError(
+            f"--refinement-radii {radii[0]} {radii[1]}: this network's camera refinement reads "
+            f"costs of radii {have[0]} {have[1]} and can only widen them (camera_refinement = "
+            f"{model.config.camera_refinement})"
+        )
+    grown = EdgeStereo(model.config.replace(camera_refinement_radii=tuple(radii)))
+    own = grown.state_dict()
+    for name, value in model.state_dict().items():
+        target = own[name]
+        if value.shape == target.shape:
+            target.copy_(value)
+        else:
+            index = _new_channels(
+                _cost_layout(name, model.config), have, tuple(radii), value.shape[1]
+            )
+            target.zero_()[:, index] = value
     return grown
 
 
@@ -541,6 +617,8 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
         model = with_refinement_steps(model, args.refinement_steps)
     if args.refinement_search is not None:
         model = with_refinement_search(model, args.refinement_search)
+    if args.refinement_radii is not None:
+        model = with_refinement_radii(model, tuple(args.refinement_radii))
     return model.to(ctx.device)
 
 
@@ -577,19 +655,23 @@ class TrainOptions:
     edge_loss_weight: float | None = None
     refinement_steps: tuple[int, int] | None = None
     refinement_search: int | None = None
+    refinement_radii: tuple[int, int] | None = None
     camera_scales: tuple[float, ...] | None = None
 
 
 def train_options(args: argparse.Namespace) -> TrainOptions:
     """The TrainOptions of parsed ``add_arguments`` flags."""
     values = {f.name: getattr(args, f.name) for f in fields(TrainOptions)}
-    steps, scales = values["refinement_steps"], values["camera_scales"]
+    steps, scales, radii = (
+        values[k] for k in ("refinement_steps", "camera_scales", "refinement_radii")
+    )
     return TrainOptions(
         **{
             **values,
             "crop": tuple(values["crop"]),
             "max_disparity": tuple(values["max_disparity"]) if values["max_disparity"] else None,
             "refinement_steps": tuple(steps) if steps else None,
+            "refinement_radii": tuple(radii) if radii else None,
             "camera_scales": tuple(scales) if scales else None,
         }
     )
