@@ -7,7 +7,9 @@ This script splits each dataset's valid pixels by ``evaluation.depth_steps`` (wi
 px of a jump above ``--jump`` px between neighbours) and scores every weights file and
 StereoSGBM_3WAY (holes filled, as ``edgestereo eval``) on both parts, on the same pairs in one
 run. Each row: the share of the valid pixels near the steps, then EPE, bad-1 and bad-3 near the
-steps and elsewhere.
+steps and elsewhere. ``--occluded-apart`` scores the pixels the right view cannot see
+(``evaluation.right_occlusion``) as a third part, first, and keeps the other two to the pixels
+both views see.
 """
 
 from __future__ import annotations
@@ -25,23 +27,42 @@ from edgestereo_ros.evaluation import (
     error_counts,
     num_disparities_for,
     open_pairs,
+    right_occlusion,
     valid_mask,
 )
 from edgestereo_ros.model import StereoPredictor
 
+# the pixel sets each row scores, without and with --occluded-apart
+PARTS = {
+    False: ("near", "elsewhere"),
+    True: ("occluded", "near, visible", "elsewhere, visible"),
+}
+
+
+def parts_of(gt: np.ndarray, jump: float, reach: int, occluded_apart: bool) -> list[np.ndarray]:
+    """The masks of ``PARTS[occluded_apart]``: near the steps and elsewhere, or the hidden
+    pixels, then near and elsewhere among the seen ones."""
+    near = depth_steps(gt, jump, reach)
+    if not occluded_apart:
+        return [near, ~near]
+    hidden = right_occlusion(gt)
+    return [hidden, near & ~hidden, ~near & ~hidden]
+
 
 def split_counts(
-    disparity: np.ndarray, gt: np.ndarray, near: np.ndarray
-) -> tuple[ErrorCounts, ErrorCounts]:
-    """Error sums of one dense prediction near the steps and elsewhere."""
-    return tuple(error_counts(disparity, np.where(part, gt, np.nan)) for part in (near, ~near))
+    disparity: np.ndarray, gt: np.ndarray, parts: list[np.ndarray]
+) -> list[ErrorCounts]:
+    """Error sums of one dense prediction on each of ``parts``."""
+    return [error_counts(disparity, np.where(part, gt, np.nan)) for part in parts]
 
 
-def _row(dataset: str, method: str, near: ErrorCounts, far: ErrorCounts) -> str:
-    """One table row: the share near the steps, then EPE / bad-1 / bad-3 near and elsewhere."""
-    share = 100.0 * near.valid_pixels / max(near.valid_pixels + far.valid_pixels, 1)
-    cells = [f"{m.epe:.3f} | {m.bad1:.2f} | {m.bad3:.2f}" for m in (near.summary(), far.summary())]
-    return f"| {dataset} | {method} | {share:.1f} | {cells[0]} | {cells[1]} |"
+def _row(dataset: str, method: str, parts: list[ErrorCounts]) -> str:
+    """One table row: the first part's share of the valid pixels, then EPE / bad-1 / bad-3 of
+    every part."""
+    total = max(sum(p.valid_pixels for p in parts), 1)
+    share = 100.0 * parts[0].valid_pixels / total
+    cells = [f"{m.epe:.3f} | {m.bad1:.2f} | {m.bad3:.2f}" for m in (p.summary() for p in parts)]
+    return f"| {dataset} | {method} | {share:.1f} | {' | '.join(cells)} |"
 
 
 def step_table(
@@ -50,31 +71,34 @@ def step_table(
     jump: float,
     reach: int,
     synthetic_count: int,
+    occluded_apart: bool = False,
 ) -> str:
     """The markdown table of every method (``predictors`` by their row names, then SGBM) on every
     dataset."""
+    names = PARTS[occluded_apart]
+    columns = " | ".join(f"{name}: EPE (px) | bad-1 (%) | bad-3 (%)" for name in names)
     lines = [
         f"Near = within {reach} px of a true jump above {jump:g} px; StereoSGBM_3WAY with holes "
         "filled.",
         "",
-        "| dataset | method | near (% of valid) | near: EPE (px) | bad-1 (%) | bad-3 (%) | "
-        "elsewhere: EPE (px) | bad-1 (%) | bad-3 (%) |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        f"| dataset | method | {names[0]} (% of valid) | {columns} |",
+        "|---|---|" + "---:|" * (1 + 3 * len(names)),
     ]
     for dataset in datasets:
         sums: dict[str, list[ErrorCounts]] = {}
         for pair in open_pairs(dataset, synthetic_count=synthetic_count):
             gt = np.asarray(pair["disparity"], dtype=np.float32)
-            near = depth_steps(gt, jump, reach)
+            parts = parts_of(gt, jump, reach, occluded_apart)
             maps = {
                 name: p.predict(pair["left"], pair["right"])[0] for name, p in predictors.items()
             }
             top = float(gt[valid_mask(gt)].max(initial=0.0))
             maps[SGBM.name] = SGBM(num_disparities_for(top))(pair["left"], pair["right"])
             for method, disparity in maps.items():
-                parts = split_counts(disparity, gt, near)
-                sums[method] = [a + b for a, b in zip(sums.get(method, [ErrorCounts()] * 2), parts)]
-        lines += [_row(dataset, method, *parts) for method, parts in sums.items()]
+                counts = split_counts(disparity, gt, parts)
+                before = sums.get(method, [ErrorCounts()] * len(parts))
+                sums[method] = [a + b for a, b in zip(before, counts)]
+        lines += [_row(dataset, method, parts) for method, parts in sums.items()]
     return "\n".join(lines)
 
 
@@ -97,6 +121,11 @@ def main(argv: list[str]) -> int:
         "--synthetic-count", type=int, default=16, metavar="N", help="synthetic pairs (16)"
     )
     parser.add_argument("--threads", type=int, default=2, metavar="N", help="torch threads (2)")
+    parser.add_argument(
+        "--occluded-apart",
+        action="store_true",
+        help="score the pixels the right view cannot see apart, first",
+    )
     args = parser.parse_args(argv)
     if args.jump <= 0 or args.reach < 0 or args.synthetic_count < 1 or args.threads < 1:
         parser.error("--jump must be > 0, --reach >= 0, --synthetic-count and --threads >= 1")
@@ -110,7 +139,10 @@ def main(argv: list[str]) -> int:
         p = StereoPredictor.from_pretrained(path, args.threads, args.inference_scale, "eager")
         predictors[f"{label} (scale {p.inference_scale:g})"] = p
     datasets = args.dataset or ["motorcycle", "synthetic:thin"]
-    print(step_table(predictors, datasets, args.jump, args.reach, args.synthetic_count))
+    table = step_table(
+        predictors, datasets, args.jump, args.reach, args.synthetic_count, args.occluded_apart
+    )
+    print(table)
     return 0
 
 

@@ -18,7 +18,15 @@ import torch
 from model_fixtures import FULL_SIZE, REFINED, TINY
 
 from edgestereo_ros.data.loaders import motorcycle
-from edgestereo_ros.evaluation import ErrorCounts, disparity_metrics, error_counts, open_pairs
+from edgestereo_ros.evaluation import (
+    ErrorCounts,
+    depth_steps,
+    disparity_metrics,
+    error_counts,
+    open_pairs,
+    right_occlusion,
+    valid_mask,
+)
 from edgestereo_ros.model import StereoPredictor, build_model, save_weights
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.stereo.backends import BACKENDS, make_predictor
@@ -539,6 +547,32 @@ def test_step_accuracy_script_splits_the_evaluators_error_at_the_depth_steps():
     for pair in open_pairs("synthetic", synthetic_count=2):
         pooled += error_counts(predictor.predict(pair["left"], pair["right"])[0], pair["disparity"])
     assert share * near + (1.0 - share) * far == pytest.approx(pooled.summary().epe, abs=2e-3)
+
+
+def test_step_accuracy_script_scores_the_occluded_pixels_apart():
+    script = Path(__file__).resolve().parent.parent / "bench" / "step_accuracy.py"
+    cmd = [sys.executable, str(script), str(DEFAULT_WEIGHTS), "--dataset", "synthetic"]
+    cmd += ["--synthetic-count", "2", "--threads", "1", "--occluded-apart"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "| occluded: EPE (px) |" in result.stdout and "| near, visible: EPE" in result.stdout
+    rows = [line.strip("| ").split(" | ") for line in result.stdout.splitlines()]
+    network, sgbm = (row for row in rows if row[0] == "synthetic")
+    assert network[2] == sgbm[2]
+    epe = [float(network[i]) for i in (3, 6, 9)]  # occluded, near and visible, elsewhere
+    pairs = list(open_pairs("synthetic", synthetic_count=2))
+    masks = [(right_occlusion(p["disparity"]), depth_steps(p["disparity"])) for p in pairs]
+    hidden = sum(int(h.sum()) for h, _ in masks)
+    near = sum(int((n & ~h & valid_mask(p["disparity"])).sum()) for (h, n), p in zip(masks, pairs))
+    valid = sum(int(valid_mask(p["disparity"]).sum()) for p in pairs)
+    assert float(network[2]) == pytest.approx(100.0 * hidden / valid, abs=0.05)
+    predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS, backend="eager")
+    pooled = ErrorCounts()
+    for pair in pairs:
+        pooled += error_counts(predictor.predict(pair["left"], pair["right"])[0], pair["disparity"])
+    shares = [hidden / valid, near / valid, 1.0 - (hidden + near) / valid]
+    assert sum(s * e for s, e in zip(shares, epe)) == pytest.approx(pooled.summary().epe, abs=3e-3)
+    assert epe[0] > epe[2] and epe[1] > epe[2]  # hidden and edge pixels hold the larger errors
 
 
 def test_fusion_accuracy_script_scores_the_pipelines_fusion():

@@ -1,15 +1,18 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
-"""Disparity metrics on hand-made cases with known answers."""
+"""Disparity metrics on hand-made cases with known answers, and the occlusion mask against the
+synthetic renderer's."""
 
 import numpy as np
 import pytest
 
+from edgestereo_ros.data.synthetic import SceneSettings, render_scene
 from edgestereo_ros.evaluation.metrics import (
     ErrorCounts,
     depth_steps,
     disparity_metrics,
     error_counts,
+    right_occlusion,
     valid_mask,
 )
 
@@ -85,3 +88,23 @@ def test_depth_steps_ignore_jumps_to_pixels_without_ground_truth():
     assert not depth_steps(gt, jump=2.0, reach=1).any()
     with pytest.raises(ValueError, match="jump"):
         depth_steps(gt, jump=0.0)
+
+
+def test_right_occlusion_is_the_band_a_nearer_step_hides_and_the_left_border():
+    gt = np.full((4, 30), 5.0, np.float32)
+    gt[:, 15:] = 9.0  # nearer on the right: it hides the 4 px of background left of it
+    hidden = right_occlusion(gt)
+    assert hidden[:, :5].all()  # x - 5 < 0: outside the right view
+    assert hidden[:, 11:15].all() and not hidden[:, 5:11].any() and not hidden[:, 15:].any()
+
+
+def test_right_occlusion_agrees_with_the_renderers_occlusion():
+    """On synthetic scenes, whose renderer composites both views and records what the right
+    view does not see, the ground truth alone finds the same pixels."""
+    for index in range(6):
+        scene = render_scene(5, index, SceneSettings())
+        valid = valid_mask(scene["disparity"])
+        truth = scene["occlusion"] > 0.5
+        found = right_occlusion(scene["disparity"])
+        assert truth[valid].mean() > 0.04  # every scene has occlusions to find
+        assert (found == truth)[valid].mean() > 0.98

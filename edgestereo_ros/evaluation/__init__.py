@@ -10,6 +10,7 @@ from .metrics import (
     depth_steps,
     disparity_metrics,
     error_counts,
+    right_occlusion,
     valid_mask,
 )
 from .sgbm import SGBM, fill_holes, num_disparities_for, sgbm_disparity
@@ -21,6 +22,7 @@ __all__ = [
     "depth_steps",
     "disparity_metrics",
     "error_counts",
+    "right_occlusion",
     "valid_mask",
     "SGBM",
     "fill_holes",

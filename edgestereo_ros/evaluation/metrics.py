@@ -25,6 +25,7 @@ __all__ = [
     "error_counts",
     "disparity_metrics",
     "depth_steps",
+    "right_occlusion",
 ]
 
 BAD_THRESHOLDS = (1.0, 2.0, 3.0)
@@ -118,3 +119,20 @@ def depth_steps(gt: np.ndarray, jump: float = 2.0, reach: int = 3) -> np.ndarray
     steps[:, :-1] |= right
     window = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
     return cv2.dilate(steps, window, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
+
+
+def right_occlusion(gt: np.ndarray, margin: float = 1.0) -> np.ndarray:
+    """H x W bool: valid pixels of the left view that the right view cannot see, from the
+    ground truth alone: each valid pixel is forward-warped to round(x - d) in its row, and one is
+    hidden where its match falls outside the right image or a pixel more than ``margin`` px
+    nearer lands on the same right pixel (a z-buffer, as the synthetic renderer composites)."""
+    valid = valid_mask(gt)
+    h, w = gt.shape
+    d = np.where(valid, np.asarray(gt, dtype=np.float32), np.float32(0.0))
+    x_right = np.round(np.arange(w, dtype=np.float32) - d).astype(np.int64)
+    inside = valid & (x_right >= 0) & (x_right < w)
+    rows = np.broadcast_to(np.arange(h)[:, None], (h, w))
+    nearest = np.full((h, w), -np.inf, np.float32)
+    np.maximum.at(nearest, (rows[inside], x_right[inside]), d[inside])
+    seen = nearest[rows, np.clip(x_right, 0, w - 1)]
+    return valid & (~inside | (seen > d + margin))
