@@ -20,6 +20,10 @@ With ``steps`` above one, a scale repeats its residual step with a block of its 
 again around the estimate the previous step left, as RAFT (Teed and Deng, ECCV 2020) iterates its
 updates; each further block starts at zero, so a network grown by them starts as it was.
 
+With ``half_depth`` above one, f_2 gains residual blocks of two 3x3 convolutions on 1/2 of the
+camera, f_2 + c(relu(c(f_2))) each, the second convolution starting at zero, so a network grown
+by them starts as it was: one stride-2 convolution sees 3x3 pixels, little to match on.
+
 With ``search`` > 0, the 1/4 steps also see the best match of a full-range 1-D correlation
 (Sec. 3.1) of the unit features on 1/4 of the camera, d = 0..``search`` cells: its offset from
 the step's estimate and its cost. The local cost reaches only ``radius`` cells around the
@@ -41,10 +45,10 @@ from .correlation import (
     unit_features,
     uses_row_products,
 )
-from .layers import conv_relu, resize, resize_disparity, spatial_size
+from .layers import conv3x3, conv_relu, resize, resize_disparity, spatial_size
 from .residual_pyramid import EstimationBlock
 
-__all__ = ["CameraRefinement", "Refinement"]
+__all__ = ["CameraRefinement", "Refinement", "ResidualFeatures"]
 
 
 # one scalar pair: per-channel ImageNet statistics cost a broadcast per camera pixel
@@ -73,10 +77,24 @@ class _ScaleInputs(NamedTuple):
     products: torch.Tensor | None
 
 
+class ResidualFeatures(nn.Module):
+    """x + c_2(relu(c_1(x))) at one width, c_2 starting at zero (the block starts as identity)."""
+
+    def __init__(self, width: int) -> None:
+        super().__init__()
+        self.body = conv_relu(width, width)
+        self.out = conv3x3(width, width)
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.out(self.body(x))
+
+
 class CameraRefinement(nn.Module):
     """``widths`` = (f_2, f_4, r_4 block, r_2 block) channels; ``radii`` = (r at 1/4, r at 1/2);
     ``steps`` = residual steps at (1/4, 1/2); ``search``: the best match's range at 1/4 (0: no
-    search)."""
+    search); ``half_depth``: f_2's stride-2 convolution and its residual blocks."""
 
     grey_shift: torch.Tensor  # a buffer
 
@@ -87,6 +105,7 @@ class CameraRefinement(nn.Module):
         edge: bool,
         steps: tuple[int, int] = (1, 1),
         search: int = 0,
+        half_depth: int = 1,
     ) -> None:
         super().__init__()
         half, quarter, block_quarter, block_half = widths
@@ -95,6 +114,10 @@ class CameraRefinement(nn.Module):
         # (x - mean) / std = shift + x / std
         self.register_buffer("grey_shift", torch.tensor(-GREY_MEAN / GREY_STD), persistent=False)
         self.features_half = conv_relu(3, half, stride=2)
+        # named apart, so that files of one convolution load unchanged
+        self.features_half_blocks = nn.Sequential(
+            *(ResidualFeatures(half) for _ in range(half_depth - 1))
+        )
         self.features_quarter = nn.Sequential(
             conv_relu(half, quarter, stride=2), conv_relu(quarter, quarter)
         )
@@ -111,9 +134,10 @@ class CameraRefinement(nn.Module):
         )
 
     def output_convolutions(self) -> list[nn.Conv2d]:
-        """Every block's output convolution: each starts at zero (``EstimationBlock``)."""
+        """Every block's output convolution: each starts at zero (``EstimationBlock``,
+        ``ResidualFeatures``)."""
         blocks = [self.block_quarter, self.block_half, *self.steps_quarter, *self.steps_half]
-        return [block.out for block in blocks]
+        return [block.out for block in [*blocks, *self.features_half_blocks]]
 
     def _scale(
         self, block: nn.Module, scale: _ScaleInputs, disparity: torch.Tensor
@@ -142,7 +166,9 @@ class CameraRefinement(nn.Module):
         """Camera images [B, 3, H, W] in [0, 1], the network's estimate (any grid, its own pixel
         units) and edge probability (any grid, or None) -> d_4 and d_2, each in its own units."""
         half = [
-            self.features_half(torch.add(self.grey_shift, view, alpha=1.0 / GREY_STD))
+            self.features_half_blocks(
+                self.features_half(torch.add(self.grey_shift, view, alpha=1.0 / GREY_STD))
+            )
             for view in (left, right)
         ]
         quarter = [self.features_quarter(view) for view in half]

@@ -55,6 +55,9 @@ class EdgeStereoConfig:
     # 0 = none; > 0 = the 1/4 steps also see the best match over d = 0..this many cells of a
     # full-range correlation on 1/4 of the camera (deviation: model/camera_refinement.py)
     camera_refinement_search: int = 0
+    # 1 = f_2 is one stride-2 convolution of the camera image; n > 1 adds n - 1 residual blocks
+    # of two 3x3 convolutions at 1/2, each starting at zero (deviation: camera_refinement.py)
+    camera_refinement_half_depth: int = 1
     # 0 = none; > 0 = hidden width of the ConfidenceHead on the camera refinement's cues
     confidence_head: int = 0
     # 0 = d_2 upsampled bilinearly; > 0 = hidden width of ConvexUpsampling to the camera grid
@@ -120,6 +123,11 @@ class EdgeStereoConfig:
                 "camera_refinement_search must be 0 or a range > 0 of 1/4-grid cells, and it "
                 f"feeds the camera refinement (camera_refinement = {self.camera_refinement}); "
                 f"got {self.camera_refinement_search}"
+            )
+        if self.camera_refinement_half_depth < 1:
+            raise ValueError(
+                "camera_refinement_half_depth must be >= 1 (the stride-2 convolution of f_2, then "
+                f"residual blocks), got {self.camera_refinement_half_depth}"
             )
         if self.confidence_head < 0 or (self.confidence_head and not self.camera_refinement):
             raise ValueError(

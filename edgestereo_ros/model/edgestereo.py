@@ -143,6 +143,7 @@ class EdgeStereo(nn.Module):
                 config.edge,
                 config.camera_refinement_steps,
                 config.camera_refinement_search,
+                config.camera_refinement_half_depth,
             )
             if config.camera_refinement
             else None

@@ -83,6 +83,7 @@ __all__ = [
     "with_refinement_steps",
     "with_refinement_search",
     "with_refinement_radii",
+    "with_refinement_half_depth",
 ]
 
 # phases on camera-size crops, the network on them shrunk by inference_scale
@@ -196,6 +197,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="phase 4: widen the camera refinement's local costs to these radii at 1/4 and 1/2 "
         "of the camera (the new shifts start at zero, so training starts from the network as it "
         "was)",
+    )
+    parser.add_argument(
+        "--refinement-half-depth",
+        type=int,
+        metavar="N",
+        help="phase 4: grow f_2, the camera refinement's features at 1/2, to its stride-2 "
+        "convolution and N - 1 residual blocks (each starts at zero)",
     )
     parser.add_argument(
         "--camera-scales",
@@ -369,6 +377,23 @@ def with_refinement_search(model: EdgeStereo, search: int) -> EdgeStereo:
             target.copy_(value)
         else:  # a 1/4 block's first convolution gains input channels: the old ones lead
             target.zero_()[:, : value.shape[1]].copy_(value)
+    return grown
+
+
+def with_refinement_half_depth(model: EdgeStereo, depth: int) -> EdgeStereo:
+    """``model`` itself if f_2 has ``depth`` stages, else a copy grown to them (the new residual
+    blocks start at zero: the copy predicts what ``model`` does)."""
+    have = model.config.camera_refinement_half_depth
+    if depth == have:
+        return model
+    if model.camera_refinement is None or depth < have:
+        raise ValueError(
+            f"--refinement-half-depth {depth}: this network's f_2 has {have} stages and can "
+            f"only grow (camera_refinement = {model.config.camera_refinement})"
+        )
+    grown = EdgeStereo(model.config.replace(camera_refinement_half_depth=depth))
+    missing, unexpected = grown.load_state_dict(model.state_dict(), strict=False)
+    assert not unexpected and all(".features_half_blocks." in name for name in missing)
     return grown
 
 
@@ -619,6 +644,8 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
         model = with_refinement_search(model, args.refinement_search)
     if args.refinement_radii is not None:
         model = with_refinement_radii(model, tuple(args.refinement_radii))
+    if args.refinement_half_depth is not None:
+        model = with_refinement_half_depth(model, args.refinement_half_depth)
     return model.to(ctx.device)
 
 
@@ -656,6 +683,7 @@ class TrainOptions:
     refinement_steps: tuple[int, int] | None = None
     refinement_search: int | None = None
     refinement_radii: tuple[int, int] | None = None
+    refinement_half_depth: int | None = None
     camera_scales: tuple[float, ...] | None = None
 
 

@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
-"""Widening the camera refinement's local costs (``--refinement-radii``, training/train.py): the
-grown network starts as the one it came from."""
+"""Growing the camera refinement (training/train.py): wider local costs (``--refinement-radii``)
+and deeper features at 1/2 (``--refinement-half-depth``); a grown network starts as the one it
+came from."""
 
 from __future__ import annotations
 
@@ -12,7 +13,10 @@ from model_fixtures import REFINED, tiny_model, with_random_outputs
 from test_refinement_search import camera_pair
 
 from edgestereo_ros.model import StereoPredictor, load_weights, save_weights
+from edgestereo_ros.model.config import preset_config
+from edgestereo_ros.stereo.backends import make_predictor
 from edgestereo_ros.training import train as train_module
+from edgestereo_ros.training.train import set_trainable
 
 torch.set_num_threads(1)
 
@@ -66,3 +70,38 @@ def test_radii_only_widen():
     with pytest.raises(ValueError, match="--refinement-radii 1 1: .* radii 2 1 and can only widen"):
         train_module.with_refinement_radii(base, (1, 1))
     assert train_module.with_refinement_radii(base, (2, 1)) is base
+
+
+def test_deeper_half_features_predict_what_they_grew_from_traced_too(tmp_path):
+    base = with_random_outputs(tiny_model(**BASE), seed=6)
+    grown = train_module.with_refinement_half_depth(base, 3)
+    assert len(grown.camera_refinement.features_half_blocks) == 2
+    left, right = camera_pair(8)
+    expected = make_predictor("eager", base).predict(left, right)[0]
+    for backend in ("eager", "trace"):
+        got = make_predictor(backend, grown).predict(left, right)[0]
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-4)
+    loaded, _ = load_weights(save_weights(grown, tmp_path / "grown.safetensors"))
+    assert loaded.config.camera_refinement_half_depth == 3
+    assert train_module.with_refinement_half_depth(loaded, 3) is loaded
+
+
+def test_phase_4_trains_the_new_half_blocks_and_they_change_f_2():
+    grown = train_module.with_refinement_half_depth(with_random_outputs(tiny_model(**BASE)), 2)
+    trainable = set(map(id, set_trainable(grown, 4, freeze_backbone=False)))
+    block = grown.camera_refinement.features_half_blocks[0]
+    assert {id(p) for p in block.parameters()} <= trainable
+    left, right = camera_pair(8)
+    before = StereoPredictor(grown, inference_scale=0.5).predict(left, right)[0]
+    with torch.no_grad():
+        block.out.weight.normal_(0.0, 0.2)
+    after = StereoPredictor(grown, inference_scale=0.5).predict(left, right)[0]
+    assert np.abs(after - before).max() > 1e-3
+
+
+def test_half_depth_only_grows_and_is_at_least_one():
+    base = tiny_model(**BASE, camera_refinement_half_depth=2)
+    with pytest.raises(ValueError, match="--refinement-half-depth 1: .* 2 stages and can only"):
+        train_module.with_refinement_half_depth(base, 1)
+    with pytest.raises(ValueError, match="camera_refinement_half_depth must be >= 1"):
+        preset_config("lite", camera_refinement_half_depth=0)
