@@ -85,7 +85,8 @@ class ResidualFeatures(nn.Module):
         self.body = conv_relu(width, width)
         self.out = conv3x3(width, width)
         nn.init.zeros_(self.out.weight)
-        nn.init.zeros_(self.out.bias)
+        if self.out.bias is not None:
+            nn.init.zeros_(self.out.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return x + self.out(self.body(x))
