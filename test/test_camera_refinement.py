@@ -12,6 +12,8 @@ from model_fixtures import HALF, REFINED, tiny_model, train_steps, with_random_o
 
 from edgestereo_ros.model import StereoPredictor, count_gflops, load_weights, save_weights
 from edgestereo_ros.model.config import preset_config
+from edgestereo_ros.model.layers import resize_disparity
+from edgestereo_ros.model.losses import depth_step_weights, masked_l1
 from edgestereo_ros.stereo.backends import make_predictor
 from edgestereo_ros.training import train as train_module
 from edgestereo_ros.training.data import synthetic_pairs
@@ -155,9 +157,9 @@ def test_camera_scales_take_turns_one_per_iteration(tmp_path, monkeypatch):
     seen = []
     original = train_module.phase_loss
 
-    def recording(*args):
+    def recording(*args, **kwargs):
         seen.append(args[-1])
-        return original(*args)
+        return original(*args, **kwargs)
 
     monkeypatch.setattr(train_module, "phase_loss", recording)
     args = _phase_4_args(tmp_path, "--camera-scales", "0.5", "1.0", "--iterations", "3")
@@ -175,6 +177,30 @@ def test_a_camera_phase_at_full_scale_runs_the_network_on_the_crop_itself():
     loss, _ = phase_loss(model, model, batch, 4, 0.0, scale=1.0)
     torch.testing.assert_close(loss, expected)
     assert not torch.allclose(loss, phase_loss(model, model, batch, 4, 0.0)[0])
+
+
+def test_step_weight_weighs_the_refinement_loss_beside_the_depth_steps(tmp_path):
+    model = with_random_outputs(tiny_model(**REFINED)).train()
+    sample = synthetic_pairs(6, (128, 256))[0]
+    batch = {k: sample[k][None] for k in ("left", "right", "disparity", "edge")}
+    gt = batch["disparity"]
+    weighted, _ = phase_loss(model, model, batch, 4, 0.0, step_weight=3.0)
+    out = train_module.forward_at_scale(model, batch["left"], batch["right"], 0.5)
+    weights = depth_step_weights(gt, 3.0)
+    upsampled = [resize_disparity(d, gt.shape[-2:]) for d in out.refinements]
+    expected = sum(masked_l1(d, gt, None, weights) for d in upsampled)
+    torch.testing.assert_close(weighted, expected)
+    assert not torch.allclose(weighted, phase_loss(model, model, batch, 4, 0.0)[0])
+    args = _phase_4_args(tmp_path, "--step-weight", "3", "--iterations", "2")
+    _, meta = load_weights(train_module.train_phase(train_module.train_options(args)))
+    assert meta["step_weight"] == "3"  # the weights say how they were trained
+
+
+@pytest.mark.parametrize("phase, weight", [(3, "3"), (4, "0.5")])
+def test_a_step_weight_outside_the_camera_phases_or_below_one_is_refused(tmp_path, phase, weight):
+    args = _phase_4_args(tmp_path, "--step-weight", weight, "--phase", str(phase))
+    with pytest.raises(ValueError, match=f"--step-weight {weight} with --phase {phase}"):
+        train_module.train_phase(train_module.train_options(args))
 
 
 def test_camera_scales_outside_the_predictors_range_are_refused(tmp_path):

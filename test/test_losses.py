@@ -4,15 +4,19 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
+from edgestereo_ros.evaluation import depth_steps
 from edgestereo_ros.model.losses import (
     class_balanced_bce,
     deep_supervision,
+    depth_step_weights,
     edge_aware_smoothness,
     masked_l1,
 )
+from edgestereo_ros.training.data import synthetic_pairs
 
 
 def test_masked_l1_ignores_invalid_ground_truth():
@@ -27,6 +31,34 @@ def test_masked_l1_with_no_valid_pixel_is_zero_and_differentiable():
     loss = masked_l1(pred, torch.zeros(1, 1, 2, 2))
     loss.backward()
     assert loss.item() == 0.0 and pred.grad is not None
+
+
+def test_masked_l1_with_weights_is_the_weighted_mean_of_the_valid_pixels():
+    pred = torch.tensor([[[[1.0, 2.0, 3.0, 9.0]]]])
+    gt = torch.tensor([[[[2.0, 0.0, 5.0, 9.0]]]])  # errors 1, -, 2, 0
+    weight = torch.tensor([[[[3.0, 100.0, 1.0, 1.0]]]])  # the invalid pixel's weight is unused
+    assert masked_l1(pred, gt, weight=weight).item() == pytest.approx((3 * 1 + 2) / 5)
+    assert masked_l1(pred, gt, weight=torch.ones_like(gt)).item() == pytest.approx(
+        masked_l1(pred, gt).item()
+    )
+
+
+def test_depth_step_weights_mark_the_pixels_that_evaluation_calls_near_a_step():
+    scenes = synthetic_pairs(5, (96, 160))
+    gt = torch.stack([scenes[i]["disparity"] for i in range(3)])
+    weights = depth_step_weights(gt, 3.0)
+    near = np.stack([depth_steps(g[0].numpy()) for g in gt])
+    assert 0.02 < near.mean() < 0.9  # the scenes have steps and flat parts
+    np.testing.assert_array_equal(weights[:, 0].numpy() == 3.0, near)
+    assert set(np.unique(weights.numpy())) == {1.0, 3.0}
+
+
+def test_depth_step_weights_reach_a_square_window_around_a_jump():
+    gt = torch.full((1, 1, 9, 12), 10.0)
+    gt[..., 6:] = 20.0  # a jump between columns 5 and 6: both are step pixels
+    gt[0, 0, 0, 0] = 0.0  # unknown: its 10 px "jump" to 0 is no step
+    near = depth_step_weights(gt, 2.0, reach=2)[0, 0] == 2.0
+    assert near[:, 3:9].all() and not near[:, :3].any() and not near[:, 9:].any()
 
 
 def test_edge_aware_smoothness_eq2():

@@ -17,6 +17,7 @@ from .padding import InputPadder
 
 __all__ = [
     "masked_l1",
+    "depth_step_weights",
     "edge_aware_smoothness",
     "class_balanced_bce",
     "deep_supervision",
@@ -34,16 +35,37 @@ def valid_mask(gt: torch.Tensor, max_disp: float = 1e4) -> torch.Tensor:
 
 
 def masked_l1(
-    pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor | None = None
+    pred: torch.Tensor,
+    gt: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    weight: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """L_r = 1/N ||d - d_hat||_1 over the N valid pixels (Eq. 3); 0 when none is valid."""
+    """L_r = 1/N ||d - d_hat||_1 over the N valid pixels (Eq. 3); 0 when none is valid. With
+    ``weight`` (a per-pixel map), the weighted mean over the valid pixels instead."""
     if mask is None:
         mask = valid_mask(gt)
+    mask = mask.to(pred.dtype) if weight is None else mask * weight
     count = mask.sum()
     if count == 0:
         return pred.sum() * 0.0
-    diff = (pred - torch.where(mask, gt, torch.zeros_like(gt))).abs()
+    diff = (pred - torch.where(mask > 0, gt, torch.zeros_like(gt))).abs()
     return (diff * mask).sum() / count
+
+
+def depth_step_weights(
+    gt: torch.Tensor, weight: float, jump: float = 2.0, reach: int = 3
+) -> torch.Tensor:
+    """[B, 1, H, W]: ``weight`` within ``reach`` px (a square window) of a true depth step, a
+    jump above ``jump`` px between two valid 4-neighbours of ``gt``, and 1 elsewhere; the
+    training-side twin of ``evaluation.depth_steps``, so a loss can favour the pixels beside the
+    steps, where most of the bad-3 error of real pairs lies (a deviation from Eq. 3)."""
+    known = torch.where(valid_mask(gt), gt, torch.full_like(gt, float("nan")))
+    down = ((known[..., 1:, :] - known[..., :-1, :]).abs() > jump).to(gt.dtype)
+    right = ((known[..., :, 1:] - known[..., :, :-1]).abs() > jump).to(gt.dtype)
+    steps = F.pad(down, (0, 0, 0, 1)) + F.pad(down, (0, 0, 1, 0))
+    steps = steps + F.pad(right, (0, 1)) + F.pad(right, (1, 0))
+    near = F.max_pool2d(steps, 2 * reach + 1, stride=1, padding=reach) > 0
+    return torch.where(near, torch.full_like(gt, weight), torch.ones_like(gt))
 
 
 def edge_aware_smoothness(disp: torch.Tensor, edge: torch.Tensor) -> torch.Tensor:

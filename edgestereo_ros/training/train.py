@@ -54,6 +54,7 @@ from ..model.layers import resize_disparity
 from ..model.losses import (
     confidence_loss,
     deep_supervision,
+    depth_step_weights,
     edge_supervision,
     masked_l1,
     valid_mask,
@@ -213,6 +214,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="phases 4-7: the network's input scales on the camera-size crops, one per iteration "
         "in turn (default: the preset's inference_scale); 0.5 1.0 trains the camera refinement "
         "for both the default scale and the camera's full resolution",
+    )
+    parser.add_argument(
+        "--step-weight",
+        type=float,
+        default=1.0,
+        metavar="W",
+        help="phases 4 and 5: the camera refinement's L1 weighs the pixels within 3 px of a true "
+        "depth step (a jump above 2 px) W times the others (default 1: the paper's plain mean)",
     )
     parser.add_argument(
         "--edge-loss-weight",
@@ -455,15 +464,20 @@ def with_refinement_radii(model: EdgeStereo, radii: tuple[int, int]) -> EdgeSter
     return grown
 
 
-def refinement_loss(out: StereoOutput, net: EdgeStereo, gt: torch.Tensor) -> torch.Tensor:
+def refinement_loss(
+    out: StereoOutput, net: EdgeStereo, gt: torch.Tensor, step_weight: float = 1.0
+) -> torch.Tensor:
     """Phases 4 and 5: L1 of each camera-refinement estimate at the ground truth's size,
     upsampled bilinearly, the last one by the network's convex upsampling where it has one (its
-    output, ``out.disparity``), so that module is in the loop."""
+    output, ``out.disparity``), so that module is in the loop; pixels beside true depth steps
+    weigh ``step_weight`` (``depth_step_weights``)."""
     mask = valid_mask(gt)
+    weight = depth_step_weights(gt, step_weight) if step_weight != 1.0 else None
     convex = net.convex_upsampling is not None
     bilinear = out.refinements[:-1] if convex else out.refinements
     estimates = [resize_disparity(d, tuple(gt.shape[-2:])) for d in bilinear]
-    return sum(masked_l1(d, gt, mask) for d in estimates + ([out.disparity] if convex else []))
+    finals = estimates + ([out.disparity] if convex else [])
+    return sum(masked_l1(d, gt, mask, weight) for d in finals)
 
 
 def phase_loss(
@@ -474,12 +488,14 @@ def phase_loss(
     smoothness_weight: float,
     edge_weight: float = 0.0,
     scale: float | None = None,
+    step_weight: float = 1.0,
 ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Loss of one batch and the full-size disparity prediction (None in phase 1).
 
     ``edge_weight`` (phases 3 and 5) keeps the class-balanced edge loss beside L1, a deviation
     from Sec. 3.5 that keeps the published edge map sharp while the shared layers move. Phases
-    4-7 run the network at ``scale`` (default: its ``inference_scale``)."""
+    4-7 run the network at ``scale`` (default: its ``inference_scale``); in phases 4 and 5 the
+    camera refinement's L1 weighs the pixels beside true depth steps ``step_weight``."""
     scale = net.config.inference_scale if scale is None else scale
     if phase == 1:
         label = batch["edge"]
@@ -487,7 +503,7 @@ def phase_loss(
         return edge_supervision(edges.side_logits + [edges.fused_logits], label), None
     if phase == 4:
         out = forward_at_scale(model, batch["left"], batch["right"], scale)
-        return refinement_loss(out, net, batch["disparity"]), out.disparity
+        return refinement_loss(out, net, batch["disparity"], step_weight), out.disparity
     if phase == 6:
         out = forward_at_scale(model, batch["left"], batch["right"], scale, confidence=True)
         loss = confidence_loss(out.confidence_logits, out.disparity, batch["disparity"])
@@ -499,7 +515,8 @@ def phase_loss(
     if phase == 5:
         out = forward_at_scale(model, batch["left"], batch["right"], scale)
         loss = network_loss(out, batch, smoothness_weight=0.0, edge_weight=edge_weight)
-        return loss + refinement_loss(out, net, batch["disparity"]), out.disparity
+        refined = refinement_loss(out, net, batch["disparity"], step_weight)
+        return loss + refined, out.disparity
     out = model(batch["left"], batch["right"])
     return network_loss(
         out,
@@ -685,6 +702,7 @@ class TrainOptions:
     refinement_radii: tuple[int, int] | None = None
     refinement_half_depth: int | None = None
     camera_scales: tuple[float, ...] | None = None
+    step_weight: float = 1.0
 
 
 def train_options(args: argparse.Namespace) -> TrainOptions:
@@ -715,6 +733,12 @@ def _check(options: TrainOptions) -> None:
         raise ValueError(
             f"--range-scope v2 with --dataset {options.dataset}: it splits the range between "
             "the halves of synthetic-mix, so expected --dataset synthetic-mix"
+        )
+    if options.step_weight != 1.0 and (options.phase not in (4, 5) or options.step_weight < 1):
+        raise ValueError(
+            f"--step-weight {options.step_weight:g} with --phase {options.phase}: it weighs the "
+            "camera refinement's L1 beside the depth steps, so expected --phase 4 or 5 and a "
+            "weight >= 1"
         )
     if any(c % 64 for c in options.crop):
         raise ValueError(
@@ -871,6 +895,7 @@ def train_phase(options: TrainOptions) -> Path:
                 recipe.smoothness_weight,
                 edge_weight,
                 scales[step % len(scales)],
+                step_weight=options.step_weight,
             )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -898,6 +923,8 @@ def train_phase(options: TrainOptions) -> Path:
             metadata["range_prior"] = options.range_prior
         if options.range_scope != "all":
             metadata["range_scope"] = options.range_scope
+        if options.step_weight != 1.0:
+            metadata["step_weight"] = f"{options.step_weight:g}"
         save_weights(net, weights, metadata=metadata)
     if ctx.enabled:
         torch.distributed.barrier()
