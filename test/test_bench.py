@@ -30,6 +30,7 @@ from edgestereo_ros.evaluation import (
 from edgestereo_ros.model import StereoPredictor, build_model, save_weights
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.stereo.backends import BACKENDS, make_predictor
+from edgestereo_ros.stereo.fusion import window_photometric_error
 from edgestereo_ros.stereo.pipeline import fuse_with_sgbm
 from edgestereo_ros.tools.bench.cpu import thread_cpu_seconds
 from edgestereo_ros.tools.cli import main
@@ -632,3 +633,30 @@ def test_disparity_range_script_measures_the_delivered_range_and_the_error_by_di
         for cell in row[1:]:
             epe, signed = map(float, cell.split(" / "))
             assert epe >= abs(signed) - 0.01
+
+
+def test_photometric_pairs_script_scores_each_map_on_real_pairs_without_truth(tmp_path):
+    script = Path(__file__).resolve().parent.parent / "bench" / "photometric_pairs.py"
+    sample = motorcycle()
+    small = {k: cv2.resize(sample[k], (320, 216)) for k in ("left", "right")}
+    for name, image in small.items():
+        cv2.imwrite(str(tmp_path / f"moto_{name}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    (tmp_path / "lonely_left.png").write_bytes((tmp_path / "moto_left.png").read_bytes())
+    shipped = tmp_path / "shipped.safetensors"
+    shipped.write_bytes(DEFAULT_WEIGHTS.read_bytes())
+    tiny = save_weights(build_model(**TINY), tmp_path / "tiny.safetensors")
+    cmd = [sys.executable, str(script), str(shipped), str(tiny), "--dir", str(tmp_path)]
+    result = subprocess.run(cmd + ["--threads", "1"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    rows = [line.strip("| ").split(" | ") for line in result.stdout.splitlines()]
+    (pair,) = (row for row in rows if row[0] == "moto")  # the left image alone is no pair
+    left = cv2.cvtColor(cv2.imread(str(tmp_path / "moto_left.png")), cv2.COLOR_BGR2RGB)
+    right = cv2.cvtColor(cv2.imread(str(tmp_path / "moto_right.png")), cv2.COLOR_BGR2RGB)
+    disparity = StereoPredictor.from_pretrained(shipped, 1, backend="eager").predict(left, right)[0]
+    inside = np.arange(disparity.shape[1])[None, :] - disparity >= 0  # matches in the right view
+    error = window_photometric_error(left, right, disparity)[inside].mean()
+    assert pair[1] == f"{error:.4f} (1.000)"
+    trained, untrained = (float(cell.split()[0]) for cell in pair[1:3])
+    assert trained < untrained  # the trained network's map fits the real pair better
+    assert rows[-1][:3] == ["pairs below shipped.safetensors", "0 of 1", "0 of 1"]
+    assert rows[-1][3] in ("0 of 1", "1 of 1") and len(pair) == 4  # SGBM's column

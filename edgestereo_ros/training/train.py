@@ -350,21 +350,38 @@ def with_convex_upsampling(model: EdgeStereo, width: int = CONVEX_WIDTH) -> Edge
     return _grown(model, "convex_upsampling", width)
 
 
+def _regrown(
+    model: EdgeStereo, grows: bool, request: str, state: str, **field: object
+) -> EdgeStereo | None:
+    """None if ``model`` already has the one config ``field`` asks for, else a fresh network
+    with it, for the caller to fill from ``model``. A growth flag's error where the network has
+    no camera refinement or the request would shrink it: ``request`` is the flag as given,
+    ``state`` what the network has."""
+    ((name, value),) = field.items()
+    if getattr(model.config, name) == value:
+        return None
+    if model.camera_refinement is None or not grows:
+        raise ValueError(
+            f"{request}: this network's {state} (camera_refinement = "
+            f"{model.config.camera_refinement})"
+        )
+    return EdgeStereo(model.config.replace(**field))
+
+
 def with_refinement_steps(model: EdgeStereo, steps: tuple[int, int]) -> EdgeStereo:
     """``model`` itself if its camera refinement takes ``steps``, else a copy grown to them (the
     new blocks start at zero: the copy predicts what ``model`` does)."""
     have = model.config.camera_refinement_steps
-    if tuple(steps) == have:
-        return model
-    if model.camera_refinement is None or any(n < h for n, h in zip(steps, have)):
-        raise ValueError(
-            f"--refinement-steps {steps[0]} {steps[1]}: this network's camera refinement takes "
-            f"{have[0]} {have[1]} steps and can only grow (camera_refinement = "
-            f"{model.config.camera_refinement})"
-        )
-    grown = EdgeStereo(model.config.replace(camera_refinement_steps=tuple(steps)))
-    grown.load_state_dict(model.state_dict(), strict=False)
-    return grown
+    grown = _regrown(
+        model,
+        camera_refinement_steps=tuple(steps),
+        grows=all(n >= h for n, h in zip(steps, have)),
+        request=f"--refinement-steps {steps[0]} {steps[1]}",
+        state=f"camera refinement takes {have[0]} {have[1]} steps and can only grow",
+    )
+    if grown is not None:
+        grown.load_state_dict(model.state_dict(), strict=False)
+    return grown or model
 
 
 def with_refinement_search(model: EdgeStereo, search: int) -> EdgeStereo:
@@ -393,17 +410,17 @@ def with_refinement_half_depth(model: EdgeStereo, depth: int) -> EdgeStereo:
     """``model`` itself if f_2 has ``depth`` stages, else a copy grown to them (the new residual
     blocks start at zero: the copy predicts what ``model`` does)."""
     have = model.config.camera_refinement_half_depth
-    if depth == have:
-        return model
-    if model.camera_refinement is None or depth < have:
-        raise ValueError(
-            f"--refinement-half-depth {depth}: this network's f_2 has {have} stages and can "
-            f"only grow (camera_refinement = {model.config.camera_refinement})"
-        )
-    grown = EdgeStereo(model.config.replace(camera_refinement_half_depth=depth))
-    missing, unexpected = grown.load_state_dict(model.state_dict(), strict=False)
-    assert not unexpected and all(".features_half_blocks." in name for name in missing)
-    return grown
+    grown = _regrown(
+        model,
+        camera_refinement_half_depth=depth,
+        grows=depth >= have,
+        request=f"--refinement-half-depth {depth}",
+        state=f"f_2 has {have} stages and can only grow",
+    )
+    if grown is not None:
+        missing, unexpected = grown.load_state_dict(model.state_dict(), strict=False)
+        assert not unexpected and all(".features_half_blocks." in name for name in missing)
+    return grown or model
 
 
 def _cost_layout(name: str, config: EdgeStereoConfig) -> list[tuple[str, int]]:
@@ -442,15 +459,15 @@ def with_refinement_radii(model: EdgeStereo, radii: tuple[int, int]) -> EdgeSter
     confidence head) gains the new outer shifts at zero around the old ones, so the copy
     predicts what ``model`` does."""
     have = model.config.camera_refinement_radii
-    if tuple(radii) == have:
+    grown = _regrown(
+        model,
+        camera_refinement_radii=tuple(radii),
+        grows=all(r >= h for r, h in zip(radii, have)),
+        request=f"--refinement-radii {radii[0]} {radii[1]}",
+        state=f"camera refinement reads costs of radii {have[0]} {have[1]} and can only widen them",
+    )
+    if grown is None:
         return model
-    if model.camera_refinement is None or any(r < h for r, h in zip(radii, have)):
-        raise ValueError(
-            f"--refinement-radii {radii[0]} {radii[1]}: this network's camera refinement reads "
-            f"costs of radii {have[0]} {have[1]} and can only widen them (camera_refinement = "
-            f"{model.config.camera_refinement})"
-        )
-    grown = EdgeStereo(model.config.replace(camera_refinement_radii=tuple(radii)))
     own = grown.state_dict()
     for name, value in model.state_dict().items():
         target = own[name]
