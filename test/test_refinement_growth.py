@@ -1,10 +1,12 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
-"""Growing the camera refinement (training/train.py): wider local costs (``--refinement-radii``)
-and deeper features at 1/2 (``--refinement-half-depth``); a grown network starts as the one it
-came from."""
+"""Growing the camera refinement (training/train.py): wider local costs (``--refinement-radii``),
+deeper features at 1/2 (``--refinement-half-depth``) and wider 1/2 blocks
+(``--refinement-half-width``); a grown network starts as the one it came from."""
 
 from __future__ import annotations
+
+import argparse
 
 import numpy as np
 import pytest
@@ -105,3 +107,44 @@ def test_half_depth_only_grows_and_is_at_least_one():
         train_module.with_refinement_half_depth(base, 1)
     with pytest.raises(ValueError, match="camera_refinement_half_depth must be >= 1"):
         preset_config("lite", camera_refinement_half_depth=0)
+
+
+def test_wider_half_blocks_predict_what_they_grew_from_and_read_their_new_channels(tmp_path):
+    base = with_random_outputs(tiny_model(**BASE), seed=7)
+    grown = train_module.with_refinement_half_width(base, 12)
+    assert grown.config.camera_refinement == (*BASE["camera_refinement"][:3], 12)
+    for block in (grown.camera_refinement.block_half, *grown.camera_refinement.steps_half):
+        assert block.body[0][0].weight.shape[0] == 12 and block.out.weight.shape[1] == 12
+        assert torch.count_nonzero(block.out.weight[:, 4:]) == 0  # the new channels' outputs
+        assert torch.count_nonzero(block.body[0][0].weight[4:]) > 0  # their inputs: He init
+    left, right = camera_pair(8)
+    expected = make_predictor("eager", base).predict(left, right)[0]
+    for backend in ("eager", "trace"):
+        got = make_predictor(backend, grown).predict(left, right)[0]
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-4)
+    with torch.no_grad():
+        grown.camera_refinement.block_half.out.weight[:, 4:].normal_(0.0, 0.2)
+    moved = make_predictor("eager", grown).predict(left, right)[0]
+    assert np.abs(moved - expected).max() > 1e-3  # once trained, the new channels count
+    loaded, _ = load_weights(save_weights(grown, tmp_path / "grown.safetensors"))
+    assert train_module.with_refinement_half_width(loaded, 12) is loaded
+
+
+def test_half_width_only_widens_and_needs_a_camera_refinement():
+    base = tiny_model(**BASE)
+    with pytest.raises(ValueError, match="--refinement-half-width 2: .* 4 wide and can only widen"):
+        train_module.with_refinement_half_width(base, 2)
+    with pytest.raises(ValueError, match="--refinement-half-width 8: .*camera_refinement = \\(\\)"):
+        train_module.with_refinement_half_width(tiny_model(), 8)
+
+
+def test_edgestereo_train_grows_the_half_blocks_of_the_file_it_starts_from(tmp_path):
+    init = save_weights(tiny_model(**BASE), tmp_path / "init.safetensors")
+    parser = argparse.ArgumentParser()
+    train_module.add_arguments(parser)
+    argv = ["--phase", "4", "--init", str(init), "--out", str(tmp_path / "run"), "--crop", "64"]
+    argv += ["128", "--batch-size", "1", "--workers", "0", "--eval-every", "0", "--iterations"]
+    args = parser.parse_args([*argv, "1", "--refinement-half-width", "6"])
+    trained, _ = load_weights(train_module.train_phase(train_module.train_options(args)))
+    assert trained.config.camera_refinement[3] == 6
+    assert trained.camera_refinement.block_half.body[0][0].weight.shape[0] == 6

@@ -85,6 +85,7 @@ __all__ = [
     "with_refinement_search",
     "with_refinement_radii",
     "with_refinement_half_depth",
+    "with_refinement_half_width",
 ]
 
 # phases on camera-size crops, the network on them shrunk by inference_scale
@@ -205,6 +206,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="phase 4: grow f_2, the camera refinement's features at 1/2, to its stride-2 "
         "convolution and N - 1 residual blocks (each starts at zero)",
+    )
+    parser.add_argument(
+        "--refinement-half-width",
+        type=int,
+        metavar="N",
+        help="widen the camera refinement's residual blocks at 1/2 of the camera to N hidden "
+        "channels (the new ones start with zero outgoing weights)",
     )
     parser.add_argument(
         "--camera-scales",
@@ -421,6 +429,26 @@ def with_refinement_half_depth(model: EdgeStereo, depth: int) -> EdgeStereo:
         missing, unexpected = grown.load_state_dict(model.state_dict(), strict=False)
         assert not unexpected and all(".features_half_blocks." in name for name in missing)
     return grown or model
+
+
+def with_refinement_half_width(model: EdgeStereo, width: int) -> EdgeStereo:
+    """``model`` itself if its 1/2 blocks (r_2) are ``width`` wide, else a copy with wider ones:
+    each new hidden channel starts at He init and its outgoing weights at zero, so the copy
+    predicts what ``model`` does."""
+    *leading, have = model.config.camera_refinement or (0, 0, 0, 0)
+    grown = _regrown(
+        model,
+        camera_refinement=(*leading, width),
+        grows=width >= have,
+        request=f"--refinement-half-width {width}",
+        state=f"1/2 blocks are {have} wide and can only widen",
+    )
+    if grown is None:
+        return model
+    own = grown.state_dict()
+    for name, value in model.state_dict().items():  # the old channels lead every tensor
+        own[name][tuple(slice(0, n) for n in value.shape)] = value
+    return grown
 
 
 def _cost_layout(name: str, config: EdgeStereoConfig) -> list[tuple[str, int]]:
@@ -680,6 +708,8 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
         model = with_refinement_radii(model, tuple(args.refinement_radii))
     if args.refinement_half_depth is not None:
         model = with_refinement_half_depth(model, args.refinement_half_depth)
+    if args.refinement_half_width is not None:
+        model = with_refinement_half_width(model, args.refinement_half_width)
     return model.to(ctx.device)
 
 
@@ -718,6 +748,7 @@ class TrainOptions:
     refinement_search: int | None = None
     refinement_radii: tuple[int, int] | None = None
     refinement_half_depth: int | None = None
+    refinement_half_width: int | None = None
     camera_scales: tuple[float, ...] | None = None
     step_weight: float = 1.0
 
