@@ -389,7 +389,7 @@ def with_refinement_steps(model: EdgeStereo, steps: tuple[int, int]) -> EdgeSter
     )
     if grown is not None:
         grown.load_state_dict(model.state_dict(), strict=False)
-    return grown or model
+    return model if grown is None else grown
 
 
 def with_refinement_search(model: EdgeStereo, search: int) -> EdgeStereo:
@@ -428,7 +428,7 @@ def with_refinement_half_depth(model: EdgeStereo, depth: int) -> EdgeStereo:
     if grown is not None:
         missing, unexpected = grown.load_state_dict(model.state_dict(), strict=False)
         assert not unexpected and all(".features_half_blocks." in name for name in missing)
-    return grown or model
+    return model if grown is None else grown
 
 
 def with_refinement_half_width(model: EdgeStereo, width: int) -> EdgeStereo:
