@@ -56,7 +56,7 @@ SUBCOMMANDS = {
 
 def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
     """The parser; only the ``selected`` subcommand's module is imported (torch loads lazily)."""
-    parser = argparse.ArgumentParser(prog="edgestereo", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="edgestereo", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         sub_parser = sub.add_parser(name, help=help_text, description=help_text)
