@@ -19,6 +19,9 @@
     # Run the weights' camera refinement on the image's own grid where it has work; false = the
     # network's estimate upsampled (accuracy and cost: docs/NODE.md).
     camera_refinement: true
+    # Run the weights' image-guided weighted median on the disparity near its steps (boundaries
+    # moved onto the image's edges); false = off (accuracy and cost: docs/MODEL.md).
+    step_median: true
     # Hold this output rate by lowering inference_scale to min_inference_scale, then
     # camera_refinement; 0.0 = off: inference_scale and camera_refinement apply
     # (docs/NODE.md, "Holding a rate").

@@ -276,7 +276,8 @@ def run(args: argparse.Namespace) -> int:
         )
         print(
             f"{method}: weights {Path(predictor.source).name}, inference scale "
-            f"{predictor.inference_scale:g}, camera refinement {predictor.camera_refinement_state}"
+            f"{predictor.inference_scale:g}, camera refinement "
+            f"{predictor.camera_refinement_state}, step median {predictor.step_median_state}"
         )
         print(f"{SGBM.name}: blockSize 5, numDisparities {sgbm_range}, holes filled (Middlebury)")
         print(f"threads: torch {torch.get_num_threads()}, OpenCV {cv2.getNumThreads()}\n")
@@ -302,6 +303,7 @@ def run(args: argparse.Namespace) -> int:
             "weights": predictor.source,
             "inference_scale": predictor.inference_scale,
             "camera_refinement": predictor.refines_on_camera_grid,
+            "step_median": predictor.applies_step_median,
             "sgbm_fusion": args.sgbm_fusion,
             "tables": [t.as_dict() for t in tables],
         }

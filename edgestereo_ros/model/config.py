@@ -62,6 +62,9 @@ class EdgeStereoConfig:
     confidence_head: int = 0
     # 0 = d_2 upsampled bilinearly; > 0 = hidden width of ConvexUpsampling to the camera grid
     convex_upsampling: int = 0
+    # 0 = none; > 0 = radius (camera px) of the image-guided weighted median that the predictor
+    # runs near the disparity's steps (deviation: model/weighted_median.py)
+    step_median: int = 0
     inference_scale: float = 0.75
 
     def __post_init__(self) -> None:
@@ -142,6 +145,8 @@ class EdgeStereoConfig:
                 f"refinement's d_2 (camera_refinement = {self.camera_refinement}); got "
                 f"{self.convex_upsampling}"
             )
+        if self.step_median < 0:
+            raise ValueError(f"step_median must be 0 or a radius > 0 px, got {self.step_median}")
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
 

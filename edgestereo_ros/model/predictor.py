@@ -14,6 +14,7 @@ import torch.nn.functional as F
 from .confidence import spread_confidence
 from .config import EdgeStereoConfig
 from .traced import TracedEdgeStereo
+from .weighted_median import weighted_median_at_steps
 from .weights import WeightsError, load_weights
 
 __all__ = [
@@ -135,6 +136,7 @@ class StereoPredictor:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
         self.source = source
         self._refines = bool(self._config.camera_refinement)
+        self._step_median = self._config.step_median
 
     @classmethod
     def from_pretrained(
@@ -177,6 +179,23 @@ class StereoPredictor:
     @refines_on_camera_grid.setter
     def refines_on_camera_grid(self, value: bool) -> None:
         self._refines = bool(value) and bool(self._config.camera_refinement)
+
+    @property
+    def applies_step_median(self) -> bool:
+        """Whether the disparity near its steps gets the weights' image-guided weighted median
+        (``EdgeStereoConfig.step_median``; never for weights without one)."""
+        return bool(self._step_median)
+
+    @applies_step_median.setter
+    def applies_step_median(self, value: bool) -> None:
+        self._step_median = self._config.step_median if value else 0
+
+    @property
+    def step_median_state(self) -> str:
+        """``on (R px)`` (its radius), ``off`` (switched off) or ``not in the weights``."""
+        if not self._config.step_median:
+            return "not in the weights"
+        return f"on ({self._step_median} px)" if self._step_median else "off"
 
     @property
     def confidence_source(self) -> str:
@@ -228,6 +247,9 @@ class StereoPredictor:
             disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (
                 w / disp.shape[-1]
             )
+        if self._step_median:
+            median = weighted_median_at_steps(disp[0, 0], _unit_float(left), self._step_median)
+            disp = median[None, None]
         conf = None
         if confidence:
             conf = out.confidence if out.confidence is not None else spread_confidence(disp)

@@ -14,9 +14,18 @@ from safetensors.torch import load_file, save_file
 from .config import EdgeStereoConfig
 from .edgestereo import EdgeStereo
 
-__all__ = ["WeightsError", "save_weights", "load_weights", "read_config"]
+__all__ = [
+    "WeightsError",
+    "save_weights",
+    "load_weights",
+    "read_config",
+    "with_settings",
+    "RUN_TIME_SETTINGS",
+]
 
 CONFIG_KEY = "edgestereo_config"
+# config fields that say how the predictor runs the network, not what the tensors hold
+RUN_TIME_SETTINGS = ("inference_scale", "step_median")
 
 
 class WeightsError(RuntimeError):
@@ -93,3 +102,17 @@ def load_weights(path: str | Path) -> tuple[EdgeStereo, dict]:
         )
     model.load_state_dict(tensors)
     return model, meta
+
+
+def with_settings(path: str | Path, out: str | Path, **settings: float | int) -> Path:
+    """Write ``path``'s tensors and metadata to ``out`` with new ``RUN_TIME_SETTINGS`` in its
+    config; a ``settings`` entry in the metadata records them."""
+    unknown = sorted(set(settings) - set(RUN_TIME_SETTINGS))
+    if unknown or not settings:
+        raise ValueError(f"expected some of the settings {RUN_TIME_SETTINGS}, got {unknown}")
+    model, meta = load_weights(path)
+    changed = EdgeStereo(model.config.replace(**settings))
+    changed.load_state_dict(model.state_dict())
+    said = ", ".join(f"{name} {value}" for name, value in sorted(settings.items()))
+    kept = {k: v for k, v in meta.items() if k != CONFIG_KEY}
+    return save_weights(changed, out, {**kept, "settings": said})

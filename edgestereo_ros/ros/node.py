@@ -128,6 +128,10 @@ PARAMETERS: dict[str, Spec] = {
         "run the weights' camera refinement on the image's own grid where it has work; "
         "false = the network's estimate upsampled",
     ),
+    "step_median": Spec(
+        True,
+        "run the weights' image-guided weighted median near disparity steps; false = off",
+    ),
     "target_rate_hz": Spec(
         0.0,
         "hold this output rate by lowering inference_scale to min_inference_scale, then "
@@ -321,6 +325,7 @@ class EdgeStereoNode(Node):
             p["backend"],
             p["inference_scale"] or None,
             p["camera_refinement"],
+            p["step_median"],
             p["num_threads"] or None,
             p["inference_workers"] or None,
         )
@@ -515,6 +520,8 @@ class EdgeStereoNode(Node):
         self.fusion = {name: values.get(name, value) for name, value in self.fusion.items()}
         self.outputs_3d = {name: values.get(name, value) for name, value in self.outputs_3d.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
+        if "step_median" in values:
+            self.predictor.applies_step_median = values["step_median"]
         if set(RATE_PARAMETERS) & set(values):
             self._configure_rate_control()
         if {"approximate_sync", "approximate_sync_tolerance_seconds"} & set(values):
@@ -810,9 +817,12 @@ class EdgeStereoNode(Node):
         snap = self.stats.snapshot(dropped=dropped, unmatched=unmatched)
         refinement = self.predictor.camera_refinement_state
         refinement = "off (camera_refinement false)" if refinement == "off" else refinement
+        median = self.predictor.step_median_state
+        median = "off (step_median false)" if median == "off" else median
         extra = [
             ("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)),
             ("camera refinement", refinement),
+            ("step median", median),
             ("confidence source", self._confidence_report()),
             ("inference scale", f"{self.predictor.inference_scale:g}"),
             ("rate control", self._rate_report()),

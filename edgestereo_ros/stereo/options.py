@@ -2,8 +2,9 @@
 # Copyright 2026 the edgestereo_ros maintainers
 """How the network runs, said the same way by every tool and the node: one options type and one
 set of command-line flags (``--weights``, ``--backend``, ``--inference-scale``,
-``--no-camera-refinement``, ``--threads``, ``--workers``), and the fusion's for the tools that
-run the node's pipeline (``--sgbm-fusion``, ``--sgbm-num-disparities``)."""
+``--no-camera-refinement``, ``--no-step-median``, ``--threads``, ``--workers``), and the
+fusion's for the tools that run the node's pipeline (``--sgbm-fusion``,
+``--sgbm-num-disparities``)."""
 
 from __future__ import annotations
 
@@ -26,13 +27,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class PredictorOptions:
-    """The node's weights, backend, inference_scale, camera_refinement, num_threads and
-    inference_workers parameters; None and '' mean the same defaults as the node's 0 and ''."""
+    """The node's weights, backend, inference_scale, camera_refinement, step_median,
+    num_threads and inference_workers parameters; None and '' mean the node's 0 and ''."""
 
     weights: str = ""  # '' = the weights shipped in the package
     backend: str = NODE_BACKENDS[0]
     inference_scale: float | None = None  # None = the weights' own
     camera_refinement: bool = True
+    step_median: bool = True
     threads: int | None = None  # None = the usable cores shared among the workers
     workers: int | None = None  # None = one per usable core, at most MAX_AUTO_WORKERS
     parallel: bool = True  # False: one pair at a time (infer, eval), on torch's own threads
@@ -51,6 +53,7 @@ class PredictorOptions:
             inference_scale=self.inference_scale,
         )
         predictor.refines_on_camera_grid = self.camera_refinement
+        predictor.applies_step_median = self.step_median
         return predictor
 
 
@@ -110,6 +113,11 @@ def add_predictor_arguments(
         help="skip the weights' camera refinement (the network's estimate upsampled)",
     )
     group.add_argument(
+        "--no-step-median",
+        action="store_true",
+        help="skip the weights' image-guided weighted median at disparity steps",
+    )
+    group.add_argument(
         "--threads",
         type=at_least_one,
         help="torch threads of each worker; default: the usable cores shared among the workers"
@@ -150,6 +158,7 @@ def predictor_options(args: argparse.Namespace) -> PredictorOptions:
         backend=args.backend,
         inference_scale=args.inference_scale,
         camera_refinement=not args.no_camera_refinement,
+        step_median=not args.no_step_median,
         threads=args.threads,
         workers=getattr(args, "workers", None),
         parallel=hasattr(args, "workers"),

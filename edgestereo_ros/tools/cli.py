@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo`` command line: infer | eval | select | train | adapt | bag | bench | average |
-photos.
+settings | photos.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only wires them together.
@@ -46,6 +46,10 @@ SUBCOMMANDS = {
     "average": (
         "edgestereo_ros.training.average",
         "the mean of several weights files of one network (a model soup of fine-tuned runs)",
+    ),
+    "settings": (
+        "edgestereo_ros.tools.settings",
+        "copy a weights file with other run-time settings (step_median, inference_scale)",
     ),
     "photos": (
         "edgestereo_ros.training.photos",

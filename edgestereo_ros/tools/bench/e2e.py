@@ -231,6 +231,7 @@ def _config(args, options: PredictorOptions, label: str, domain: int, last: dict
         "points2": args.e2e_points,
         "rectify": args.e2e_rectify,
         "camera_refinement": options.camera_refinement,
+        "step_median": options.step_median,
         "target_rate_hz": args.e2e_target_rate,
         "min_confidence": args.e2e_min_confidence,
         "sgbm_fusion": args.e2e_sgbm_fusion,

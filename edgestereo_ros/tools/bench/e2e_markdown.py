@@ -109,6 +109,7 @@ def _setup_line(config: dict) -> str:
     """The sentence under the machine line: inputs, window, weights and the node's settings."""
     images = "image_raw (rectified by the node)" if config.get("rectify") else "image_rect"
     refinement = "" if config.get("camera_refinement", True) else ", camera refinement off"
+    refinement += "" if config.get("step_median", True) else ", step median off"
     if config.get("min_confidence"):
         refinement += f", min_confidence {config['min_confidence']:g} (confidence on every pair)"
     if config.get("sgbm_fusion"):

@@ -1,0 +1,75 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 the edgestereo_ros maintainers
+"""Image-guided weighted median at disparity steps (a deviation: not in the paper).
+
+The network's boundaries blur across a depth step: its estimate lives on a coarser grid than
+the camera's, and the upsampling cannot put the step back where the image has its edge. Near
+every step of the camera-grid disparity (a spread of more than ``STEP_JUMP`` px within
+``STEP_REACH`` px), each pixel takes the weighted median of 5 x 5 disparities spread over
+``radius`` px around it, each weighted by how alike its colour is to the pixel's own. A pixel
+then takes the disparity of the side of the step whose colour it shares: the edge-aware idea of
+Sec. 3.4 applied to the output, without training. Away from the steps nothing changes.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from .confidence import local_spread
+
+__all__ = ["weighted_median_at_steps", "step_band", "STEP_JUMP", "STEP_REACH", "COLOUR_SIGMA"]
+
+STEP_JUMP = 3.0  # px of disparity spread that make a step
+STEP_REACH = 1  # px either side of a step that the median rewrites
+COLOUR_SIGMA = 9.0 / 255.0  # colour difference (RMS over channels) of weight exp(-1/2)
+SAMPLES = 5  # per row and column of the window
+
+
+def step_band(disparity: torch.Tensor) -> torch.Tensor:
+    """[H, W] bool: pixels within ``STEP_REACH`` px of a disparity step, where the disparity
+    spans more than ``STEP_JUMP`` px."""
+    window = 2 * STEP_REACH + 1
+    return local_spread(disparity[None, None], window)[0, 0] > STEP_JUMP
+
+
+def _window_offsets(radius: int, row_length: int) -> torch.Tensor:
+    """Flat offsets of the 5 x 5 samples at -radius..radius in an image ``row_length`` wide."""
+    steps = torch.linspace(-radius, radius, SAMPLES).round().long().unique()
+    return (steps[:, None] * row_length + steps[None]).flatten()
+
+
+def _weighted_median(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """[N, K] values and weights -> [N]: the smallest value at which the weights reach half."""
+    ordered, order = values.sort(dim=1)
+    cumulative = weights.gather(1, order).cumsum(dim=1)
+    below = (cumulative < cumulative[:, -1:] / 2).sum(dim=1, keepdim=True)
+    return ordered.gather(1, below.clamp(max=values.shape[1] - 1))[:, 0]
+
+
+def weighted_median_at_steps(
+    disparity: torch.Tensor, image: torch.Tensor, radius: int
+) -> torch.Tensor:
+    """[H, W] disparity and its [1, C, H, W] left image (float in [0, 1]) -> the disparity with
+    every pixel near a step replaced by its colour-weighted median over ``radius`` px."""
+    if radius < 1:
+        raise ValueError(f"radius must be >= 1 px, got {radius}")
+    height, width = disparity.shape
+    if image.shape[-2:] != (height, width):
+        raise ValueError(
+            f"image {tuple(image.shape[-2:])} and disparity {(height, width)} differ in size"
+        )
+    band = step_band(disparity).flatten().nonzero()[:, 0]
+    if band.numel() == 0:
+        return disparity
+    pad = (radius, radius, radius, radius)
+    row_length = width + 2 * radius
+    padded = F.pad(disparity[None, None], pad, mode="replicate").flatten()
+    colours = F.pad(image[:1].float(), pad, mode="replicate")[0].flatten(1)
+    centre = (band // width + radius) * row_length + band % width + radius
+    neighbours = centre[:, None] + _window_offsets(radius, row_length)[None]
+    difference = colours[:, neighbours] - colours[:, centre, None]
+    weights = torch.exp(difference.square().mean(dim=0) / (-2 * COLOUR_SIGMA**2))
+    out = disparity.flatten().clone()
+    out[band] = _weighted_median(padded[neighbours], weights)
+    return out.view(height, width)
