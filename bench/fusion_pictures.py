@@ -13,26 +13,15 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-import cv2
 import numpy as np
 
-from edgestereo_ros.data.loaders import motorcycle, read_rgb
 from edgestereo_ros.evaluation import SGBM, disparity_metrics
 from edgestereo_ros.model import StereoPredictor
 from edgestereo_ros.stereo.fusion import window_photometric_error
 from edgestereo_ros.stereo.pipeline import fuse_with_sgbm
-from edgestereo_ros.tools.visualize import colorize_disparity, titled
-
-PANEL_WIDTH = 320
-
-
-def _panel(image: np.ndarray, title: str) -> np.ndarray:
-    """An RGB panel shrunk to ``PANEL_WIDTH`` px wide, titled."""
-    height = round(image.shape[0] * PANEL_WIDTH / image.shape[1])
-    small = cv2.resize(image, (PANEL_WIDTH, height), interpolation=cv2.INTER_AREA)
-    return titled(small, title)
+from edgestereo_ros.tools.pictures import add_pair_arguments, named_pairs, panel, write_rows
+from edgestereo_ros.tools.visualize import colorize_disparity
 
 
 def _report(name: str, maps: dict, left, right, gt) -> str:
@@ -63,36 +52,21 @@ def fusion_row(predictor: StereoPredictor, name: str, left, right, gt=None) -> n
     print(f"{name}: {100 * taken.mean():.1f} % of the pixels from SGBM")
     print(_report(name, {"network": network, "fused": fused}, left, right, gt))
     grey = left if left.ndim == 3 else np.repeat(left[..., None], 3, 2)
-    panels = [_panel(grey, name)] + [
-        _panel(colorize_disparity(m, vmin, vmax, colorbar=False), label)
+    panels = [panel(grey, name)] + [
+        panel(colorize_disparity(m, vmin, vmax, colorbar=False), label)
         for label, m in colour.items()
     ]
     mask = np.repeat((255 * taken).astype(np.uint8)[..., None], 3, 2)
-    panels.insert(3, _panel(mask, "from SGBM"))
+    panels.insert(3, panel(mask, "from SGBM"))
     return np.concatenate(panels, axis=1)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--example", choices=["motorcycle"], action="append", default=[])
-    parser.add_argument("--pair", nargs=2, type=Path, action="append", default=[])
-    parser.add_argument("--weights", type=Path, help="weights (default: the shipped ones)")
-    parser.add_argument("--out", type=Path, required=True, help="picture to write (.png or .jpg)")
+    add_pair_arguments(parser)
     args = parser.parse_args(argv)
     predictor = StereoPredictor.from_pretrained(args.weights)
-    rows = []
-    if args.example or not args.pair:
-        sample = motorcycle()
-        pair = sample["left"], sample["right"], sample["disparity"]
-        rows.append(fusion_row(predictor, "motorcycle", *pair))
-    for left, right in args.pair:
-        rows.append(fusion_row(predictor, left.stem, read_rgb(left), read_rgb(right)))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    grid = np.concatenate(rows, axis=0)
-    cv2.imwrite(
-        str(args.out), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 85]
-    )
-    print(f"wrote {args.out}")
+    write_rows([fusion_row(predictor, *pair) for pair in named_pairs(args)], args.out)
     return 0
 
 

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from model_fixtures import FULL_SIZE, REFINED, TINY
+from model_fixtures import FULL_SIZE, REFINED, TINY, tiny_model
 
 from edgestereo_ros.data.loaders import motorcycle
 from edgestereo_ros.evaluation import (
@@ -595,11 +595,17 @@ def test_fusion_accuracy_script_scores_the_pipelines_fusion():
     assert float(fused[2]) == pytest.approx(pooled.summary().epe, abs=1e-3)
 
 
+def _bench_script(name: str, *args: str) -> subprocess.CompletedProcess:
+    """``python bench/NAME ARGS``, its output captured."""
+    script = Path(__file__).resolve().parent.parent / "bench" / name
+    return subprocess.run(
+        [sys.executable, str(script), *args], capture_output=True, text=True, timeout=300
+    )
+
+
 def test_fusion_pictures_script_draws_the_pipelines_fusion(tmp_path):
-    script = Path(__file__).resolve().parent.parent / "bench" / "fusion_pictures.py"
     out = tmp_path / "fusion.jpg"
-    cmd = [sys.executable, str(script), "--example", "motorcycle", "--out", str(out)]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    result = _bench_script("fusion_pictures.py", "--example", "motorcycle", "--out", str(out))
     assert result.returncode == 0, result.stderr
     picture = cv2.imread(str(out))
     assert picture.shape == (216, 5 * 320, 3)  # one pair, five panels of 320 px
@@ -660,3 +666,26 @@ def test_photometric_pairs_script_scores_each_map_on_real_pairs_without_truth(tm
     assert trained < untrained  # the trained network's map fits the real pair better
     assert rows[-1][:3] == ["pairs below shipped.safetensors", "0 of 1", "0 of 1"]
     assert rows[-1][3] in ("0 of 1", "1 of 1") and len(pair) == 4  # SGBM's column
+
+
+def test_step_median_pictures_script_draws_the_predictors_median(tmp_path):
+    out = tmp_path / "median.jpg"
+    result = _bench_script("step_median_pictures.py", "--example", "motorcycle", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert cv2.imread(str(out)).shape == (216, 4 * 320, 3)  # a quarter of the view, 4 panels
+    sample = motorcycle()
+    predictor = StereoPredictor.from_pretrained(DEFAULT_WEIGHTS)
+    on = predictor.predict(sample["left"], sample["right"])[0]
+    predictor.applies_step_median = False
+    off = predictor.predict(sample["left"], sample["right"])[0]
+    assert f"{100 * np.mean(on != off):.1f} % of the pixels changed" in result.stdout
+    for label, disparity in (("off", off), ("on", on)):
+        epe = disparity_metrics(disparity, sample["disparity"]).epe
+        assert f"{label}: EPE {epe:.3f} px" in result.stdout
+
+
+def test_step_median_pictures_script_refuses_weights_without_one(tmp_path):
+    weights = save_weights(tiny_model(), tmp_path / "plain.safetensors")
+    out = tmp_path / "o.jpg"
+    result = _bench_script("step_median_pictures.py", "--weights", str(weights), "--out", str(out))
+    assert result.returncode == 2 and "no step_median in the weights" in result.stderr

@@ -3,8 +3,8 @@
 """The Motorcycle pair through the real node over DDS: ``make demo``.
 
 ``python -m edgestereo_ros.tools.demo --out DIR``; the network flags of ``edgestereo bag``
-(``--weights``, ``--backend``, ``--inference-scale``, ``--no-camera-refinement``, ``--threads``,
-``--workers``) become the node's parameters.
+(``--weights``, ``--backend``, ``--inference-scale``, ``--no-camera-refinement``,
+``--no-step-median``, ``--threads``, ``--workers``) become the node's parameters.
 
 Starts ``edgestereo_node`` as its own process (loopback discovery, the shipped Fast DDS
 profile), publishes the pair of ``skimage.data.stereo_motorcycle()`` (Middlebury 2014,
