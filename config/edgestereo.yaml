@@ -22,6 +22,9 @@
     # Run the weights' image-guided weighted median on the disparity near its steps (boundaries
     # moved onto the image's edges); false = off (accuracy and cost: docs/MODEL.md).
     step_median: true
+    # What weighs the median's samples: colour (likeness to the pixel), or confidence (colour
+    # times the weights' confidence head, computed on every pair: slower; docs/MODEL.md).
+    step_median_weighting: colour
     # Hold this output rate by lowering inference_scale to min_inference_scale, then
     # camera_refinement; 0.0 = off: inference_scale and camera_refinement apply
     # (docs/NODE.md, "Holding a rate").

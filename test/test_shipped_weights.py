@@ -66,7 +66,7 @@ def test_shipped_model_stays_within_the_stage_n_floor(motorcycle_result):
 def test_shipped_weights_meet_the_required_accuracy_at_the_default_scale(motorcycle_result):
     predictor, gt, disp, _ = motorcycle_result
     assert predictor.inference_scale == 0.5 and predictor.refines_on_camera_grid
-    assert predictor.step_median_state == "on (8 px)"
+    assert predictor.step_median_state == "on (8 px, colour weights)"
     model = disparity_metrics(disp, gt)
     assert model.epe <= 2.0 and model.bad3 <= 12.0, model
 

@@ -118,7 +118,7 @@ def test_the_node_runs_the_median_reports_it_and_switches_it_off(make_rig, tmp_p
     rig.send_pair(10**9, left, right)
     assert rig.wait_for(lambda: len(rig.messages("disparity_image")) == 1)
     _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
-    assert values["step median"] == "on (8 px)"
+    assert values["step median"] == "on (8 px, colour weights)"
     rig.node.set_parameters([Parameter("step_median", value=False)])
     rig.send_pair(2 * 10**9, left, right)
     assert rig.wait_for(lambda: len(rig.messages("disparity_image")) == 2)
@@ -134,3 +134,49 @@ def test_weights_without_a_median_say_so_in_the_diagnostics(make_rig):
     rig.send_pair(10**9, *motorcycle_quarter())
     _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
     assert values["step median"] == "not in the weights"
+
+
+def test_confidence_weighting_multiplies_the_heads_confidence_into_the_weights():
+    left, right = motorcycle_quarter()
+    head = dict(REFINED, confidence_head=4, step_median=8)
+    predictor = StereoPredictor(with_random_outputs(tiny_model(**head)).eval(), inference_scale=0.5)
+    predictor.applies_step_median = False
+    plain, _, confidence = predictor.predict(left, right, confidence=True)
+    predictor.applies_step_median = True
+    colour = predictor.predict(left, right)[0]
+    predictor.step_median_weighting = "confidence"
+    assert predictor.step_median_weighting == "confidence"
+    assert predictor.step_median_state == "on (8 px, confidence weights)"
+    weighted = predictor.predict(left, right)[0]
+    expected = weighted_median_at_steps(
+        torch.from_numpy(plain), image_to_tensor(left), 8, torch.from_numpy(confidence)
+    )
+    assert np.array_equal(weighted, expected.numpy()) and not np.array_equal(weighted, colour)
+    # asking for the confidence as well changes neither map
+    again, _, confidence_again = predictor.predict(left, right, confidence=True)
+    assert np.array_equal(again, weighted) and np.array_equal(confidence_again, confidence)
+
+
+def test_confidence_weighting_without_a_head_falls_back_to_colour():
+    left, right = motorcycle_quarter()
+    model = with_random_outputs(tiny_model(**REFINED, step_median=8)).eval()
+    predictor = StereoPredictor(model, inference_scale=0.5)
+    colour = predictor.predict(left, right)[0]
+    predictor.step_median_weighting = "confidence"
+    assert predictor.step_median_weighting == "colour"
+    assert np.array_equal(predictor.predict(left, right)[0], colour)
+    with pytest.raises(ValueError, match="expected one of"):
+        predictor.step_median_weighting = "depth"
+
+
+def test_the_node_switches_the_weighting_and_refuses_unknown_ones(make_rig, tmp_path):
+    from rclpy.parameter import Parameter
+
+    model = with_random_outputs(tiny_model(**REFINED, confidence_head=4, step_median=8))
+    rig = make_rig(save_weights(model, tmp_path / "head.safetensors"), inference_workers=1)
+    result = rig.node.set_parameters([Parameter("step_median_weighting", value="depth")])[0]
+    assert not result.successful and "step_median_weighting" in result.reason
+    rig.node.set_parameters([Parameter("step_median_weighting", value="confidence")])
+    rig.send_pair(10**9, *motorcycle_quarter())
+    _, values = rig.wait_status(lambda v: v.get("pairs published") == "1")
+    assert values["step median"] == "on (8 px, confidence weights)"

@@ -23,6 +23,7 @@ __all__ = [
     "WeightsError",
     "DEFAULT_WEIGHTS",
     "PREDICTOR_BACKENDS",
+    "STEP_MEDIAN_WEIGHTINGS",
     "image_to_tensor",
     "resize_image",
     "scaled_size",
@@ -31,6 +32,8 @@ __all__ = [
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
 # how from_pretrained runs the network, its default first
 PREDICTOR_BACKENDS = ("trace", "eager")
+# what weighs the step median's samples, its default first
+STEP_MEDIAN_WEIGHTINGS = ("colour", "confidence")
 
 
 def _image_tensor(image: np.ndarray) -> torch.Tensor:
@@ -106,6 +109,15 @@ def _to_input_size(map_: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return map_[0, 0]
 
 
+def _disparity_at(disparity: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """A [1, 1, h, w] disparity at ``size`` as [H, W], bilinearly, in that grid's pixels."""
+    if disparity.shape[-2:] != size:
+        scale = size[1] / disparity.shape[-1]
+        disparity = F.interpolate(disparity, size=size, mode="bilinear", align_corners=False)
+        disparity = disparity * scale
+    return disparity[0, 0]
+
+
 def _numpy(tensor: torch.Tensor | None) -> np.ndarray | None:
     return tensor.numpy().astype(np.float32, copy=False) if tensor is not None else None
 
@@ -137,6 +149,7 @@ class StereoPredictor:
         self.source = source
         self._refines = bool(self._config.camera_refinement)
         self._step_median = self._config.step_median
+        self._weighting = "colour"
 
     @classmethod
     def from_pretrained(
@@ -191,11 +204,30 @@ class StereoPredictor:
         self._step_median = self._config.step_median if value else 0
 
     @property
+    def step_median_weighting(self) -> str:
+        """What weighs the step median's samples: ``colour`` (likeness to the pixel), or
+        ``confidence`` (colour times the ConfidenceHead's confidence, computed on every pair;
+        weights without a head, or a scale where it does not run, fall back to colour)."""
+        if self._weighting == "confidence" and self.confidence_source == "head":
+            return "confidence"
+        return "colour"
+
+    @step_median_weighting.setter
+    def step_median_weighting(self, value: str) -> None:
+        if value not in STEP_MEDIAN_WEIGHTINGS:
+            raise ValueError(
+                f"step median weighting {value!r}: expected one of {STEP_MEDIAN_WEIGHTINGS}"
+            )
+        self._weighting = value
+
+    @property
     def step_median_state(self) -> str:
         """``on (R px)`` (its radius), ``off`` (switched off) or ``not in the weights``."""
         if not self._config.step_median:
             return "not in the weights"
-        return f"on ({self._step_median} px)" if self._step_median else "off"
+        if not self._step_median:
+            return "off"
+        return f"on ({self._step_median} px, {self.step_median_weighting} weights)"
 
     @property
     def confidence_source(self) -> str:
@@ -241,21 +273,18 @@ class StereoPredictor:
             if size == (h, w)
             else [_network_input(resize_image(image, size)) for image in (left, right)]
         )
-        out = self.model(*network, *(camera if refine else []), confidence=confidence)
-        disp = out.disparity
-        if disp.shape[-2:] != (h, w):
-            disp = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False) * (
-                w / disp.shape[-1]
-            )
+        weigh = bool(self._step_median) and self.step_median_weighting == "confidence"
+        out = self.model(*network, *(camera if refine else []), confidence=confidence or weigh)
+        disp = _disparity_at(out.disparity, (h, w))
+        head = _to_input_size(out.confidence, (h, w)) if out.confidence is not None else None
         if self._step_median:
-            median = weighted_median_at_steps(disp[0, 0], _unit_float(left), self._step_median)
-            disp = median[None, None]
+            reliability = head if weigh else None
+            disp = weighted_median_at_steps(disp, _unit_float(left), self._step_median, reliability)
         conf = None
         if confidence:
-            conf = out.confidence if out.confidence is not None else spread_confidence(disp)
-            conf = _to_input_size(conf, (h, w))
+            conf = head if head is not None else spread_confidence(disp[None, None])[0, 0]
         edge = _to_input_size(out.edge, (h, w)) if out.edge is not None else None
-        return Prediction(disp[0, 0], edge, conf)
+        return Prediction(disp, edge, conf)
 
     @overload
     def predict(

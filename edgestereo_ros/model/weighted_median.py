@@ -24,6 +24,7 @@ STEP_JUMP = 3.0  # px of disparity spread that make a step
 STEP_REACH = 1  # px either side of a step that the median rewrites
 COLOUR_SIGMA = 9.0 / 255.0  # colour difference (RMS over channels) of weight exp(-1/2)
 SAMPLES = 5  # per row and column of the window
+MIN_RELIABILITY = 1e-3  # so that a window the network is unsure of everywhere keeps a median
 
 
 def step_band(disparity: torch.Tensor) -> torch.Tensor:
@@ -48,10 +49,15 @@ def _weighted_median(values: torch.Tensor, weights: torch.Tensor) -> torch.Tenso
 
 
 def weighted_median_at_steps(
-    disparity: torch.Tensor, image: torch.Tensor, radius: int
+    disparity: torch.Tensor,
+    image: torch.Tensor,
+    radius: int,
+    reliability: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """[H, W] disparity and its [1, C, H, W] left image (float in [0, 1]) -> the disparity with
-    every pixel near a step replaced by its colour-weighted median over ``radius`` px."""
+    every pixel near a step replaced by its colour-weighted median over ``radius`` px; an [H, W]
+    ``reliability`` in [0, 1] (the ConfidenceHead's) also weighs each sample, so that a
+    neighbour the network is unsure of counts less."""
     if radius < 1:
         raise ValueError(f"radius must be >= 1 px, got {radius}")
     height, width = disparity.shape
@@ -70,6 +76,9 @@ def weighted_median_at_steps(
     neighbours = centre[:, None] + _window_offsets(radius, row_length)[None]
     difference = colours[:, neighbours] - colours[:, centre, None]
     weights = torch.exp(difference.square().mean(dim=0) / (-2 * COLOUR_SIGMA**2))
+    if reliability is not None:
+        padded_reliability = F.pad(reliability[None, None], pad, mode="replicate").flatten()
+        weights = weights * padded_reliability[neighbours].clamp(min=MIN_RELIABILITY)
     out = disparity.flatten().clone()
     out[band] = _weighted_median(padded[neighbours], weights)
     return out.view(height, width)

@@ -41,6 +41,7 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from ..model import WeightsError
+from ..model.predictor import STEP_MEDIAN_WEIGHTINGS
 from ..stereo.allocator import retain_freed_memory
 from ..stereo.backends import NODE_BACKENDS
 from ..stereo.camera import ImageError, has_projection, projection
@@ -131,6 +132,11 @@ PARAMETERS: dict[str, Spec] = {
     "step_median": Spec(
         True,
         "run the weights' image-guided weighted median near disparity steps; false = off",
+    ),
+    "step_median_weighting": Spec(
+        STEP_MEDIAN_WEIGHTINGS[0],
+        "what weighs the median's samples: colour, or confidence (the weights' head, every pair)",
+        constraints=f"one of {', '.join(STEP_MEDIAN_WEIGHTINGS)}",
     ),
     "target_rate_hz": Spec(
         0.0,
@@ -247,6 +253,7 @@ def validate_parameters(parameters: list[Parameter]) -> SetParametersResult:
     """The checks a descriptor range cannot express; rclpy checks ranges and types first."""
     choices = {
         "backend": NODE_BACKENDS,
+        "step_median_weighting": STEP_MEDIAN_WEIGHTINGS,
         "image_transport": IMAGE_TRANSPORTS,
         "input_qos": INPUT_QOS_MODES,
     }
@@ -326,6 +333,7 @@ class EdgeStereoNode(Node):
             p["inference_scale"] or None,
             p["camera_refinement"],
             p["step_median"],
+            p["step_median_weighting"],
             p["num_threads"] or None,
             p["inference_workers"] or None,
         )
@@ -522,6 +530,8 @@ class EdgeStereoNode(Node):
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
         if "step_median" in values:
             self.predictor.applies_step_median = values["step_median"]
+        if "step_median_weighting" in values:
+            self.predictor.step_median_weighting = values["step_median_weighting"]
         if set(RATE_PARAMETERS) & set(values):
             self._configure_rate_control()
         if {"approximate_sync", "approximate_sync_tolerance_seconds"} & set(values):

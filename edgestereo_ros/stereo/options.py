@@ -2,7 +2,8 @@
 # Copyright 2026 the edgestereo_ros maintainers
 """How the network runs, said the same way by every tool and the node: one options type and one
 set of command-line flags (``--weights``, ``--backend``, ``--inference-scale``,
-``--no-camera-refinement``, ``--no-step-median``, ``--threads``, ``--workers``), and the
+``--no-camera-refinement``, ``--no-step-median``, ``--step-median-weighting``, ``--threads``,
+``--workers``), and the
 fusion's for the tools that run the node's pipeline (``--sgbm-fusion``,
 ``--sgbm-num-disparities``)."""
 
@@ -12,6 +13,7 @@ import argparse
 from dataclasses import dataclass
 
 from ..model import StereoPredictor
+from ..model.predictor import STEP_MEDIAN_WEIGHTINGS
 from .backends import BACKENDS, NODE_BACKENDS, load_predictor
 from .workers import MAX_AUTO_WORKERS, default_threads, default_workers
 
@@ -28,13 +30,15 @@ __all__ = [
 @dataclass(frozen=True)
 class PredictorOptions:
     """The node's weights, backend, inference_scale, camera_refinement, step_median,
-    num_threads and inference_workers parameters; None and '' mean the node's 0 and ''."""
+    step_median_weighting, num_threads and inference_workers parameters; None and '' mean the
+    node's 0 and ''."""
 
     weights: str = ""  # '' = the weights shipped in the package
     backend: str = NODE_BACKENDS[0]
     inference_scale: float | None = None  # None = the weights' own
     camera_refinement: bool = True
     step_median: bool = True
+    step_median_weighting: str = STEP_MEDIAN_WEIGHTINGS[0]
     threads: int | None = None  # None = the usable cores shared among the workers
     workers: int | None = None  # None = one per usable core, at most MAX_AUTO_WORKERS
     parallel: bool = True  # False: one pair at a time (infer, eval), on torch's own threads
@@ -54,6 +58,7 @@ class PredictorOptions:
         )
         predictor.refines_on_camera_grid = self.camera_refinement
         predictor.applies_step_median = self.step_median
+        predictor.step_median_weighting = self.step_median_weighting
         return predictor
 
 
@@ -118,6 +123,13 @@ def add_predictor_arguments(
         help="skip the weights' image-guided weighted median at disparity steps",
     )
     group.add_argument(
+        "--step-median-weighting",
+        choices=STEP_MEDIAN_WEIGHTINGS,
+        default=STEP_MEDIAN_WEIGHTINGS[0],
+        help="what weighs the step median's samples: colour (default) or confidence (colour "
+        "times the weights' confidence head, computed on every pair: slower)",
+    )
+    group.add_argument(
         "--threads",
         type=at_least_one,
         help="torch threads of each worker; default: the usable cores shared among the workers"
@@ -159,6 +171,7 @@ def predictor_options(args: argparse.Namespace) -> PredictorOptions:
         inference_scale=args.inference_scale,
         camera_refinement=not args.no_camera_refinement,
         step_median=not args.no_step_median,
+        step_median_weighting=args.step_median_weighting,
         threads=args.threads,
         workers=getattr(args, "workers", None),
         parallel=hasattr(args, "workers"),

@@ -38,12 +38,14 @@ READY = "ready:"  # the node's log line once it subscribed and started its infer
 
 def predictor_parameters(options: PredictorOptions) -> list[str]:
     """``options`` as the node's ``-p name:=value`` arguments (weights, backend,
-    inference_scale, camera_refinement, step_median, num_threads, inference_workers)."""
+    inference_scale, camera_refinement, step_median, step_median_weighting, num_threads,
+    inference_workers)."""
     values = {
         "backend": options.backend,
         "inference_scale": float(options.inference_scale or 0.0),
         "camera_refinement": str(options.camera_refinement).lower(),
         "step_median": str(options.step_median).lower(),
+        "step_median_weighting": options.step_median_weighting,
         "num_threads": options.threads or 0,
         "inference_workers": options.workers or 0,
     }

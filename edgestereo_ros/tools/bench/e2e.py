@@ -232,6 +232,7 @@ def _config(args, options: PredictorOptions, label: str, domain: int, last: dict
         "rectify": args.e2e_rectify,
         "camera_refinement": options.camera_refinement,
         "step_median": options.step_median,
+        "step_median_weighting": options.step_median_weighting,
         "target_rate_hz": args.e2e_target_rate,
         "min_confidence": args.e2e_min_confidence,
         "sgbm_fusion": args.e2e_sgbm_fusion,

@@ -110,6 +110,8 @@ def _setup_line(config: dict) -> str:
     images = "image_raw (rectified by the node)" if config.get("rectify") else "image_rect"
     refinement = "" if config.get("camera_refinement", True) else ", camera refinement off"
     refinement += "" if config.get("step_median", True) else ", step median off"
+    if config.get("step_median_weighting", "colour") != "colour":
+        refinement += f", step median weighted by {config['step_median_weighting']}"
     if config.get("min_confidence"):
         refinement += f", min_confidence {config['min_confidence']:g} (confidence on every pair)"
     if config.get("sgbm_fusion"):

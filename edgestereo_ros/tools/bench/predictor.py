@@ -232,6 +232,7 @@ def _network_row(network: tuple, backend: str, pair: tuple, options, counts, cac
             backend, model, num_threads=options.threads, inference_scale=options.inference_scale
         )
         predictor.applies_step_median = options.step_median
+        predictor.step_median_weighting = options.step_median_weighting
         inf_h, inf_w = predictor.inference_size(height, width)
         by_op = _gflops(model, preset, height, width, (inf_h, inf_w), cache)
         row.update(inference_size=[inf_w, inf_h], **_timed_network(predictor, *pair, counts, by_op))
