@@ -40,7 +40,10 @@ def main() -> int:
     model, _ = load_weights(args.weights)
     config = model.config
     points = operating_points(
-        config.inference_scale, args.min_scale, bool(config.camera_refinement)
+        config.inference_scale,
+        args.min_scale,
+        bool(config.camera_refinement),
+        bool(config.step_median),
     )
     predictor = make_predictor("trace", model, source=str(args.weights))
     left, right = motorcycle_pair(640, 480)
@@ -48,6 +51,7 @@ def main() -> int:
     def use(point) -> None:
         predictor.inference_scale = point.scale
         predictor.refines_on_camera_grid = point.refine
+        predictor.applies_step_median = point.median
 
     times = {point: [] for point in points}
     for point in points:  # trace every size before timing
@@ -63,10 +67,10 @@ def main() -> int:
     print(machine_line(machine_info(args.threads)))
     print(f"weights {args.weights.name}; ms: median of {args.rounds} rounds, 640x480, traced\n")
     print(
-        "| point | inference_scale | refinement | Motorcycle EPE / bad-3 | synthetic EPE | "
-        "ms (640x480) | measured / predicted cost |"
+        "| point | inference_scale | refinement | step median | Motorcycle EPE / bad-3 | "
+        "synthetic EPE | ms (640x480) | measured / predicted cost |"
     )
-    print("|---:|---:|---|---:|---:|---:|---:|")
+    print("|---:|---:|---|---|---:|---:|---:|---:|")
     base_ms = statistics.median(times[points[0]])
     for i, point in enumerate(points):
         use(point)
@@ -80,7 +84,8 @@ def main() -> int:
         ms = statistics.median(times[point])
         print(
             f"| {i + 1} | {point.scale:g} | {'on' if point.refine else 'off'} | "
-            f"{m.epe:.3f} / {m.bad3:.2f} | {s.epe:.3f} | {ms:.1f} | "
+            f"{'on' if point.median else 'off'} | {m.epe:.3f} / {m.bad3:.2f} | {s.epe:.3f} | "
+            f"{ms:.1f} | "
             f"{ms / base_ms:.2f} / {point.relative_cost(points[0]):.2f} |"
         )
     return 0

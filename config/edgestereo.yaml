@@ -25,9 +25,9 @@
     # What weighs the median's samples: colour (likeness to the pixel), or confidence (colour
     # times the weights' confidence head, computed on every pair: slower; docs/MODEL.md).
     step_median_weighting: colour
-    # Hold this output rate by lowering inference_scale to min_inference_scale, then
-    # camera_refinement; 0.0 = off: inference_scale and camera_refinement apply
-    # (docs/NODE.md, "Holding a rate").
+    # Hold this output rate by dropping step_median, lowering inference_scale to
+    # min_inference_scale, then camera_refinement; 0.0 = off: inference_scale,
+    # camera_refinement and step_median apply (docs/NODE.md, "Holding a rate").
     target_rate_hz: 0.0
     # The lowest inference_scale target_rate_hz may choose, 0.1..1.0 (why 0.4: docs/NODE.md).
     min_inference_scale: 0.4

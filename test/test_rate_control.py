@@ -27,6 +27,17 @@ def test_the_ladder_runs_from_the_default_to_the_cheapest():
         operating_points(0.5, 0.05, True)
 
 
+def test_the_step_median_is_the_first_thing_given_up():
+    points = operating_points(0.5, 0.4, refinement=True, median=True)
+    default = points[0]
+    assert default == OperatingPoint(0.5, True, True)
+    assert points[1] == OperatingPoint(0.5, True, False)
+    assert not any(p.median for p in points[1:]) and points[-1] == OperatingPoint(0.4, False)
+    costs = [p.relative_cost(default) for p in points]
+    assert costs[0] == 1.0 and all(a > b for a, b in zip(costs, costs[1:]))
+    assert costs[1] == pytest.approx(0.85)
+
+
 def _run(controller: RateController, base_ms, steps: int, seed: int = 0) -> list[int]:
     """Pairs whose time is ``base_ms(step)`` x the point's true cost, with 10 % noise."""
     rng = np.random.default_rng(seed)
@@ -93,3 +104,22 @@ def test_a_load_on_the_edge_between_two_points_does_not_oscillate():
             110.0 * cost * rng.uniform(0.75, 1.25) * (1.3 if rng.random() < 0.1 else 1)
         )
     assert controller.changes <= 6
+
+
+def test_node_gives_up_the_step_median_first_and_restores_it(make_rig, tmp_path):
+    torch.manual_seed(0)
+    model = tiny_model(**REFINED, step_median=8)
+    weights = save_weights(model, tmp_path / "median.safetensors")
+    rig = make_rig(weights, target_rate_hz=1000.0, min_inference_scale=0.45, inference_workers=1)
+    left, right = random_pair(96, 128, 4)
+    assert rig.node.rate_control.points[0].median and rig.node.predictor.applies_step_median
+    for i in range(60):
+        rig.send_pair(10**9 + i * 10**7, left, right)
+        rig.wait_for(lambda: len(rig.messages("disparity")) > i, timeout=5)
+        if rig.node.rate_control.level >= 1:
+            break
+    _, values = rig.wait_status(lambda v: v.get("step median") == "off (target_rate_hz)")
+    assert values["inference scale"] == "0.5"  # the median went before the scale
+    rig.node.set_parameters([Parameter("target_rate_hz", value=0.0)])
+    _, values = rig.wait_status(lambda v: v.get("rate control") == "off")
+    assert values["step median"] == "on (8 px, colour weights)"

@@ -76,7 +76,13 @@ OUTPUT_DEPTH = 5
 # the GIL and must win it back from the executor thread (docs/NODE.md, "CPU threads and the GIL")
 GIL_SWITCH_INTERVAL_S = 0.0005
 # the parameters that decide the network's cost (rate_control.py)
-RATE_PARAMETERS = ("target_rate_hz", "min_inference_scale", "inference_scale", "camera_refinement")
+RATE_PARAMETERS = (
+    "target_rate_hz",
+    "min_inference_scale",
+    "inference_scale",
+    "camera_refinement",
+    "step_median",
+)
 QOS_REFRESH_S = 0.5
 FUSION_PARAMETERS = ("sgbm_fusion", "sgbm_num_disparities")  # as OutputSelection's fields
 
@@ -140,7 +146,7 @@ PARAMETERS: dict[str, Spec] = {
     ),
     "target_rate_hz": Spec(
         0.0,
-        "hold this output rate by lowering inference_scale to min_inference_scale, then "
+        "hold this output rate by dropping step_median, then inference_scale, then "
         "camera_refinement; 0.0 = off",
         0.0,
         1000.0,
@@ -528,8 +534,6 @@ class EdgeStereoNode(Node):
         self.fusion = {name: values.get(name, value) for name, value in self.fusion.items()}
         self.outputs_3d = {name: values.get(name, value) for name, value in self.outputs_3d.items()}
         self.max_image_pixels = values.get("max_image_pixels", self.max_image_pixels)
-        if "step_median" in values:
-            self.predictor.applies_step_median = values["step_median"]
         if "step_median_weighting" in values:
             self.predictor.step_median_weighting = values["step_median_weighting"]
         if set(RATE_PARAMETERS) & set(values):
@@ -544,23 +548,31 @@ class EdgeStereoNode(Node):
 
     def _configure_rate_control(self) -> None:
         """``target_rate_hz`` > 0: a RateController over the weights' operating points, from
-        their default; 0: none, and ``inference_scale`` and ``camera_refinement`` apply."""
+        their default; 0: none, and ``inference_scale``, ``camera_refinement`` and
+        ``step_median`` apply."""
         values = {name: self.get_parameter(name).value for name in RATE_PARAMETERS}
         config = self.predictor.model.config
         refine = values["camera_refinement"] and bool(config.camera_refinement)
+        median = values["step_median"] and bool(config.step_median)
         with self._rate_lock:
             if values["target_rate_hz"] <= 0:
                 self.rate_control = None
-                point = OperatingPoint(values["inference_scale"] or config.inference_scale, refine)
+                scale = values["inference_scale"] or config.inference_scale
+                point = OperatingPoint(scale, refine, median)
             else:
                 lowest = min(values["min_inference_scale"], config.inference_scale)
-                points = operating_points(config.inference_scale, lowest, refine)
+                points = operating_points(config.inference_scale, lowest, refine, median)
                 self.rate_control = RateController(
                     values["target_rate_hz"], points, self._worker_count
                 )
                 point = points[0]
-            self.predictor.inference_scale = point.scale
-            self.predictor.refines_on_camera_grid = point.refine
+            self._use(point)
+
+    def _use(self, point: OperatingPoint) -> None:
+        """Run the predictor at ``point``."""
+        self.predictor.inference_scale = point.scale
+        self.predictor.refines_on_camera_grid = point.refine
+        self.predictor.applies_step_median = point.median
 
     def _hold_rate(self, inference_ms: float) -> None:
         """Feed ``target_rate_hz``'s controller one pair's time; apply a new operating point."""
@@ -568,13 +580,12 @@ class EdgeStereoNode(Node):
             point = self.rate_control.update(inference_ms) if self.rate_control else None
             if point is None:
                 return
-            self.predictor.inference_scale = point.scale
-            self.predictor.refines_on_camera_grid = point.refine
+            self._use(point)
             capacity = self.rate_control.workers * 1e3 / max(inference_ms, 1e-3)
         self.get_logger().info(
             f"target_rate_hz {self.rate_control.target_hz:g} (about {capacity:.1f} Hz at the "
             f"last pair): now inference_scale {point.scale:g}, camera refinement "
-            f"{'on' if point.refine else 'off'}"
+            f"{'on' if point.refine else 'off'}, step median {'on' if point.median else 'off'}"
         )
 
     def _rate_report(self) -> str:
@@ -828,7 +839,9 @@ class EdgeStereoNode(Node):
         refinement = self.predictor.camera_refinement_state
         refinement = "off (camera_refinement false)" if refinement == "off" else refinement
         median = self.predictor.step_median_state
-        median = "off (step_median false)" if median == "off" else median
+        if median == "off":
+            asked = self.get_parameter("step_median").value
+            median = "off (target_rate_hz)" if asked else "off (step_median false)"
         extra = [
             ("input qos", ", ".join(f"{t}: {self.input_qos_of(t)}" for t in self.image_topics)),
             ("camera refinement", refinement),

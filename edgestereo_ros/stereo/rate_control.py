@@ -2,10 +2,12 @@
 # Copyright 2026 the edgestereo_ros maintainers
 """Holding a target output rate by lowering the network's cost: ``target_rate_hz`` (ROS-free).
 
-The node's cost has two knobs: the inference scale (the network's work grows with its square)
+The node's cost has three knobs: the step median (a fixed cost on the camera's grid, the
+cheapest accuracy to give up), the inference scale (the network's work grows with its square)
 and the camera refinement (a fixed cost on the camera's grid). ``operating_points`` orders
-them from the weights' default down to the cheapest: the scale in steps of 0.05 to
-``min_inference_scale`` with the refinement on, then the refinement off at the lowest scale.
+them from the weights' default down to the cheapest: the median off at the default scale, the
+scale in steps of 0.05 to ``min_inference_scale`` with the refinement on, then the refinement
+off at the lowest scale.
 ``RateController`` steps down that ladder while the measured capacity cannot hold the target
 and back up only when the next costlier point is predicted to hold it with headroom, so that
 it does not oscillate between two points; it never goes above the default.
@@ -20,24 +22,28 @@ from typing import NamedTuple
 __all__ = ["OperatingPoint", "operating_points", "RateController", "SCALE_STEP"]
 
 SCALE_STEP = 0.05
-# the refinement's share of the predictor's time at the default point (docs/MODEL.md)
+# the refinement's share of the network's and refinement's time at the default point, and the
+# step median's share of the whole (docs/MODEL.md, README "Speed")
 REFINEMENT_SHARE = 1.0 / 3.0
+MEDIAN_SHARE = 0.15
 
 
 class OperatingPoint(NamedTuple):
     scale: float
     refine: bool
+    median: bool = False
 
     def relative_cost(self, default: "OperatingPoint") -> float:
         """Predicted time relative to ``default``: the network's share scales with the squared
-        scale, the refinement's stays."""
-        refinement = REFINEMENT_SHARE if default.refine else 0.0
-        network = (1.0 - refinement) * (self.scale / default.scale) ** 2
-        return network + (refinement if self.refine else 0.0)
+        scale, the refinement's and the median's stay."""
+        median = MEDIAN_SHARE if default.median else 0.0
+        refinement = (1.0 - median) * REFINEMENT_SHARE if default.refine else 0.0
+        network = (1.0 - median - refinement) * (self.scale / default.scale) ** 2
+        return network + (refinement if self.refine else 0.0) + (median if self.median else 0.0)
 
 
 def operating_points(
-    default_scale: float, min_scale: float, refinement: bool
+    default_scale: float, min_scale: float, refinement: bool, median: bool = False
 ) -> tuple[OperatingPoint, ...]:
     """The ladder from the default (first) to the cheapest point (last)."""
     if not 0.1 <= min_scale <= 1.0:
@@ -45,7 +51,8 @@ def operating_points(
     scales = [default_scale]
     while scales[-1] - SCALE_STEP >= min_scale - 1e-9:
         scales.append(round(scales[-1] - SCALE_STEP, 4))
-    points = [OperatingPoint(s, refinement) for s in scales]
+    points = [OperatingPoint(default_scale, refinement, True)] if median else []
+    points += [OperatingPoint(s, refinement) for s in scales]
     if refinement:
         points.append(OperatingPoint(scales[-1], False))
     return tuple(points)
