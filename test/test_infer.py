@@ -67,6 +67,7 @@ def test_infer_writes_every_map(weights, pair, tmp_path, capsys):
     assert color.shape[0] == H and color.shape[1] > W
     assert cv2.imread(str(out / "scene_left_edge.png"), cv2.IMREAD_UNCHANGED).shape == (H, W)
     assert "confidence source: head" in text or "confidence source: spread" in text
+    assert "; step median not in the weights;" in text  # a preset's weights have none
     confidence = read_pfm(out / "scene_left_confidence.pfm")
     assert confidence.shape == (H, W) and confidence.min() >= 0.0 and confidence.max() <= 1.0
     png = cv2.imread(str(out / "scene_left_confidence.png"), cv2.IMREAD_UNCHANGED)

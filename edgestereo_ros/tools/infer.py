@@ -229,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"EdgeStereo {predictor.name}{fusion}: {w}x{h} pair (network at {iw}x{ih}) in "
         f"{elapsed_ms:.1f} ms"
+        f"; step median {predictor.step_median_state}"
         f"; confidence source: {predictor.confidence_source}"
     )
     if gt is not None:
