@@ -393,3 +393,9 @@ def test_phase_4_trains_the_further_steps_from_zero():
 def test_bad_step_counts_are_refused():
     with pytest.raises(ValueError, match="camera_refinement_steps must be 2 step counts >= 1"):
         preset_config("lite", camera_refinement_steps=(0, 1))
+
+
+def test_a_confidence_width_outside_phase_6_is_refused(tmp_path):
+    args = _phase_4_args(tmp_path, "--confidence-width", "8")
+    with pytest.raises(ValueError, match="--confidence-width with --phase 4"):
+        train_module.train_phase(train_module.train_options(args))

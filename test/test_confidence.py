@@ -114,6 +114,22 @@ def test_phase_6_trains_the_head_alone_and_lowers_its_loss():
     assert all(torch.equal(p, frozen[n]) for n, p in model.named_parameters() if n in frozen)
 
 
+def test_a_confidence_width_replaces_a_head_of_another_width_and_keeps_the_rest():
+    model = with_trained_head()  # a head 4 wide
+    assert with_confidence_head(model) is model and with_confidence_head(model, 4) is model
+    narrow = with_confidence_head(model, 2)
+    assert narrow.config.confidence_head == 2 and narrow.config.replace(confidence_head=4) == (
+        model.config
+    )
+    before, after = model.state_dict(), narrow.state_dict()
+    assert all(
+        torch.equal(before[k], after[k]) for k in after if not k.startswith("confidence_head.")
+    )
+    assert after["confidence_head.layers.0.weight"].shape[0] == 2
+    with pytest.raises(ValueError, match="confidence-width"):
+        with_confidence_head(model, 0)
+
+
 def test_other_phases_leave_the_head_frozen():
     model = tiny_model(**HEAD)
     for phase in (2, 3, 4, 5):

@@ -215,6 +215,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "channels (the new ones start with zero outgoing weights)",
     )
     parser.add_argument(
+        "--confidence-width",
+        type=int,
+        metavar="N",
+        help=f"phase 6: train a new confidence head N wide in place of the network's own (if "
+        f"it has one of another width); default: the network's head, or a new one "
+        f"{CONFIDENCE_WIDTH} wide",
+    )
+    parser.add_argument(
         "--camera-scales",
         type=float,
         nargs="+",
@@ -347,9 +355,17 @@ def _grown(model: EdgeStereo, field: str, width: int) -> EdgeStereo:
     return grown
 
 
-def with_confidence_head(model: EdgeStereo, width: int = CONFIDENCE_WIDTH) -> EdgeStereo:
-    """``model`` itself if it has a confidence head, else a copy of it with a new one."""
-    return _grown(model, "confidence_head", width)
+def with_confidence_head(model: EdgeStereo, width: int | None = None) -> EdgeStereo:
+    """``model`` itself if it has a confidence head (``width`` None) or one ``width`` wide, else
+    a copy of it with a new head (``CONFIDENCE_WIDTH`` wide for None), any old one dropped."""
+    if width is None or model.config.confidence_head == width:
+        return _grown(model, "confidence_head", CONFIDENCE_WIDTH)
+    if width < 1:
+        raise ValueError(f"--confidence-width must be >= 1, got {width}")
+    fresh = EdgeStereo(model.config.replace(confidence_head=width))
+    kept = {k: v for k, v in model.state_dict().items() if not k.startswith("confidence_head.")}
+    fresh.load_state_dict(kept, strict=False)
+    return fresh
 
 
 def with_convex_upsampling(model: EdgeStereo, width: int = CONVEX_WIDTH) -> EdgeStereo:
@@ -697,7 +713,7 @@ def _initial_model(args: TrainOptions, ctx: DistributedContext) -> EdgeStereo:
     if args.backbone_weights is not None:
         load_vgg16_backbone(model, args.backbone_weights)
     if args.phase == 6:
-        model = with_confidence_head(model)
+        model = with_confidence_head(model, args.confidence_width)
     if args.phase == 7:
         model = with_convex_upsampling(model)
     if args.refinement_steps is not None:
@@ -749,6 +765,7 @@ class TrainOptions:
     refinement_radii: tuple[int, int] | None = None
     refinement_half_depth: int | None = None
     refinement_half_width: int | None = None
+    confidence_width: int | None = None
     camera_scales: tuple[float, ...] | None = None
     step_weight: float = 1.0
 
@@ -791,6 +808,11 @@ def _check(options: TrainOptions) -> None:
     if any(c % 64 for c in options.crop):
         raise ValueError(
             f"--crop {options.crop[0]} {options.crop[1]}: both must be multiples of 64"
+        )
+    if options.confidence_width is not None and options.phase != 6:
+        raise ValueError(
+            f"--confidence-width with --phase {options.phase}: it sizes the head that phase 6 "
+            "trains, so expected --phase 6"
         )
 
 
