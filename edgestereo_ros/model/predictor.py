@@ -149,7 +149,7 @@ class StereoPredictor:
         self.source = source
         self._refines = bool(self._config.camera_refinement)
         self._step_median = self._config.step_median
-        self._weighting = "colour"
+        self._weighting = STEP_MEDIAN_WEIGHTINGS[0]
 
     @classmethod
     def from_pretrained(
@@ -222,7 +222,8 @@ class StereoPredictor:
 
     @property
     def step_median_state(self) -> str:
-        """``on (R px)`` (its radius), ``off`` (switched off) or ``not in the weights``."""
+        """``on (R px, W weights)`` (its radius and weighting), ``off`` (switched off) or ``not
+        in the weights``."""
         if not self._config.step_median:
             return "not in the weights"
         if not self._step_median:
