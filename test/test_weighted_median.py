@@ -70,6 +70,45 @@ def test_each_output_is_one_of_the_window_values(scene):
     assert (window == out[y, x]).any()
 
 
+def test_uint8_and_float_images_give_the_same_median(scene):
+    data, _, blurred = scene
+    as_float = weighted_median_at_steps(blurred, image_to_tensor(data["left"]), radius=8)
+    as_uint8 = torch.from_numpy(data["left"]).permute(2, 0, 1)[None]
+    assert torch.equal(weighted_median_at_steps(blurred, as_uint8, radius=8), as_float)
+
+
+def _reference_median(disparity, image, radius, y, x):
+    """The weighted median at (y, x) from edge-padded numpy arrays, the module's formula."""
+    steps = np.round(np.linspace(-radius, radius, 5)).astype(int)
+    padded_d = np.pad(disparity, radius, mode="edge")
+    padded_i = np.pad(image, ((radius, radius), (radius, radius), (0, 0)), mode="edge")
+    rows, cols = y + radius + steps[:, None], x + radius + steps[None]
+    values = padded_d[rows, cols].ravel()
+    difference = padded_i[rows, cols].reshape(-1, 3) - image[y, x]
+    weights = np.exp(-(difference**2).mean(axis=1) / (2 * (9.0 / 255.0) ** 2))
+    order = np.argsort(values, kind="stable")
+    cumulative = np.cumsum(weights[order])
+    return values[order][min(int((cumulative < cumulative[-1] / 2).sum()), len(values) - 1)]
+
+
+def test_samples_beyond_the_border_repeat_the_edge_pixel():
+    left, _ = motorcycle_quarter()
+    height, width = left.shape[:2]
+    rows, cols = np.mgrid[:height, :width]
+    blocks = 10.0 + 20.0 * (((rows // 24) + (cols // 24)) % 2)  # steps reach every border
+    disparity = F.avg_pool2d(torch.tensor(blocks, dtype=torch.float32)[None, None], 5, 1, 2)[0, 0]
+    out = weighted_median_at_steps(disparity, image_to_tensor(left), radius=8).numpy()
+    image = left.astype(np.float32) / 255.0
+    band = step_band(disparity).numpy()
+    for border in (band[:8], band[-8:], band[:, :8], band[:, -8:]):
+        assert border.sum() > 10
+    edge = np.ones_like(band)
+    edge[8:-8, 8:-8] = False
+    for y, x in np.argwhere(band & edge)[::7]:
+        expected = _reference_median(disparity.numpy(), image, 8, y, x)
+        assert out[y, x] == pytest.approx(expected, abs=1e-5), (y, x)
+
+
 def test_bad_sizes_and_radii_are_refused(scene):
     data, _, blurred = scene
     image = image_to_tensor(data["left"])

@@ -280,7 +280,7 @@ class StereoPredictor:
         head = _to_input_size(out.confidence, (h, w)) if out.confidence is not None else None
         if self._step_median:
             reliability = head if weigh else None
-            disp = weighted_median_at_steps(disp, _unit_float(left), self._step_median, reliability)
+            disp = weighted_median_at_steps(disp, left, self._step_median, reliability)
         conf = None
         if confidence:
             conf = head if head is not None else spread_confidence(disp[None, None])[0, 0]

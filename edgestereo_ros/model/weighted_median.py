@@ -14,7 +14,6 @@ Sec. 3.4 applied to the output, without training. Away from the steps nothing ch
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 
 from .confidence import local_spread
 
@@ -34,10 +33,39 @@ def step_band(disparity: torch.Tensor) -> torch.Tensor:
     return local_spread(disparity[None, None], window)[0, 0] > STEP_JUMP
 
 
-def _window_offsets(radius: int, row_length: int) -> torch.Tensor:
-    """Flat offsets of the 5 x 5 samples at -radius..radius in an image ``row_length`` wide."""
-    steps = torch.linspace(-radius, radius, SAMPLES).round().long().unique()
-    return (steps[:, None] * row_length + steps[None]).flatten()
+def _window_steps(radius: int) -> torch.Tensor:
+    """The ``SAMPLES`` offsets -radius..radius of the window's rows and columns."""
+    return torch.linspace(-radius, radius, SAMPLES).round().long().unique()
+
+
+def _window(band: torch.Tensor, radius: int, height: int, width: int) -> torch.Tensor:
+    """[N] flat pixel indices -> [N, 25] flat indices of their 5 x 5 samples, clamped to the
+    image (the edge pixel repeats, as replicate padding)."""
+    steps = _window_steps(radius)
+    rows = ((band // width)[:, None] + steps).clamp_(0, height - 1).mul_(width)
+    columns = ((band % width)[:, None] + steps).clamp_(0, width - 1)
+    return (rows[:, :, None] + columns[:, None, :]).flatten(1)
+
+
+def _at(plane: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """A flat plane's values at ``index`` (any shape)."""
+    return plane.index_select(0, index.flatten()).view(index.shape)
+
+
+def _colour_weights(image: torch.Tensor, band: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
+    """exp(-RMS colour difference^2 / 2 sigma^2) of each sample to its band pixel, a plane at a
+    time: gathers from contiguous planes run several times faster than from pixel-major rows."""
+    squares = torch.zeros(window.shape)
+    for plane in image[0]:
+        flat = plane.reshape(-1)
+        samples, centre = _unit_float(_at(flat, window)), _unit_float(_at(flat, band))
+        squares += (samples - centre[:, None]).square_()
+    return torch.exp(squares / (-2 * COLOUR_SIGMA**2 * image.shape[1]))
+
+
+def _unit_float(values: torch.Tensor) -> torch.Tensor:
+    """uint8 -> float in [0, 1] (x / 255, as the predictor's images); float passes through."""
+    return values.div(255.0) if values.dtype == torch.uint8 else values.float()
 
 
 def _weighted_median(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
@@ -54,10 +82,10 @@ def weighted_median_at_steps(
     radius: int,
     reliability: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """[H, W] disparity and its [1, C, H, W] left image (float in [0, 1]) -> the disparity with
-    every pixel near a step replaced by its colour-weighted median over ``radius`` px; an [H, W]
-    ``reliability`` in [0, 1] (the ConfidenceHead's) also weighs each sample, so that a
-    neighbour the network is unsure of counts less."""
+    """[H, W] disparity and its [1, C, H, W] left image (uint8, or float in [0, 1]) -> the
+    disparity with every pixel near a step replaced by its colour-weighted median over
+    ``radius`` px; an [H, W] ``reliability`` in [0, 1] (the ConfidenceHead's) also weighs each
+    sample, so that a neighbour the network is unsure of counts less."""
     if radius < 1:
         raise ValueError(f"radius must be >= 1 px, got {radius}")
     height, width = disparity.shape
@@ -68,17 +96,11 @@ def weighted_median_at_steps(
     band = step_band(disparity).flatten().nonzero()[:, 0]
     if band.numel() == 0:
         return disparity
-    pad = (radius, radius, radius, radius)
-    row_length = width + 2 * radius
-    padded = F.pad(disparity[None, None], pad, mode="replicate").flatten()
-    colours = F.pad(image[:1].float(), pad, mode="replicate")[0].flatten(1)
-    centre = (band // width + radius) * row_length + band % width + radius
-    neighbours = centre[:, None] + _window_offsets(radius, row_length)[None]
-    difference = colours[:, neighbours] - colours[:, centre, None]
-    weights = torch.exp(difference.square().mean(dim=0) / (-2 * COLOUR_SIGMA**2))
+    window = _window(band, radius, height, width)
+    weights = _colour_weights(image[:1], band, window)
     if reliability is not None:
-        padded_reliability = F.pad(reliability[None, None], pad, mode="replicate").flatten()
-        weights = weights * padded_reliability[neighbours].clamp(min=MIN_RELIABILITY)
-    out = disparity.flatten().clone()
-    out[band] = _weighted_median(padded[neighbours], weights)
+        weights = weights * _at(reliability.reshape(-1), window).clamp(min=MIN_RELIABILITY)
+    flat = disparity.reshape(-1)
+    out = flat.clone()
+    out[band] = _weighted_median(_at(flat, window), weights)
     return out.view(height, width)
