@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["conv3x3", "conv_relu", "resize", "resize_disparity", "spatial_size"]
+__all__ = ["conv3x3", "conv_relu", "resize", "resize_disparity", "spatial_size", "unit_float"]
 
 
 def conv3x3(in_ch: int, out_ch: int, stride: int = 1, dilation: int = 1) -> nn.Conv2d:
@@ -43,3 +43,8 @@ def resize_disparity(disp: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     if tuple(disp.shape[-2:]) == tuple(size):
         return disp
     return resize(disp, size) * (size[1] / disp.shape[-1])
+
+
+def unit_float(tensor: torch.Tensor) -> torch.Tensor:
+    """uint8 -> float32 in [0, 1] (one pass: the division promotes); float tensors pass through."""
+    return tensor.div(255.0) if tensor.dtype == torch.uint8 else tensor

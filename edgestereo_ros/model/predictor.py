@@ -13,6 +13,7 @@ import torch.nn.functional as F
 
 from .confidence import spread_confidence
 from .config import EdgeStereoConfig
+from .layers import unit_float
 from .traced import TracedEdgeStereo
 from .weighted_median import weighted_median_at_steps
 from .weights import WeightsError, load_weights
@@ -55,19 +56,14 @@ def _image_tensor(image: np.ndarray) -> torch.Tensor:
     return tensor.permute(2, 0, 1).unsqueeze(0)
 
 
-def _unit_float(tensor: torch.Tensor) -> torch.Tensor:
-    """uint8 -> float32 in [0, 1] (one pass: the division promotes); float tensors pass through."""
-    return tensor.div(255.0) if tensor.dtype == torch.uint8 else tensor
-
-
 def _network_input(tensor: torch.Tensor) -> torch.Tensor:
     """[1, 3, H, W] uint8 or float -> float32 in [0, 1], channels_last."""
-    return _unit_float(tensor).contiguous(memory_format=torch.channels_last)
+    return unit_float(tensor).contiguous(memory_format=torch.channels_last)
 
 
 def image_to_tensor(image: np.ndarray) -> torch.Tensor:
     """H x W x 3 RGB or H x W mono (uint8, uint16 or float in [0, 1]) -> [1, 3, H, W] float32."""
-    return _unit_float(_image_tensor(image))
+    return unit_float(_image_tensor(image))
 
 
 def scaled_size(height: int, width: int, scale: float) -> tuple[int, int]:

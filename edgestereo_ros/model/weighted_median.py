@@ -16,6 +16,7 @@ from __future__ import annotations
 import torch
 
 from .confidence import local_spread
+from .layers import unit_float
 
 __all__ = ["weighted_median_at_steps", "step_band", "STEP_JUMP", "STEP_REACH", "COLOUR_SIGMA"]
 
@@ -58,14 +59,9 @@ def _colour_weights(image: torch.Tensor, band: torch.Tensor, window: torch.Tenso
     squares = torch.zeros(window.shape)
     for plane in image[0]:
         flat = plane.reshape(-1)
-        samples, centre = _unit_float(_at(flat, window)), _unit_float(_at(flat, band))
+        samples, centre = unit_float(_at(flat, window)), unit_float(_at(flat, band))
         squares += (samples - centre[:, None]).square_()
     return torch.exp(squares / (-2 * COLOUR_SIGMA**2 * image.shape[1]))
-
-
-def _unit_float(values: torch.Tensor) -> torch.Tensor:
-    """uint8 -> float in [0, 1] (x / 255, as the predictor's images); float passes through."""
-    return values.div(255.0) if values.dtype == torch.uint8 else values.float()
 
 
 def _weighted_median(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
