@@ -22,7 +22,7 @@ from edgestereo_ros.evaluation import depth_steps, open_pairs, valid_mask
 from edgestereo_ros.model import load_weights
 from edgestereo_ros.model.convex_upsampling import support_bounds
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS, image_to_tensor
-from edgestereo_ros.training.train import forward_at_scale
+from edgestereo_ros.training.forward import forward_at_scale
 
 
 @torch.no_grad()

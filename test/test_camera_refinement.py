@@ -4,6 +4,7 @@
 (model/camera_refinement.py)."""
 
 import argparse
+import csv
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from edgestereo_ros.model.losses import depth_step_weights, masked_l1
 from edgestereo_ros.stereo.backends import make_predictor
 from edgestereo_ros.training import train as train_module
 from edgestereo_ros.training.data import synthetic_pairs
+from edgestereo_ros.training.forward import forward_at_scale
 from edgestereo_ros.training.train import phase_loss, set_trainable
 
 torch.set_num_threads(1)
@@ -118,9 +120,7 @@ def test_phase_5_supervises_the_network_and_the_refinement_at_the_camera_size():
     model = with_random_outputs(tiny_model(**REFINED)).train()
     data = synthetic_pairs(6, (128, 256))
     batch = {k: data[0][k][None] for k in ("left", "right", "disparity", "edge")}
-    out = train_module.forward_at_scale(
-        model, batch["left"], batch["right"], model.config.inference_scale
-    )
+    out = forward_at_scale(model, batch["left"], batch["right"], model.config.inference_scale)
     expected = train_module.network_loss(out, batch, 0.0, 0.5) + train_module.refinement_loss(
         out, model, batch["disparity"]
     )
@@ -171,7 +171,7 @@ def test_a_camera_phase_at_full_scale_runs_the_network_on_the_crop_itself():
     model = with_random_outputs(tiny_model(**REFINED)).train()
     sample = synthetic_pairs(6, (128, 256))[0]
     batch = {k: sample[k][None] for k in ("left", "right", "disparity", "edge")}
-    out = train_module.forward_at_scale(model, batch["left"], batch["right"], 1.0)
+    out = forward_at_scale(model, batch["left"], batch["right"], 1.0)
     assert out.disparities[-1].shape[-2:] == (32, 64)  # the network's 1/4 of the crop
     expected = train_module.refinement_loss(out, model, batch["disparity"])
     loss, _ = phase_loss(model, model, batch, 4, 0.0, scale=1.0)
@@ -185,7 +185,7 @@ def test_step_weight_weighs_the_refinement_loss_beside_the_depth_steps(tmp_path)
     batch = {k: sample[k][None] for k in ("left", "right", "disparity", "edge")}
     gt = batch["disparity"]
     weighted, _ = phase_loss(model, model, batch, 4, 0.0, step_weight=3.0)
-    out = train_module.forward_at_scale(model, batch["left"], batch["right"], 0.5)
+    out = forward_at_scale(model, batch["left"], batch["right"], 0.5)
     weights = depth_step_weights(gt, 3.0)
     upsampled = [resize_disparity(d, gt.shape[-2:]) for d in out.refinements]
     expected = sum(masked_l1(d, gt, None, weights) for d in upsampled)
@@ -263,8 +263,9 @@ def test_phase_4_from_the_command_line_writes_weights_and_a_held_out_score(tmp_p
     weights = train_module.train_phase(train_module.train_options(args))
     model, meta = load_weights(weights)
     assert meta["phase"] == "4" and model.config.camera_refinement == REFINED["camera_refinement"]
-    rows = (tmp_path / "run" / "phase4_log.csv").read_text().splitlines()
-    assert len(rows) == 5 and rows[2].split(",")[-1] != "" and rows[1].split(",")[-1] == ""
+    with open(tmp_path / "run" / "phase4_log.csv") as f:
+        held_out = [row["eval_epe"] for row in csv.DictReader(f)]
+    assert len(held_out) == 4 and held_out[1] != "" and held_out[0] == ""
 
 
 @pytest.mark.parametrize(

@@ -22,8 +22,8 @@ from edgestereo_ros.model.layers import resize_disparity
 from edgestereo_ros.model.losses import masked_l1, valid_mask
 from edgestereo_ros.model.traced import TracedEdgeStereo
 from edgestereo_ros.training.data import synthetic_pairs
+from edgestereo_ros.training.forward import forward_at_scale
 from edgestereo_ros.training.train import (
-    forward_at_scale,
     phase_loss,
     set_trainable,
     with_convex_upsampling,

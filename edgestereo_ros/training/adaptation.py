@@ -46,13 +46,13 @@ from ..model.predictor import image_to_tensor
 from ..stereo.camera import search_range
 from ..stereo.fusion import MIN_LABEL_FRACTION, sgbm_range, supported_labels
 from .data import synthetic_pairs
+from .forward import forward_at_scale
 from .self_supervision import (
     normalised_smoothness,
     photometric_error,
     photometric_loss,
     robust_loss,
 )
-from .train import forward_at_scale
 
 __all__ = [
     "AdaptError",
@@ -62,6 +62,8 @@ __all__ = [
     "PreparedPair",
     "AdaptResult",
     "prepare_pairs",
+    "check_labels",
+    "PairSamples",
     "supported_labels",
     "adapt",
     "adaptation_loss",
@@ -176,7 +178,8 @@ def prepare_pairs(
     return prepared, span
 
 
-def _check_labels(prepared: Sequence[PreparedPair]) -> None:
+def check_labels(prepared: Sequence[PreparedPair]) -> None:
+    """Raise AdaptError where SGBM's supported labels cover too little of the pairs."""
     if not prepared:
         raise AdaptError("no pairs to adapt on")
     fraction = float(np.mean([p.label_fraction for p in prepared]))
@@ -189,7 +192,7 @@ def _check_labels(prepared: Sequence[PreparedPair]) -> None:
         )
 
 
-class _Samples:
+class PairSamples:
     """Random prepared pairs as tensors, with one brightness change for both views."""
 
     def __init__(self, prepared: Sequence[PreparedPair], seed: int) -> None:
@@ -258,14 +261,14 @@ def adapt(
 ) -> AdaptResult:
     """Adapt a copy of ``model`` on ``prepared`` within the settings' budget; ``on_step(step,
     progress, losses)`` follows each iteration."""
-    _check_labels(prepared)
+    check_labels(prepared)
     if settings.replay_every == 1 or settings.replay_every < 0:
         raise AdaptError(f"replay_every must be 0 (off) or at least 2, got {settings.replay_every}")
     torch.manual_seed(settings.seed)
     net = copy.deepcopy(model).train().to(memory_format=torch.channels_last)
     params = [p for p in net.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=settings.lr)
-    samples = _Samples(prepared, settings.seed)
+    samples = PairSamples(prepared, settings.seed)
     replay = _replay_scenes(REPLAY_SCENES) if settings.replay_every else []
     running: dict[str, float] = {}
     step, start = 0, time.perf_counter()

@@ -60,10 +60,12 @@ from ..model.losses import (
     valid_mask,
 )
 from ..model.padding import InputPadder
-from ..model.predictor import resize_image, scaled_size
+from ..model.predictor import scaled_size
 from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from .data import RANGE_SCOPES, synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
+from .forward import forward_at_scale
+from .real_pairs import RealPairSteps
 from .schedules import RECIPES, learning_rate
 
 __all__ = [
@@ -74,7 +76,6 @@ __all__ = [
     "train_phase",
     "phase_loss",
     "network_loss",
-    "forward_at_scale",
     "refinement_loss",
     "load_vgg16_backbone",
     "warm_start",
@@ -240,6 +241,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "depth step (a jump above 2 px) W times the others (default 1: the paper's plain mean)",
     )
     parser.add_argument(
+        "--real-pair",
+        dest="real_pairs",
+        nargs=2,
+        action="append",
+        type=Path,
+        default=[],
+        metavar=("LEFT", "RIGHT"),
+        help="phase 5: an unlabeled rectified pair of a real camera; repeatable. After every "
+        "--real-every synthetic steps, one step of edgestereo adapt's self-supervised loss on "
+        "one of them (training/real_pairs.py)",
+    )
+    parser.add_argument(
+        "--real-every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="phase 5 with --real-pair: a real-pair step after every N synthetic steps",
+    )
+    parser.add_argument(
+        "--real-num-disparities",
+        type=int,
+        metavar="N",
+        help="phase 5 with --real-pair: StereoSGBM's range for their proxy labels, a multiple "
+        "of 16; default: one covering the starting network's output",
+    )
+    parser.add_argument(
         "--edge-loss-weight",
         type=float,
         help="phase 3: weight of the edge loss beside L1 (recipe default; the paper uses none)",
@@ -321,29 +348,6 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
         if freeze_backbone and in_backbone:
             param.requires_grad = False
     return [p for p in model.parameters() if p.requires_grad]
-
-
-def forward_at_scale(
-    model: torch.nn.Module,
-    left: torch.Tensor,
-    right: torch.Tensor,
-    scale: float,
-    confidence: bool = False,
-):
-    """The network on the pair shrunk by ``scale`` (as ``StereoPredictor`` runs it), its camera
-    refinement (and with ``confidence`` its confidence head), where it has work at that scale, on
-    the pair itself."""
-    h, w = left.shape[-2:]
-    size = scaled_size(h, w, scale)
-    network = (
-        (left, right) if size == (h, w) else (resize_image(left, size), resize_image(right, size))
-    )
-    camera = (
-        (left, right)
-        if getattr(model, "module", model).config.refines_camera_grid_at(scale)
-        else ()
-    )
-    return model(*network, *camera, confidence=confidence)
 
 
 def _grown(model: EdgeStereo, field: str, width: int) -> EdgeStereo:
@@ -612,7 +616,7 @@ def network_loss(
     return loss
 
 
-LOG_COLUMNS = ["step", "phase", "loss", "train_epe", "lr", "sec_per_it", "eval_epe"]
+LOG_COLUMNS = ["step", "phase", "loss", "train_epe", "lr", "sec_per_it", "eval_epe", "real_loss"]
 
 
 def _log_rows_until(path: Path, step: int) -> list[list[str]]:
@@ -768,6 +772,9 @@ class TrainOptions:
     confidence_width: int | None = None
     camera_scales: tuple[float, ...] | None = None
     step_weight: float = 1.0
+    real_pairs: tuple[tuple[Path, Path], ...] = ()
+    real_every: int = 1
+    real_num_disparities: int | None = None
 
 
 def train_options(args: argparse.Namespace) -> TrainOptions:
@@ -784,6 +791,7 @@ def train_options(args: argparse.Namespace) -> TrainOptions:
             "refinement_steps": tuple(steps) if steps else None,
             "refinement_radii": tuple(radii) if radii else None,
             "camera_scales": tuple(scales) if scales else None,
+            "real_pairs": tuple(tuple(pair) for pair in values["real_pairs"]),
         }
     )
 
@@ -808,6 +816,11 @@ def _check(options: TrainOptions) -> None:
     if any(c % 64 for c in options.crop):
         raise ValueError(
             f"--crop {options.crop[0]} {options.crop[1]}: both must be multiples of 64"
+        )
+    if options.real_pairs and (options.phase != 5 or options.real_every < 1):
+        raise ValueError(
+            f"--real-pair with --phase {options.phase} --real-every {options.real_every}: real "
+            "pairs join phase 5's steps, so expected --phase 5 and --real-every >= 1"
         )
     if options.confidence_width is not None and options.phase != 6:
         raise ValueError(
@@ -895,7 +908,16 @@ class TrainingLog:
         self.loss: float | None = None
         self.epe: float | None = None
 
-    def step(self, step: int, loss: float, epe: float | None, lr: float, sec: float, held_out):
+    def step(
+        self,
+        step: int,
+        loss: float,
+        epe: float | None,
+        lr: float,
+        sec: float,
+        held_out: str,
+        real_loss: torch.Tensor | None = None,
+    ) -> None:
         self.loss = loss if self.loss is None else 0.95 * self.loss + 0.05 * loss
         if epe is not None:
             self.epe = epe if self.epe is None else 0.95 * self.epe + 0.05 * epe
@@ -906,7 +928,9 @@ class TrainingLog:
             lr=f"{lr:.1e}",
         )
         self._bar.update(1)
-        row = [step, self.phase, f"{loss:.5f}", running_epe, f"{lr:.3e}", f"{sec:.3f}", held_out]
+        real = "" if real_loss is None else f"{float(real_loss.detach()):.5f}"
+        row = [step, self.phase, f"{loss:.5f}", running_epe, f"{lr:.3e}", f"{sec:.3f}"]
+        row += [held_out, real]
         self._csv.writerow(row)
         self._file.flush()
 
@@ -930,6 +954,7 @@ def train_phase(options: TrainOptions) -> Path:
     torch.manual_seed(options.seed + ctx.rank)
     options.out.mkdir(parents=True, exist_ok=True)
     net = _initial_model(options, ctx)
+    real = _real_pair_steps(options, net, ctx)
     scales = camera_scales(options, net)
     params = set_trainable(net, options.phase, options.freeze_backbone)
     optimizer = torch.optim.Adam(params, lr=base_lr, betas=(0.9, 0.999))
@@ -967,18 +992,18 @@ def train_phase(options: TrainOptions) -> Path:
                 scales[step % len(scales)],
                 step_weight=options.step_weight,
             )
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if options.grad_clip > 0:
-                torch.nn.utils.clip_grad_norm_(params, options.grad_clip)
-            optimizer.step()
+            _update(optimizer, params, loss, options.grad_clip)
             step += 1
+            real_loss = None
+            if real is not None and real.due(step):
+                real_loss = real.loss(net)
+                _update(optimizer, params, real_loss, options.grad_clip)
             epe = _batch_epe(pred.detach(), batch["disparity"]) if pred is not None else None
             now = time.perf_counter()
             sec, tick = now - tick, now
             if ctx.is_main:
                 held_out = _held_out_epe(options, net, step)
-                log.step(step, float(loss.detach()), epe, lr, sec, held_out)
+                log.step(step, float(loss.detach()), epe, lr, sec, held_out, real_loss)
                 if step % options.checkpoint_every == 0 or step == iterations:
                     save_checkpoint(checkpoint, net, optimizer, step, options.phase)
     finally:
@@ -995,11 +1020,40 @@ def train_phase(options: TrainOptions) -> Path:
             metadata["range_scope"] = options.range_scope
         if options.step_weight != 1.0:
             metadata["step_weight"] = f"{options.step_weight:g}"
+        if real is not None:
+            metadata["real_pairs"] = ", ".join(real.names)
+            metadata["real_every"] = str(options.real_every)
         save_weights(net, weights, metadata=metadata)
     if ctx.enabled:
         torch.distributed.barrier()
         torch.distributed.destroy_process_group()
     return weights
+
+
+def _update(
+    optimizer: torch.optim.Optimizer, params: list, loss: torch.Tensor, grad_clip: float
+) -> None:
+    """One optimizer step on ``loss``, its gradient's norm clipped to ``grad_clip`` (0: none)."""
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(params, grad_clip)
+    optimizer.step()
+
+
+def _real_pair_steps(
+    options: TrainOptions, net: EdgeStereo, ctx: DistributedContext
+) -> RealPairSteps | None:
+    """The ``--real-pair`` steps, labelled by the network the run starts from (None: none)."""
+    if not options.real_pairs:
+        return None
+    if ctx.enabled:
+        raise ValueError(
+            "--real-pair runs its steps on one process; expected a run without torchrun"
+        )
+    return RealPairSteps.prepare(
+        net, options.real_pairs, options.real_every, options.seed, options.real_num_disparities
+    )
 
 
 def _held_out_epe(options: TrainOptions, net: EdgeStereo, step: int) -> str:
