@@ -7,7 +7,8 @@
 # OUT_DIR/soup.safetensors. The default RUNS from BASE = stage W5 give stage X. Run i writes
 # OUT_DIR/run<i>/ through scripts/phase_on_photos.sh, so a finished run is skipped and an
 # interrupted one resumes. TRAIN_ARGS go to every run (the range runs: --max-disparity 10 160
-# --range-prior log-uniform, with --range-scope v2 for data v2 alone); one run is its own soup.
+# --range-prior log-uniform, with --range-scope v2 for data v2 alone; a camera's unlabeled pairs:
+# --real-pair LEFT RIGHT, repeated); one run is its own soup.
 # Usage: scripts/train_phase5_soup.sh OUT_DIR PHOTOS [TRAIN_ARGS...]
 set -euo pipefail
 usage="usage: scripts/train_phase5_soup.sh OUT_DIR PHOTOS [TRAIN_ARGS...]"
