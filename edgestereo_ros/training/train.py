@@ -916,7 +916,7 @@ class TrainingLog:
         lr: float,
         sec: float,
         held_out: str,
-        real_loss: torch.Tensor | None = None,
+        real_loss: float | None = None,
     ) -> None:
         self.loss = loss if self.loss is None else 0.95 * self.loss + 0.05 * loss
         if epe is not None:
@@ -928,7 +928,7 @@ class TrainingLog:
             lr=f"{lr:.1e}",
         )
         self._bar.update(1)
-        real = "" if real_loss is None else f"{float(real_loss.detach()):.5f}"
+        real = "" if real_loss is None else f"{real_loss:.5f}"
         row = [step, self.phase, f"{loss:.5f}", running_epe, f"{lr:.3e}", f"{sec:.3f}"]
         row += [held_out, real]
         self._csv.writerow(row)
@@ -996,8 +996,9 @@ def train_phase(options: TrainOptions) -> Path:
             step += 1
             real_loss = None
             if real is not None and real.due(step):
-                real_loss = real.loss(net)
-                _update(optimizer, params, real_loss, options.grad_clip)
+                pair_loss = real.loss(net)
+                _update(optimizer, params, pair_loss, options.grad_clip)
+                real_loss = float(pair_loss.detach())
             epe = _batch_epe(pred.detach(), batch["disparity"]) if pred is not None else None
             now = time.perf_counter()
             sec, tick = now - tick, now
