@@ -8,13 +8,15 @@ import csv
 import cv2
 import numpy as np
 import pytest
+import torch
 from model_fixtures import train_tiny_phase
 
 from edgestereo_ros.data.synthetic import SceneSettings, render_scene
 from edgestereo_ros.model import StereoPredictor, load_weights
 from edgestereo_ros.training.adapt import read_pairs
 from edgestereo_ros.training.adaptation import pair_scores, prepare_pairs
-from edgestereo_ros.training.train import TrainOptions, train_phase
+from edgestereo_ros.training.real_pairs import RealPairSteps
+from edgestereo_ros.training.train import TrainOptions, set_trainable, train_phase
 
 SCENE = SceneSettings(height=128, width=192, max_disparity=(8.0, 20.0), photometric=False)
 RANGE = dict(real_num_disparities=32)  # a random network's output spans no range to label
@@ -43,6 +45,7 @@ def test_a_real_pair_step_follows_every_nth_synthetic_step_and_the_weights_say_s
     assert all(float(row["real_loss"]) > 0 for row in rows[1::2])
     _, meta = load_weights(weights)
     assert meta["real_pairs"] == "0_left, 1_left" and meta["real_every"] == "2"
+    assert meta["real_trains"] == "all"
 
 
 def _phase_5(init, out, **options):
@@ -83,3 +86,26 @@ def test_real_pairs_outside_phase_5_are_refused(tmp_path):
     pairs = _grey_pairs(tmp_path, 1)
     with pytest.raises(ValueError, match="--real-pair with --phase 4 --real-every 1"):
         train_tiny_phase(tmp_path, 4, 1, real_pairs=pairs)
+
+
+def test_camera_refinement_real_steps_leave_the_rest_of_the_network_as_it_was(tmp_path):
+    pairs = _grey_pairs(tmp_path, 2)
+    _, trained = train_tiny_phase(tmp_path / "start", 5, 4, lr=2e-3)
+    model, _ = load_weights(trained)
+    steps = RealPairSteps.prepare(model, pairs, 1, 3, 32, trains="camera-refinement")
+    params = set_trainable(model, 5, False)
+    optimizer = torch.optim.Adam(params, lr=1e-2)
+    before = {n: p.detach().clone() for n, p in model.named_parameters()}
+    with steps.training(model) as trained_params:
+        optimizer.zero_grad(set_to_none=True)
+        steps.loss(model).backward()
+        optimizer.step()
+    assert len(trained_params) < len(params)
+    assert all(p.requires_grad for p in params)  # the flags are back
+    moved = {n for n, p in model.named_parameters() if not torch.equal(p, before[n])}
+    assert moved and all(n.startswith(("camera_refinement.", "convex_upsampling.")) for n in moved)
+
+
+def test_real_trains_without_real_pairs_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="--real-trains camera-refinement without --real-pair"):
+        train_tiny_phase(tmp_path, 5, 1, real_trains="camera-refinement")

@@ -61,4 +61,7 @@ def test_select_refuses_the_default_against_itself(capsys):
     assert code == 1
     assert "| synthetic:thin | 1 |" in out
     assert "fails: not better on motorcycle at scale default" in out
+    # the same file against itself: no difference, and an interval of none
+    assert "Motorcycle at the default scale: EPE +0.000 px (95 % interval +0.000 to +0.000)" in out
+    assert "Motorcycle at scale 1: EPE +0.000 px" in out
     assert np.isfinite(float(out.split("| motorcycle | 0.5 | ")[1].split(" / ")[0]))

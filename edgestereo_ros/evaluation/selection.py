@@ -7,7 +7,9 @@ Every weights file is scored on Motorcycle, the original held-out synthetic scen
 v2 scenes (the aggregate) and each named hard split (data/splits.py), at the weights' default
 inference scale and at 1.0. A candidate passes only if it is better than the base on Motorcycle
 (EPE and bad-3) and on the aggregate (EPE), and neither a hard split nor the original held-out
-scenes got worse (EPE up by more than ``tolerance``, a noise margin) at either scale.
+scenes got worse (EPE up by more than ``tolerance``, a noise margin) at either scale. Beside the
+verdict it prints each candidate's Motorcycle differences with their block-bootstrap intervals
+(noise.py): how much of a gain on the one real pair is the pair's own regions.
 """
 
 from __future__ import annotations
@@ -17,13 +19,26 @@ import json
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Callable, NamedTuple
 
+import numpy as np
 import torch
 
 from ..data.splits import HARD_SPLITS
 from .evaluate import evaluate_pairs, open_pairs
+from .noise import Difference, block_bootstrap
 
-__all__ = ["SELECTION_SETS", "Score", "Verdict", "score_weights", "verdict", "add_arguments", "run"]
+__all__ = [
+    "SELECTION_SETS",
+    "Score",
+    "Scored",
+    "Verdict",
+    "score_weights",
+    "motorcycle_noise",
+    "verdict",
+    "add_arguments",
+    "run",
+]
 
 AGGREGATE = "synthetic:v2"
 SELECTION_SETS = ("motorcycle", "synthetic", AGGREGATE) + tuple(
@@ -48,18 +63,38 @@ class Verdict:
     reasons: tuple[str, ...]  # why it fails; empty when it passes
 
 
-def score_weights(
-    weights: Path | None, scales: tuple[float | None, ...], count: int
-) -> list[Score]:
+class Scored(NamedTuple):
+    """A weights file's scores, and its Motorcycle disparity at each scale (key: at_default)."""
+
+    scores: list[Score]
+    motorcycle: dict[bool, np.ndarray]
+
+
+def _recording(predict: Callable, maps: dict[bool, np.ndarray], key: bool) -> Callable:
+    """``predict``, keeping the disparity of its last call in ``maps[key]``."""
+
+    def recorded(left: np.ndarray, right: np.ndarray):
+        output = predict(left, right)
+        maps[key] = np.asarray(output[0] if isinstance(output, tuple) else output)
+        return output
+
+    return recorded
+
+
+def score_weights(weights: Path | None, scales: tuple[float | None, ...], count: int) -> Scored:
     """EPE and bad-3 of ``weights`` on every selection set at each scale (None = its default)."""
     from ..model import StereoPredictor
 
     scores = []
+    maps: dict[bool, np.ndarray] = {}
     for scale in scales:
         predictor = StereoPredictor.from_pretrained(weights, inference_scale=scale)
         for spec in SELECTION_SETS:
+            predict = predictor.predict
+            if spec == "motorcycle":
+                predict = _recording(predict, maps, scale is None)
             table = evaluate_pairs(
-                predictor.predict,
+                predict,
                 open_pairs(spec, synthetic_count=count),
                 sgbm=False,
                 dataset=spec,
@@ -75,7 +110,19 @@ def score_weights(
                     metrics.bad3,
                 )
             )
-    return scores
+    return Scored(scores, maps)
+
+
+def motorcycle_noise(base: Scored, candidate: Scored) -> dict[bool, tuple[Difference, ...]]:
+    """The candidate's Motorcycle EPE and bad-3 differences from the base at each scale, with
+    their block-bootstrap intervals."""
+    from ..data.loaders import motorcycle
+
+    gt = motorcycle()["disparity"]
+    return {
+        key: block_bootstrap(base.motorcycle[key], candidate.motorcycle[key], gt)
+        for key in base.motorcycle
+    }
 
 
 def verdict(base: list[Score], candidate: list[Score], tolerance: float = 0.01) -> Verdict:
@@ -140,15 +187,23 @@ def run(args: argparse.Namespace) -> int:
     except (WeightsError, ValueError) as exc:
         print(f"edgestereo select: error: {exc}", file=sys.stderr)
         return 2
-    print(markdown(base, candidates) + "\n")
-    verdicts = [verdict(base, c, args.tolerance) for c in candidates]
-    for v in verdicts:
+    print(markdown(base.scores, [c.scores for c in candidates]) + "\n")
+    verdicts = [verdict(base.scores, c.scores, args.tolerance) for c in candidates]
+    noise = [motorcycle_noise(base, c) for c in candidates]
+    for v, differences in zip(verdicts, noise):
         print(f"{v.weights}: " + ("PASSES" if v.passes else "fails: " + "; ".join(v.reasons)))
+        for at_default, pair in differences.items():
+            where = "the default scale" if at_default else "scale 1"
+            print(f"  Motorcycle at {where}: " + ", ".join(d.text() for d in pair))
     if args.json is not None:
         payload = {
-            "base": [asdict(s) for s in base],
-            "candidates": [[asdict(s) for s in c] for c in candidates],
+            "base": [asdict(s) for s in base.scores],
+            "candidates": [[asdict(s) for s in c.scores] for c in candidates],
             "verdicts": [asdict(v) for v in verdicts],
+            "motorcycle_noise": [
+                {("default" if k else "1.0"): [d._asdict() for d in pair] for k, pair in n.items()}
+                for n in noise
+            ],
         }
         args.json.write_text(json.dumps(payload, indent=2))
     return 0 if any(v.passes for v in verdicts) else 1

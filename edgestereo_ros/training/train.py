@@ -65,7 +65,7 @@ from .checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
 from .data import RANGE_SCOPES, synthetic_pairs, training_pairs
 from .distributed import DistributedContext, init_distributed
 from .forward import forward_at_scale
-from .real_pairs import RealPairSteps
+from .real_pairs import REAL_TRAINS, RealPairSteps
 from .schedules import RECIPES, learning_rate
 
 __all__ = [
@@ -265,6 +265,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="phase 5 with --real-pair: StereoSGBM's range for their proxy labels, a multiple "
         "of 16; default: one covering the starting network's output",
+    )
+    parser.add_argument(
+        "--real-trains",
+        choices=REAL_TRAINS,
+        default="all",
+        help="phase 5 with --real-pair: the layers a real-pair step trains: all of phase 5's, "
+        "or the camera refinement and its convex upsampling alone (default: all)",
     )
     parser.add_argument(
         "--edge-loss-weight",
@@ -775,6 +782,7 @@ class TrainOptions:
     real_pairs: tuple[tuple[Path, Path], ...] = ()
     real_every: int = 1
     real_num_disparities: int | None = None
+    real_trains: str = "all"
 
 
 def train_options(args: argparse.Namespace) -> TrainOptions:
@@ -821,6 +829,11 @@ def _check(options: TrainOptions) -> None:
         raise ValueError(
             f"--real-pair with --phase {options.phase} --real-every {options.real_every}: real "
             "pairs join phase 5's steps, so expected --phase 5 and --real-every >= 1"
+        )
+    if options.real_trains != "all" and not options.real_pairs:
+        raise ValueError(
+            f"--real-trains {options.real_trains} without --real-pair: it chooses what the "
+            "real-pair steps train, so expected at least one --real-pair LEFT RIGHT"
         )
     if options.confidence_width is not None and options.phase != 6:
         raise ValueError(
@@ -996,8 +1009,9 @@ def train_phase(options: TrainOptions) -> Path:
             step += 1
             real_loss = None
             if real is not None and real.due(step):
-                pair_loss = real.loss(net)
-                _update(optimizer, params, pair_loss, options.grad_clip)
+                with real.training(net) as real_params:
+                    pair_loss = real.loss(net)
+                    _update(optimizer, real_params, pair_loss, options.grad_clip)
                 real_loss = float(pair_loss.detach())
             epe = _batch_epe(pred.detach(), batch["disparity"]) if pred is not None else None
             now = time.perf_counter()
@@ -1024,6 +1038,7 @@ def train_phase(options: TrainOptions) -> Path:
         if real is not None:
             metadata["real_pairs"] = ", ".join(real.names)
             metadata["real_every"] = str(options.real_every)
+            metadata["real_trains"] = real.trains
         save_weights(net, weights, metadata=metadata)
     if ctx.enabled:
         torch.distributed.barrier()
@@ -1053,7 +1068,12 @@ def _real_pair_steps(
             "--real-pair runs its steps on one process; expected a run without torchrun"
         )
     return RealPairSteps.prepare(
-        net, options.real_pairs, options.real_every, options.seed, options.real_num_disparities
+        net,
+        options.real_pairs,
+        options.real_every,
+        options.seed,
+        options.real_num_disparities,
+        options.real_trains,
     )
 
 
