@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from edgestereo_ros.evaluation.evaluate import open_pairs
-from edgestereo_ros.evaluation.selection import SELECTION_SETS, Score, verdict
+from edgestereo_ros.evaluation.selection import SELECTION_SETS, Score, seed_spread, verdict
 from edgestereo_ros.model.predictor import DEFAULT_WEIGHTS
 from edgestereo_ros.tools.cli import main
 
@@ -46,6 +46,30 @@ def test_motorcycle_alone_or_one_worse_split_fails_it():
     )
     # within the noise margin a split does not count as worse
     assert verdict(base, _with(better, "synthetic:thin", False, epe=2.01)).passes
+
+
+def test_seed_spread_is_the_range_of_the_runs_on_motorcycle_at_each_scale():
+    runs = [
+        _with(_scores("a", epe=1.52, bad3=9.4), "motorcycle", False, epe=1.30, bad3=8.0),
+        _with(_scores("b", epe=1.47, bad3=9.6), "motorcycle", False, epe=1.38, bad3=8.5),
+        _scores("c", epe=1.50, bad3=9.5),  # 1.50 / 9.5 at scale 1 too
+    ]
+    spread = seed_spread(runs)
+    assert spread[True] == pytest.approx((0.05, 0.2))
+    assert spread[False] == pytest.approx((0.20, 1.5))
+    with pytest.raises(ValueError, match="at least two runs, got 1"):
+        seed_spread(runs[:1])
+
+
+def test_select_refuses_runs_that_are_not_candidates_before_scoring(capsys, tmp_path):
+    other = str(tmp_path / "other.safetensors")
+    weights = str(DEFAULT_WEIGHTS)
+    assert main(["select", weights, weights, "--runs", weights, other]) == 2
+    assert f"--runs takes two or more of the candidates; not a candidate: {other}" in (
+        capsys.readouterr().err
+    )
+    assert main(["select", weights, weights, "--runs", weights]) == 2
+    assert "got one" in capsys.readouterr().err
 
 
 def test_held_out_splits_open_for_eval():

@@ -9,7 +9,8 @@ inference scale and at 1.0. A candidate passes only if it is better than the bas
 (EPE and bad-3) and on the aggregate (EPE), and neither a hard split nor the original held-out
 scenes got worse (EPE up by more than ``tolerance``, a noise margin) at either scale. Beside the
 verdict it prints each candidate's Motorcycle differences with their block-bootstrap intervals
-(noise.py): how much of a gain on the one real pair is the pair's own regions.
+(noise.py): how much of a gain on the one real pair is the pair's own regions; with ``--runs``,
+also how far runs of one recipe that differ only in their seed lie apart there, a wider floor.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ __all__ = [
     "Verdict",
     "score_weights",
     "motorcycle_noise",
+    "seed_spread",
     "verdict",
     "add_arguments",
     "run",
@@ -125,6 +127,24 @@ def motorcycle_noise(base: Scored, candidate: Scored) -> dict[bool, tuple[Differ
     }
 
 
+def seed_spread(runs: list[list[Score]]) -> dict[bool, tuple[float, float]]:
+    """The largest minus the smallest Motorcycle EPE and bad-3 of ``runs`` (the scores of runs of
+    one recipe, seeds apart) at each scale (key: at_default)."""
+    if len(runs) < 2:
+        raise ValueError(f"a seed spread needs at least two runs, got {len(runs)}")
+    spread = {}
+    for at_default in (True, False):
+        ours = [
+            s
+            for run in runs
+            for s in run
+            if (s.dataset, s.at_default) == ("motorcycle", at_default)
+        ]
+        epe, bad3 = [s.epe for s in ours], [s.bad3 for s in ours]
+        spread[at_default] = (max(epe) - min(epe), max(bad3) - min(bad3))
+    return spread
+
+
 def verdict(base: list[Score], candidate: list[Score], tolerance: float = 0.01) -> Verdict:
     """Whether ``candidate`` may replace ``base`` under the rule in the module docstring."""
     ours = {(s.dataset, s.at_default): s for s in candidate}
@@ -173,7 +193,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.01,
         help="a hard split counts as worse above (1 + this) x the base's EPE",
     )
+    parser.add_argument(
+        "--runs",
+        type=Path,
+        nargs="+",
+        help="candidates that are runs of one recipe, seeds apart: print their Motorcycle spread",
+    )
     parser.add_argument("--json", type=Path, help="also write every score and verdict as JSON")
+
+
+def _print_spread(runs: list[Path], spread: dict[bool, tuple[float, float]]) -> None:
+    names = ", ".join(path.name for path in runs)
+    for at_default, (epe, bad3) in spread.items():
+        where = "the default scale" if at_default else "scale 1"
+        print(
+            f"Seed spread of {names} on Motorcycle at {where}: EPE {epe:.3f} px, bad-3 "
+            f"{bad3:.2f} points (a difference within it is no gain of the recipe)"
+        )
+
+
+def _payload(base: Scored, candidates: list[Scored], verdicts: list[Verdict], noise: list) -> dict:
+    """Every score, verdict and Motorcycle interval, as ``--json`` writes them."""
+    return {
+        "base": [asdict(s) for s in base.scores],
+        "candidates": [[asdict(s) for s in c.scores] for c in candidates],
+        "verdicts": [asdict(v) for v in verdicts],
+        "motorcycle_noise": [
+            {("default" if k else "1.0"): [d._asdict() for d in pair] for k, pair in n.items()}
+            for n in noise
+        ],
+    }
+
+
+def _runs_error(runs: list[Path] | None, candidates: list[Path]) -> str:
+    """What is wrong with ``--runs`` (empty when nothing is, or it was not given)."""
+    outside = [str(path) for path in runs or [] if path not in candidates]
+    if outside:
+        return f"not a candidate: {', '.join(outside)}"
+    return "got one" if runs is not None and len(runs) < 2 else ""
 
 
 def run(args: argparse.Namespace) -> int:
@@ -181,6 +238,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.threads is not None:
         torch.set_num_threads(args.threads)
+    error = _runs_error(args.runs, args.candidates)
+    if error:
+        print(
+            f"edgestereo select: error: --runs takes two or more of the candidates; {error}",
+            file=sys.stderr,
+        )
+        return 2
     try:
         base = score_weights(args.base, (None, 1.0), args.count)
         candidates = [score_weights(path, (None, 1.0), args.count) for path in args.candidates]
@@ -195,15 +259,19 @@ def run(args: argparse.Namespace) -> int:
         for at_default, pair in differences.items():
             where = "the default scale" if at_default else "scale 1"
             print(f"  Motorcycle at {where}: " + ", ".join(d.text() for d in pair))
+    runs = [candidates[args.candidates.index(path)].scores for path in args.runs or []]
+    spread = seed_spread(runs) if runs else None
+    if spread is not None:
+        _print_spread(args.runs, spread)
     if args.json is not None:
-        payload = {
-            "base": [asdict(s) for s in base.scores],
-            "candidates": [[asdict(s) for s in c.scores] for c in candidates],
-            "verdicts": [asdict(v) for v in verdicts],
-            "motorcycle_noise": [
-                {("default" if k else "1.0"): [d._asdict() for d in pair] for k, pair in n.items()}
-                for n in noise
-            ],
-        }
+        payload = _payload(base, candidates, verdicts, noise)
+        if spread is not None:
+            payload["seed_spread"] = {
+                "runs": [str(path) for path in args.runs],
+                **{
+                    ("default" if k else "1.0"): dict(zip(("epe", "bad3"), v))
+                    for k, v in spread.items()
+                },
+            }
         args.json.write_text(json.dumps(payload, indent=2))
     return 0 if any(v.passes for v in verdicts) else 1

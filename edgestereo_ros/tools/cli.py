@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 the edgestereo_ros maintainers
 """``edgestereo`` command line: infer | eval | select | train | adapt | bag | bench | average |
-settings | photos.
+prune | settings | photos.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only wires them together.
@@ -46,6 +46,10 @@ SUBCOMMANDS = {
     "average": (
         "edgestereo_ros.training.average",
         "the mean of several weights files of one network (a model soup of fine-tuned runs)",
+    ),
+    "prune": (
+        "edgestereo_ros.training.prune",
+        "copy a weights file cut back to stage S's camera-grid stages (issue 20's time bar)",
     ),
     "settings": (
         "edgestereo_ros.tools.settings",
