@@ -3,7 +3,8 @@
 #     --params-file $(ros2 pkg prefix edgestereo_ros)/share/edgestereo_ros/config/edgestereo.yaml
 /**:
   ros__parameters:
-    # Weights file (.safetensors); "" = the weights shipped in the package. Read-only.
+    # Weights file (.safetensors); "" = the weights shipped in the package, "fast" = the faster
+    # shipped file (README, "Speed"). Read-only.
     weights: ""
     # Pairs the network runs on side by side, each on its own thread, 0..64; outputs keep the
     # pairs' order. 0 = one per usable core, at most 4. Read-only.

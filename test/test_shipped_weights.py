@@ -124,3 +124,25 @@ def test_the_shipped_confidence_ranks_the_errors_better_than_the_spread():
     spread = spread_confidence(torch.from_numpy(disp)[None, None])[0, 0].numpy()
     sgbm_bad3 = float((np.abs(sgbm - gt)[sgbm_kept] > 3).mean())
     assert bad3_of_most(confidence) < min(bad3_of_most(spread), sgbm_bad3)
+
+
+def test_the_fast_weights_load_by_name_and_see_depth_in_stage_s_time_architecture():
+    """'fast' selects the second shipped file: stage S's camera-grid stages (no convex
+    upsampling, search, further steps or step median), within the project's target and
+    within 0.05 px and 0.2 points of its own Motorcycle score at the default scale (docs/MODEL.md,
+    "A network in stage S's time": 1.726 px, 11.19 %)."""
+    from skimage.data import stereo_motorcycle
+
+    from edgestereo_ros.model.predictor import SHIPPED_WEIGHTS, shipped_or_path
+    from edgestereo_ros.training.prune import STAGE_S_CAMERA_GRID
+
+    assert shipped_or_path("fast") == SHIPPED_WEIGHTS["fast"] and SHIPPED_WEIGHTS["fast"].is_file()
+    assert shipped_or_path("my.safetensors").name == "my.safetensors"
+    predictor = StereoPredictor.from_pretrained("fast")
+    assert predictor.source == str(SHIPPED_WEIGHTS["fast"])
+    config = predictor.model.config
+    assert {k: getattr(config, k) for k in STAGE_S_CAMERA_GRID} == STAGE_S_CAMERA_GRID
+    assert predictor.step_median_state == "not in the weights"
+    left, right, gt = stereo_motorcycle()
+    model = disparity_metrics(predictor.predict(left, right)[0], gt)
+    assert model.epe <= 1.776 and model.bad3 <= 11.39, model

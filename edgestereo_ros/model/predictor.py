@@ -23,6 +23,8 @@ __all__ = [
     "Prediction",
     "WeightsError",
     "DEFAULT_WEIGHTS",
+    "SHIPPED_WEIGHTS",
+    "shipped_or_path",
     "PREDICTOR_BACKENDS",
     "STEP_MEDIAN_WEIGHTINGS",
     "image_to_tensor",
@@ -30,11 +32,20 @@ __all__ = [
     "scaled_size",
 ]
 
-DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "edgestereo_lite.safetensors"
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "edgestereo_lite.safetensors"
+# weights shipped beside the default, by the name that selects them in place of a path
+SHIPPED_WEIGHTS = {"fast": WEIGHTS_DIR / "edgestereo_lite_fast.safetensors"}
 # how from_pretrained runs the network, its default first
 PREDICTOR_BACKENDS = ("trace", "eager")
 # what weighs the step median's samples, its default first
 STEP_MEDIAN_WEIGHTINGS = ("colour", "confidence")
+
+
+def shipped_or_path(weights: str | Path) -> Path:
+    """The shipped file a name of ``SHIPPED_WEIGHTS`` selects ('fast'), else ``weights`` itself
+    as a path."""
+    return SHIPPED_WEIGHTS.get(str(weights), Path(weights))
 
 
 def _image_tensor(image: np.ndarray) -> torch.Tensor:
@@ -155,9 +166,10 @@ class StereoPredictor:
         inference_scale: float | None = None,
         backend: str = "trace",
     ) -> StereoPredictor:
-        """Load a weights file (``path=None``: the weights shipped in the package) and run it
-        through ``backend``: ``trace`` (TracedEdgeStereo, a frozen TorchScript graph per input
-        size, traced on its first pair: the fast path) or ``eager`` (plain PyTorch)."""
+        """Load a weights file (``path=None``: the weights shipped in the package; a name of
+        ``SHIPPED_WEIGHTS``: that shipped file) and run it through ``backend``: ``trace``
+        (TracedEdgeStereo, a frozen TorchScript graph per input size, traced on its first pair:
+        the fast path) or ``eager`` (plain PyTorch)."""
         if backend not in PREDICTOR_BACKENDS:
             raise ValueError(
                 f"unknown backend {backend!r}; expected one of {', '.join(PREDICTOR_BACKENDS)}"
@@ -169,6 +181,7 @@ class StereoPredictor:
                     "with 'edgestereo train' or pass the path of a weights file"
                 )
             path = DEFAULT_WEIGHTS
+        path = shipped_or_path(path)
         model, _ = load_weights(path)
         network = TracedEdgeStereo(model) if backend == "trace" else model
         return cls(

@@ -98,7 +98,10 @@ class Spec(NamedTuple):
 
 PARAMETERS: dict[str, Spec] = {
     "weights": Spec(
-        "", "weights file (.safetensors); '' = the weights shipped in the package", read_only=True
+        "",
+        "weights file (.safetensors); '' = the weights shipped in the package, 'fast' = the "
+        "faster shipped file",
+        read_only=True,
     ),
     "inference_workers": Spec(
         0,

@@ -97,7 +97,10 @@ def add_predictor_arguments(
     pair at a time."""
     group = parser.add_argument_group("network (as the node's parameters)")
     group.add_argument(
-        "--weights", default="", help="weights file; default: the weights shipped in the package"
+        "--weights",
+        default="",
+        help="weights file, or 'fast' (the shipped network in stage S's time); default: the "
+        "weights shipped in the package",
     )
     group.add_argument(
         "--backend",

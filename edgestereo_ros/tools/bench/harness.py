@@ -197,12 +197,13 @@ def node_weights(weights: Path | None, tmp: Path) -> tuple[str, str]:
     import torch
 
     from ...model import build_model, save_weights
-    from ...model.predictor import DEFAULT_WEIGHTS
+    from ...model.predictor import DEFAULT_WEIGHTS, shipped_or_path
 
     if weights is not None:
-        if not Path(weights).is_file():
+        path = shipped_or_path(weights)
+        if not path.is_file():
             raise ValueError(f"--weights {weights} does not exist")
-        return str(weights), Path(weights).name
+        return str(path), path.name
     if DEFAULT_WEIGHTS.is_file():
         return str(DEFAULT_WEIGHTS), DEFAULT_WEIGHTS.name
     torch.manual_seed(0)
