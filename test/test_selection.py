@@ -3,6 +3,7 @@
 """The selection rule for new default weights, and the held-out sets it scores."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -79,8 +80,10 @@ def test_held_out_splits_open_for_eval():
         list(open_pairs("synthetic:nope"))
 
 
-def test_select_refuses_the_default_against_itself(capsys):
-    code = main(["select", str(DEFAULT_WEIGHTS), str(DEFAULT_WEIGHTS), "--count", "1"])
+def test_select_refuses_the_default_against_itself(capsys, tmp_path):
+    weights, report = str(DEFAULT_WEIGHTS), tmp_path / "select.json"
+    runs = ["--runs", weights, weights, "--json", str(report)]
+    code = main(["select", weights, weights, "--count", "1", *runs])
     out = capsys.readouterr().out
     assert code == 1
     assert "| synthetic:thin | 1 |" in out
@@ -89,3 +92,8 @@ def test_select_refuses_the_default_against_itself(capsys):
     assert "Motorcycle at the default scale: EPE +0.000 px (95 % interval +0.000 to +0.000)" in out
     assert "Motorcycle at scale 1: EPE +0.000 px" in out
     assert np.isfinite(float(out.split("| motorcycle | 0.5 | ")[1].split(" / ")[0]))
+    # a file named twice as runs of one recipe: a spread of nothing, printed and kept
+    name = DEFAULT_WEIGHTS.name
+    assert f"Seed spread of {name}, {name} on Motorcycle at the default scale: EPE 0.000 px" in out
+    spread = json.loads(report.read_text())["seed_spread"]
+    assert spread["runs"] == [weights, weights] and spread["1.0"] == {"epe": 0.0, "bad3": 0.0}

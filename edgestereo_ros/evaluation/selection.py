@@ -212,9 +212,12 @@ def _print_spread(runs: list[Path], spread: dict[bool, tuple[float, float]]) -> 
         )
 
 
-def _payload(base: Scored, candidates: list[Scored], verdicts: list[Verdict], noise: list) -> dict:
-    """Every score, verdict and Motorcycle interval, as ``--json`` writes them."""
-    return {
+def _payload(
+    base: Scored, candidates: list[Scored], verdicts: list[Verdict], noise: list, runs, spread
+) -> dict:
+    """Every score, verdict and Motorcycle interval, and the runs' seed spread where ``--runs``
+    named them, as ``--json`` writes them."""
+    payload = {
         "base": [asdict(s) for s in base.scores],
         "candidates": [[asdict(s) for s in c.scores] for c in candidates],
         "verdicts": [asdict(v) for v in verdicts],
@@ -223,6 +226,11 @@ def _payload(base: Scored, candidates: list[Scored], verdicts: list[Verdict], no
             for n in noise
         ],
     }
+    if spread is not None:
+        payload["seed_spread"] = {"runs": [str(path) for path in runs]} | {
+            ("default" if k else "1.0"): dict(zip(("epe", "bad3"), v)) for k, v in spread.items()
+        }
+    return payload
 
 
 def _runs_error(runs: list[Path] | None, candidates: list[Path]) -> str:
@@ -264,14 +272,6 @@ def run(args: argparse.Namespace) -> int:
     if spread is not None:
         _print_spread(args.runs, spread)
     if args.json is not None:
-        payload = _payload(base, candidates, verdicts, noise)
-        if spread is not None:
-            payload["seed_spread"] = {
-                "runs": [str(path) for path in args.runs],
-                **{
-                    ("default" if k else "1.0"): dict(zip(("epe", "bad3"), v))
-                    for k, v in spread.items()
-                },
-            }
+        payload = _payload(base, candidates, verdicts, noise, args.runs, spread)
         args.json.write_text(json.dumps(payload, indent=2))
     return 0 if any(v.passes for v in verdicts) else 1
