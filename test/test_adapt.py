@@ -256,3 +256,18 @@ def test_bad_input_gets_a_clear_error(tmp_path, tiny_weights, capsys):
         "--pair", flat_path, flat_path, "--num-disparities", "16"
     )
     assert "exactly one source" in error_of()
+
+
+def test_adapt_starts_from_the_fast_file_by_its_name(tmp_path):
+    scene = render_scene(14, 0, SCENE)
+    pair = []
+    for view in ("left", "right"):
+        path = tmp_path / f"{view}.png"
+        cv2.imwrite(str(path), scene[view][..., ::-1])
+        pair.append(str(path))
+    out = tmp_path / "fast_adapted.safetensors"
+    args = ["--weights", "fast", "--iterations", "1", "--num-disparities", "32", "--threads", "1"]
+    assert main(["adapt", str(out), "--pair", *pair, *args, "--quiet"]) == 0
+    model, meta = load_weights(out)
+    assert meta["adapted_from"] == "fast"
+    assert model.config.camera_refinement_search == 0 and model.config.convex_upsampling == 0

@@ -22,7 +22,7 @@ import torch
 from tqdm import tqdm
 
 from ..model import WeightsError, load_weights, save_weights
-from ..model.predictor import DEFAULT_WEIGHTS
+from ..model.predictor import DEFAULT_WEIGHTS, shipped_or_path
 from .adaptation import (
     AdaptError,
     AdaptPair,
@@ -97,7 +97,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"pairs taken from --bag, evenly spaced over it (default {DEFAULT_MAX_PAIRS})",
     )
     parser.add_argument(
-        "--weights", type=Path, metavar="BASE", help="starting weights; default: the shipped ones"
+        "--weights",
+        type=Path,
+        metavar="BASE",
+        help="starting weights, or 'fast' (the faster shipped file); default: the shipped ones",
     )
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument(
@@ -285,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
             raise AdaptError(f"OUT {args.out}: expected a .safetensors file name")
         pairs, source = _source(args)
         train_pairs, held_out = split_holdout(pairs, args.holdout)
-        base_path = args.weights or DEFAULT_WEIGHTS
+        base_path = shipped_or_path(args.weights) if args.weights else DEFAULT_WEIGHTS
         base_name = str(args.weights) if args.weights else f"{DEFAULT_WEIGHTS.name} (shipped)"
         model, _ = load_weights(base_path)
         settings = AdaptSettings(
