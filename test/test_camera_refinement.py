@@ -392,7 +392,7 @@ def test_phase_4_trains_the_further_steps_from_zero():
 
 
 def test_bad_step_counts_are_refused():
-    with pytest.raises(ValueError, match="camera_refinement_steps must be 2 step counts >= 1"):
+    with pytest.raises(ValueError, match="at 1/4, at least 1, and at 1/2, 0 or more"):
         preset_config("lite", camera_refinement_steps=(0, 1))
 
 

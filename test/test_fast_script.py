@@ -28,3 +28,9 @@ def test_the_fast_recipe_prunes_then_trains_the_refinement_alone(tmp_path):
     assert not torch.equal(before[name], after[name])
     finished = [tmp_path / "run" / n for n in ("pruned.safetensors", "phase4.safetensors")]
     assert_rerun_skips(SCRIPT, tmp_path, {}, finished, "trained:")
+
+
+def test_prune_args_reach_the_prune(tmp_path):
+    trained, _ = run_recipe(SCRIPT, tmp_path, env={"PRUNE_ARGS": "--no-half-step"})
+    assert trained.config.camera_refinement_steps == (1, 0)
+    assert trained.camera_refinement.block_half is None

@@ -24,6 +24,10 @@ With ``half_depth`` above one, f_2 gains residual blocks of two 3x3 convolutions
 camera, f_2 + c(relu(c(f_2))) each, the second convolution starting at zero, so a network grown
 by them starts as it was: one stride-2 convolution sees 3x3 pixels, little to match on.
 
+With no 1/2 step (``steps`` (n, 0)), d_4 is the refinement's last estimate and is upsampled
+bilinearly to the camera size: the 1/2 step's block, local cost and unit features cost about
+what the step median does (docs/MODEL.md, "The 1/2 step traded for the step median").
+
 With ``search`` > 0, the 1/4 steps also see the best match of a full-range 1-D correlation
 (Sec. 3.1) of the unit features on 1/4 of the camera, d = 0..``search`` cells: its offset from
 the step's estimate and its cost. The local cost reaches only ``radius`` cells around the
@@ -57,11 +61,12 @@ SEARCH_UNIT = 8.0  # 1/4-grid cells: brings the best match's offsets to about [-
 
 
 class Refinement(NamedTuple):
-    """The two estimates, and what they were computed from (the confidence head's cues)."""
+    """Each scale's estimate, and what it was computed from (the confidence head's cues)."""
 
     estimates: list[torch.Tensor]  # [d_4, d_2] after each scale's last step, in its own units
     inputs: list[torch.Tensor]  # [u(d), u(d_4)]: what each scale's residuals were added to
     costs: list[torch.Tensor]  # [c_4, c_2] of each scale's first step: 2 r_s + 1 shifts each
+    # without a 1/2 step (steps (n, 0)) each list holds the 1/4 scale's alone
 
 
 class _ScaleInputs(NamedTuple):
@@ -94,8 +99,9 @@ class ResidualFeatures(nn.Module):
 
 class CameraRefinement(nn.Module):
     """``widths`` = (f_2, f_4, r_4 block, r_2 block) channels; ``radii`` = (r at 1/4, r at 1/2);
-    ``steps`` = residual steps at (1/4, 1/2); ``search``: the best match's range at 1/4 (0: no
-    search); ``half_depth``: f_2's stride-2 convolution and its residual blocks."""
+    ``steps`` = residual steps at (1/4, 1/2), 0 at 1/2 for none; ``search``: the best match's
+    range at 1/4 (0: no search); ``half_depth``: f_2's stride-2 convolution and its residual
+    blocks."""
 
     grey_shift: torch.Tensor  # a buffer
 
@@ -125,7 +131,7 @@ class CameraRefinement(nn.Module):
         quarter_in = quarter + 2 * radii[0] + 1 + 1 + int(edge) + (2 if search else 0)
         half_in = half + 2 * radii[1] + 1 + 1
         self.block_quarter = EstimationBlock(quarter_in, block_quarter, depth=2)
-        self.block_half = EstimationBlock(half_in, block_half, depth=1)
+        self.block_half = EstimationBlock(half_in, block_half, depth=1) if steps[1] else None
         # the further steps, named apart so that files of one step per scale load unchanged
         self.steps_quarter = nn.ModuleList(
             EstimationBlock(quarter_in, block_quarter, depth=2) for _ in range(steps[0] - 1)
@@ -138,7 +144,7 @@ class CameraRefinement(nn.Module):
         """Every block's output convolution: each starts at zero (``EstimationBlock``,
         ``ResidualFeatures``)."""
         blocks = [self.block_quarter, self.block_half, *self.steps_quarter, *self.steps_half]
-        return [block.out for block in [*blocks, *self.features_half_blocks]]
+        return [block.out for block in [*blocks, *self.features_half_blocks] if block is not None]
 
     def _scale(
         self, block: nn.Module, scale: _ScaleInputs, disparity: torch.Tensor
@@ -165,7 +171,8 @@ class CameraRefinement(nn.Module):
         edge: torch.Tensor | None,
     ) -> Refinement:
         """Camera images [B, 3, H, W] in [0, 1], the network's estimate (any grid, its own pixel
-        units) and edge probability (any grid, or None) -> d_4 and d_2, each in its own units."""
+        units) and edge probability (any grid, or None) -> d_4 and d_2 (d_4 alone without a 1/2
+        step), each in its own units."""
         half = [
             self.features_half_blocks(
                 self.features_half(torch.add(self.grey_shift, view, alpha=1.0 / GREY_STD))
@@ -181,6 +188,8 @@ class CameraRefinement(nn.Module):
             [edge] if edge is not None else [],
             self.search,
         )
+        if self.block_half is None:
+            return Refinement(*([part] for part in quarter_scale))
         half_scale = self._steps(
             [self.block_half, *self.steps_half], self.radii[1], half, quarter_scale[0], [], 0
         )

@@ -50,7 +50,8 @@ class EdgeStereoConfig:
     camera_refinement: tuple[int, ...] = ()
     # local-cost radii at 1/4 and 1/2 of the camera
     camera_refinement_radii: tuple[int, int] = (4, 1)
-    # residual steps at 1/4 and 1/2 of the camera (1 each = one block per scale)
+    # residual steps at 1/4 and 1/2 of the camera (1 each = one block per scale; 0 at 1/2 = d_4
+    # upsampled to the camera, the 1/2 step's time spent elsewhere: model/camera_refinement.py)
     camera_refinement_steps: tuple[int, int] = (1, 1)
     # 0 = none; > 0 = the 1/4 steps also see the best match over d = 0..this many cells of a
     # full-range correlation on 1/4 of the camera (deviation: model/camera_refinement.py)
@@ -112,12 +113,19 @@ class EdgeStereoConfig:
                 "camera_refinement_radii must be 2 radii >= 0 (at 1/4 and 1/2), got "
                 f"{self.camera_refinement_radii}"
             )
-        if len(self.camera_refinement_steps) != 2 or any(
-            n < 1 for n in self.camera_refinement_steps
-        ):
+        steps = self.camera_refinement_steps
+        if len(steps) != 2 or steps[0] < 1 or steps[1] < 0:
             raise ValueError(
-                "camera_refinement_steps must be 2 step counts >= 1 (at 1/4 and 1/2), got "
-                f"{self.camera_refinement_steps}"
+                "camera_refinement_steps must be 2 step counts (at 1/4, at least 1, and at 1/2, "
+                f"0 or more), got {steps}"
+            )
+        reads_half = [
+            name for name in ("confidence_head", "convex_upsampling") if getattr(self, name)
+        ]
+        if steps[1] == 0 and reads_half:
+            raise ValueError(
+                f"{' and '.join(reads_half)} read the 1/2 step's d_2, and camera_refinement_steps "
+                f"{steps} has no 1/2 step: set {' and '.join(reads_half)} to 0"
             )
         if self.camera_refinement_search < 0 or (
             self.camera_refinement_search and not self.camera_refinement

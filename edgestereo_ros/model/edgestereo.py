@@ -67,7 +67,7 @@ class StereoOutput:
     coarsest first, each in its own pixel units, on the padded input's grid), ``edge_logits`` (five
     side maps then the fused map, full size), ``cost_prior`` (soft-argmin disparity at 1/4, in
     1/4-scale pixels) and ``refinements`` (the camera refinement's estimates at 1/4 and 1/2 of the
-    camera, in their own units).
+    camera, 1/4 alone without a 1/2 step, in their own units).
 
     ``confidence`` [B,1,H,W] in [0,1] at the camera's size, and in training mode
     ``confidence_logits`` on 1/2 of it, come from the confidence head when the forward asked for
@@ -229,7 +229,8 @@ class EdgeStereo(nn.Module):
     def _to_camera_grid(
         self, disparity: torch.Tensor, camera_left: torch.Tensor, edge: torch.Tensor | None
     ) -> torch.Tensor:
-        """d_2 upsampled to the camera's size: convex where the network has the module."""
+        """The refinement's last estimate (d_2, or d_4 without a 1/2 step) upsampled to the
+        camera's size: convex where the network has the module (it reads d_2)."""
         if self.convex_upsampling is None:
             return resize_disparity(disparity, spatial_size(camera_left))
         return self.convex_upsampling(disparity, camera_left, edge)
