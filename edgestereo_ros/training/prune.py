@@ -30,7 +30,7 @@ STAGE_S_CAMERA_GRID = dict(
     convex_upsampling=0,
     step_median=0,
 )
-# what ``--no-half-step`` sets besides: d_4 goes to the camera grid, the median runs on it
+# what ``--no-half-step`` sets besides: d_4 goes to the camera grid; the head that reads d_2 goes
 QUARTER_ONLY = dict(camera_refinement_steps=(1, 0), confidence_head=0)
 
 
