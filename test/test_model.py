@@ -122,7 +122,7 @@ def test_presets_share_topology_up_to_the_one_quarter_block():
         for n, _ in lite.named_modules()
         if n != "prior_logits" and not n.startswith("camera_refinement")
     ] == [n for n, _ in paper.named_modules() if not n.startswith(finer_blocks)]
-    assert set(PRESETS) == {"lite", "paper"}
+    assert set(PRESETS) == {"lite", "paper", "quarter"}
 
 
 def test_model_imports_without_rclpy():

@@ -20,23 +20,36 @@ class EdgeStereoConfig:
     """Widths and switches of one EdgeStereo / CP-RPN network.
 
     ``backbone`` holds the VGG-16 stage widths conv1..conv5 (conv4 and conv5 exist only in
-    the HED_beta edge branch). ``encoder`` holds the widths at 1/4, 1/8, 1/16, 1/32 and 1/64;
-    ``decoder`` the estimation-block widths of the residual pyramid from the coarsest scale
-    (1/64) to its finest, 1/``finest_scale``: 7 widths to full size (S = 7 scales, as in the
-    paper), 6 to 1/2 or 5 to 1/4, whose estimate is then upsampled bilinearly (or refined on the
-    camera's grid, ``camera_refinement``).
+    the HED_beta edge branch). ``encoder`` holds the widths at 1/4, 1/8, 1/16, 1/32 and 1/64
+    (to 1/32 with ``coarsest_scale`` 32); ``decoder`` the estimation-block widths of the residual
+    pyramid from the coarsest scale to its finest, 1/``finest_scale``: from 1/64, 7 widths to
+    full size (S = 7 scales, as in the paper), 6 to 1/2 or 5 to 1/4, whose estimate is then
+    upsampled bilinearly (or refined on the camera's grid, ``camera_refinement``).
     """
 
     preset: str = "lite"
     backbone: tuple[int, int, int, int, int] = (8, 12, 24, 32, 32)
+    # "vgg" = VGG-16's stages with pooling; "strided" = one convolution a stage, stride 2, 2, 1
+    # (deviation: model/backbone.py)
+    backbone_stem: str = "vgg"
     reduced_width: int = 16
     mixed_width: int = 32
     edge: bool = True
     edge_side_width: int = 2
+    # 5 = HED_beta's side branches at conv1..conv5; 3 = at conv1..conv3 (model/edge_branch.py)
+    edge_stages: int = 5
     context_pyramid: str = "P-2_4_8_16"
     context_width: int = 8
-    encoder: tuple[int, int, int, int, int] = (32, 48, 64, 96, 128)
+    encoder: tuple[int, ...] = (32, 48, 64, 96, 128)
+    # 64 = the encoder reaches 1/64 (Sec. 4.1); 32 = it stops at 1/32, so inputs are padded to
+    # multiples of 32 only (640x480 not at all)
+    coarsest_scale: int = 64
     decoder: tuple[int, ...] = (64, 48, 32, 24, 32, 12, 4)
+    # the 3x3 layers of every estimation block before its output (four in Sec. 4.1)
+    decoder_depth: int = 4
+    # True = the warping constraints of Sec. 3.3 at every scale; False = u(d) alone of them
+    # (deviation: model/residual_pyramid.py)
+    geometry: bool = True
     max_displacement: int = 40
     cost_prior: bool = True
     local_cost_radius: int = 0  # > 0: local correlation around u(d_{s+1}) at 2r+1 shifts
@@ -61,7 +74,8 @@ class EdgeStereoConfig:
     camera_refinement_half_depth: int = 1
     # 0 = none; > 0 = hidden width of the ConfidenceHead on the camera refinement's cues
     confidence_head: int = 0
-    # 0 = d_2 upsampled bilinearly; > 0 = hidden width of ConvexUpsampling to the camera grid
+    # 0 = d_2 upsampled bilinearly; > 0 = hidden width of ConvexUpsampling to the camera grid,
+    # from the camera refinement's d_2 or, without one, from the pyramid's own 1/2 estimate
     convex_upsampling: int = 0
     # 0 = none; > 0 = radius (camera px) of the image-guided weighted median that the predictor
     # runs near the disparity's steps (deviation: model/weighted_median.py)
@@ -74,12 +88,15 @@ class EdgeStereoConfig:
                 "finest_scale must be 1 (refine up to full size), 2 or 4 (stop at 1/2 or 1/4), "
                 f"got {self.finest_scale}"
             )
-        scales = self.refined_scales
-        if len(self.backbone) != 5 or len(self.encoder) != 5 or len(self.decoder) != scales:
+        if self.coarsest_scale not in (32, 64):
+            raise ValueError(f"coarsest_scale must be 32 or 64, got {self.coarsest_scale}")
+        scales, stages = self.refined_scales, self.coarsest_scale.bit_length() - 2
+        if len(self.backbone) != 5 or len(self.encoder) != stages or len(self.decoder) != scales:
             raise ValueError(
-                "EdgeStereoConfig expects 5 backbone widths (conv1..conv5), 5 encoder widths "
-                f"(1/4..1/64) and {scales} decoder widths (1/64..1/{self.finest_scale}); got "
-                f"{len(self.backbone)}, {len(self.encoder)}, {len(self.decoder)}"
+                f"EdgeStereoConfig expects 5 backbone widths (conv1..conv5), {stages} encoder "
+                f"widths (1/4..1/{self.coarsest_scale}) and {scales} decoder widths "
+                f"(1/{self.coarsest_scale}..1/{self.finest_scale}); got {len(self.backbone)}, "
+                f"{len(self.encoder)}, {len(self.decoder)}"
             )
         if not 0 <= self.local_cost_radius <= self.max_displacement:
             raise ValueError(
@@ -147,22 +164,40 @@ class EdgeStereoConfig:
             )
         if not 0.0 <= self.leaky_relu_slope < 1.0:
             raise ValueError(f"leaky_relu_slope must lie in [0, 1), got {self.leaky_relu_slope}")
-        if self.convex_upsampling < 0 or (self.convex_upsampling and not self.camera_refinement):
+        if self.convex_upsampling < 0 or (
+            self.convex_upsampling and not self.camera_refinement and self.finest_scale != 2
+        ):
             raise ValueError(
-                "convex_upsampling must be 0 or a width > 0, and it upsamples the camera "
-                f"refinement's d_2 (camera_refinement = {self.camera_refinement}); got "
-                f"{self.convex_upsampling}"
+                "convex_upsampling must be 0 or a width > 0, and it upsamples a d_2: the camera "
+                f"refinement's (camera_refinement = {self.camera_refinement}) or the pyramid's "
+                f"(finest_scale 2, got {self.finest_scale}); got {self.convex_upsampling}"
             )
+        self._check_stem()
         if self.step_median < 0:
             raise ValueError(f"step_median must be 0 or a radius > 0 px, got {self.step_median}")
         if not 0.1 <= self.inference_scale <= 1.0:
             raise ValueError(f"inference_scale must lie in [0.1, 1.0], got {self.inference_scale}")
 
+    def _check_stem(self) -> None:
+        if self.backbone_stem not in ("vgg", "strided"):
+            raise ValueError(
+                f"backbone_stem must be 'vgg' or 'strided', got {self.backbone_stem!r}"
+            )
+        if self.backbone_stem == "strided" and self.finest_scale == 1:
+            raise ValueError(
+                "the strided backbone_stem has no full-size features: finest_scale must be 2 or "
+                "4, got 1"
+            )
+        if self.edge_stages not in (3, 5):
+            raise ValueError(f"edge_stages must be 3 or 5, got {self.edge_stages}")
+        if self.decoder_depth < 1:
+            raise ValueError(f"decoder_depth must be >= 1, got {self.decoder_depth}")
+
     @property
     def refined_scales(self) -> int:
-        """Residual-pyramid scales from 1/64 to 1/finest_scale: 7 (full
-        size), 6 (1/2) or 5 (1/4)."""
-        return 8 - self.finest_scale.bit_length()
+        """Residual-pyramid scales from 1/coarsest_scale to 1/finest_scale: from 1/64, 7 (full
+        size), 6 (1/2) or 5 (1/4); one fewer from 1/32."""
+        return self.coarsest_scale.bit_length() - self.finest_scale.bit_length() + 1
 
     def refines_camera_grid_at(self, scale: float) -> bool:
         """Whether the camera refinement has work at ``inference_scale`` ``scale``: while the
@@ -212,6 +247,29 @@ PRESETS: dict[str, EdgeStereoConfig] = {
         local_cost_radius=4,
         local_cost_scales=(8, 4),
         camera_refinement=(8, 16, 24, 8),
+    ),
+    # The lite network's structure on the camera's own pixels (inference_scale 1.0), so it
+    # matches on 1/4 of the camera in S's time: a strided stem, HED_beta on the shared stages,
+    # one-layer estimation blocks from 1/32 to 1/2 without the warps or the cost prior, and convex
+    # upsampling to the camera (deviations: model/backbone.py, model/edge_branch.py,
+    # model/residual_pyramid.py; docs/MODEL.md).
+    "quarter": EdgeStereoConfig(
+        preset="quarter",
+        backbone=(8, 16, 24, 32, 32),
+        backbone_stem="strided",
+        edge_stages=3,
+        encoder=(32, 48, 64, 96),
+        coarsest_scale=32,
+        decoder=(64, 48, 32, 24, 12),
+        decoder_depth=1,
+        geometry=False,
+        cost_prior=False,
+        finest_scale=2,
+        leaky_relu_slope=0.1,
+        local_cost_radius=2,
+        local_cost_scales=(8, 4),
+        convex_upsampling=8,
+        inference_scale=1.0,
     ),
 }
 

@@ -25,7 +25,11 @@ docs/MODEL.md ("Deviations from the paper, and why"); the ``paper`` preset has n
   (model/convex_upsampling.py).
 - ``confidence_head`` (trained on its own, on the frozen network): a per-pixel confidence from
   the camera refinement's cues (model/confidence.py); not part of the paper.
-- Both presets: features are L2-normalised per pixel before the correlation (F_c holds cosine
+- ``backbone_stem`` "strided", ``edge_stages`` 3, ``decoder_depth`` 1, no ``geometry`` (quarter):
+  the network runs on the camera's own pixels and matches on 1/4 of them, in about S's time; its
+  pyramid ends at 1/2 and ``convex_upsampling`` takes that d_2 to the camera (model/backbone.py,
+  model/residual_pyramid.py).
+- Every preset: features are L2-normalised per pixel before the correlation (F_c holds cosine
   similarities): without pretrained features, raw products track feature magnitude.
 """
 
@@ -54,7 +58,6 @@ __all__ = ["EdgeStereo", "StereoOutput", "IMAGE_MEAN", "IMAGE_STD"]
 
 IMAGE_MEAN = (0.485, 0.456, 0.406)  # ImageNet statistics, as torchvision VGG-16 expects
 IMAGE_STD = (0.229, 0.224, 0.225)
-SCALES = 7  # 1/64 .. 1/1
 
 
 @dataclass
@@ -63,11 +66,14 @@ class StereoOutput:
 
     Refined on camera images, ``disparity`` has their size and ``edge`` the network input's.
 
-    Training mode adds ``disparities`` (the per-scale maps from 1/64 to 1/``finest_scale``,
-    coarsest first, each in its own pixel units, on the padded input's grid), ``edge_logits`` (five
-    side maps then the fused map, full size), ``cost_prior`` (soft-argmin disparity at 1/4, in
-    1/4-scale pixels) and ``refinements`` (the camera refinement's estimates at 1/4 and 1/2 of the
-    camera, 1/4 alone without a 1/2 step, in their own units).
+    Training mode adds ``padding_multiple`` (the input is padded to multiples of it, the
+    ``coarsest_scale``), ``disparities`` (the
+    per-scale maps from 1/``coarsest_scale`` to 1/``finest_scale``,
+    coarsest first, each in its own pixel units, on the padded input's grid, then the convex
+    upsampling's map on that full grid where it follows the pyramid), ``edge_logits`` (a side
+    map per HED_beta stage, then the fused map, on conv1_2's grid), ``cost_prior`` (soft-argmin
+    disparity at 1/4, in 1/4-scale pixels) and ``refinements`` (the camera refinement's estimates
+    at 1/4 and 1/2 of the camera, 1/4 alone without a 1/2 step, in their own units).
 
     ``confidence`` [B,1,H,W] in [0,1] at the camera's size, and in training mode
     ``confidence_logits`` on 1/2 of it, come from the confidence head when the forward asked for
@@ -82,11 +88,12 @@ class StereoOutput:
     refinements: list[torch.Tensor] | None = None
     confidence: torch.Tensor | None = None
     confidence_logits: torch.Tensor | None = None
+    padding_multiple: int | None = None
 
 
-def _pyramid_index(denominator: int) -> int:
-    """Residual-pyramid index (0 = 1/64 ... 6 = 1/1) of the scale 1/``denominator``."""
-    return SCALES - denominator.bit_length()
+def _pyramid_index(denominator: int, coarsest: int) -> int:
+    """Residual-pyramid index (0 = 1/``coarsest`` ... ) of the scale 1/``denominator``."""
+    return coarsest.bit_length() - denominator.bit_length()
 
 
 def _use_leaky_relu(model: nn.Module, slope: float) -> None:
@@ -109,9 +116,13 @@ class EdgeStereo(nn.Module):
         self.config = config
         c1, c2, c3, _, _ = config.backbone
         d = config.max_displacement + 1
-        self.backbone = VGGBackbone((c1, c2, c3))
+        self.backbone = VGGBackbone((c1, c2, c3), config.backbone_stem)
         self.reduce = conv_relu(c3, config.reduced_width)  # F_r^l
-        self.edge_branch = HEDBeta(config.backbone, config.edge_side_width) if config.edge else None
+        self.edge_branch = (
+            HEDBeta(config.backbone, config.edge_side_width, config.edge_stages)
+            if config.edge
+            else None
+        )
         edge_ch = self.edge_branch.feature_channels if self.edge_branch is not None else 0
         self.prior_logits = nn.Conv2d(d, d, 1, bias=False) if config.cost_prior else None
         prior_ch = 1 if config.cost_prior else 0
@@ -123,19 +134,27 @@ class EdgeStereo(nn.Module):
             config.context_pyramid, config.mixed_width, config.context_width
         )
         self.encoder = Encoder(self.context_pyramid.out_channels, config.encoder)
-        self.scales = config.refined_scales  # 1/64 .. 1/finest_scale, one decoder width each
-        # 1/64 .. 1/4, then 1/2, 1/1
-        skip_channels = (list(config.encoder[::-1]) + [c2, c1])[: self.scales]
+        # 1/coarsest_scale .. 1/finest_scale, one decoder width each
+        self.scales = config.refined_scales
+        # 1/coarsest_scale .. 1/4, then 1/2, 1/1
+        skip_channels = (list(config.encoder[::-1]) + [self.backbone.half_width, c1])[: self.scales]
         cue_ch = (edge_ch + 1 if config.edge else 0) + prior_ch
         read_at = (
-            {_pyramid_index(s) for s in config.local_cost_scales}
+            {_pyramid_index(s, config.coarsest_scale) for s in config.local_cost_scales}
             if config.local_cost_radius
             else set()
         )
         matching_ch = [
             2 * config.local_cost_radius + 1 if i in read_at else 0 for i in range(self.scales)
         ]
-        self.residual_pyramid = ResidualPyramid(skip_channels, cue_ch, config.decoder, matching_ch)
+        self.residual_pyramid = ResidualPyramid(
+            skip_channels,
+            cue_ch,
+            config.decoder,
+            matching_ch,
+            config.decoder_depth,
+            config.geometry,
+        )
         self.camera_refinement = (
             CameraRefinement(
                 config.camera_refinement,
@@ -184,7 +203,7 @@ class EdgeStereo(nn.Module):
                 if module.bias is not None:
                     nn.init.zeros_(module.bias)
         if self.edge_branch is not None:
-            nn.init.constant_(self.edge_branch.fuse.weight, 0.2)
+            self.edge_branch.start_fuse_as_mean()
         if self.prior_logits is not None:
             d = self.prior_logits.in_channels
             with torch.no_grad():
@@ -193,7 +212,8 @@ class EdgeStereo(nn.Module):
             self.convex_upsampling.start_as_bilinear()
 
     def detect_edges(self, left: torch.Tensor) -> EdgeCues:
-        """HED_beta alone on [B, 3, H, W] RGB in [0, 1] (training phase 1); H, W multiples of 64."""
+        """HED_beta alone on [B, 3, H, W] RGB in [0, 1] (training phase 1); H, W multiples of
+        ``coarsest_scale``."""
         if self.edge_branch is None:
             raise ValueError("this network is CP-RPN (edge=False): it has no edge branch")
         return self.edge_branch(self.backbone(self._normalize(left)))
@@ -203,17 +223,20 @@ class EdgeStereo(nn.Module):
         return torch.addcmul(self.shift, image, self.scale)
 
     def _local_cost(
-        self, unit: torch.Tensor, conv2_2: torch.Tensor, b: int
+        self, unit: torch.Tensor, half: torch.Tensor, b: int
     ) -> Callable[[int, torch.Tensor], list[torch.Tensor]]:
         """``matching(i, disp)`` for the residual pyramid: the local correlation of unit features
         (both views stacked on the batch) at the configured scales: conv3_3 average-pooled at
-        1/8, conv3_3 at 1/4, conv2_2 at 1/2."""
+        1/8, conv3_3 at 1/4, the backbone's 1/2 stage (``VGGBackbone.half``) at 1/2."""
         sources = {
             8: lambda: unit_features(F.avg_pool2d(unit, 2)),
             4: lambda: unit,
-            2: lambda: unit_features(conv2_2),
+            2: lambda: unit_features(half),
         }
-        by_scale = {_pyramid_index(s): sources[s]() for s in self.config.local_cost_scales}
+        coarsest = self.config.coarsest_scale
+        by_scale = {
+            _pyramid_index(s, coarsest): sources[s]() for s in self.config.local_cost_scales
+        }
         radius = self.config.local_cost_radius
 
         def matching(i: int, disp: torch.Tensor) -> list[torch.Tensor]:
@@ -226,11 +249,23 @@ class EdgeStereo(nn.Module):
 
         return matching
 
+    def _image_pyramids(
+        self, left: torch.Tensor, right: torch.Tensor
+    ) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """Both views average-pooled from the coarsest to the pyramid's finest scale, for the
+        warps."""
+        left_pyr, right_pyr = [left], [right]
+        for _ in range(self.config.coarsest_scale.bit_length() - 1):
+            left_pyr.append(F.avg_pool2d(left_pyr[-1], 2))
+            right_pyr.append(F.avg_pool2d(right_pyr[-1], 2))
+        return left_pyr[::-1][: self.scales], right_pyr[::-1][: self.scales]
+
     def _to_camera_grid(
         self, disparity: torch.Tensor, camera_left: torch.Tensor, edge: torch.Tensor | None
     ) -> torch.Tensor:
-        """The refinement's last estimate (d_2, or d_4 without a 1/2 step) upsampled to the
-        camera's size: convex where the network has the module (it reads d_2)."""
+        """The refinement's last estimate (d_2, or d_4 without a 1/2 step), or the pyramid's d_2
+        without a refinement, upsampled to the camera's size: convex where the network has the
+        module (it reads d_2)."""
         if self.convex_upsampling is None:
             return resize_disparity(disparity, spatial_size(camera_left))
         return self.convex_upsampling(disparity, camera_left, edge)
@@ -267,10 +302,11 @@ class EdgeStereo(nn.Module):
                 "expected two camera images [B, 3, H, W] of one shape, got "
                 f"{tuple(camera[0].shape)} and {tuple(camera[1].shape)}"
             )
-        padder = InputPadder(left.shape[-2], left.shape[-1])
+        padder = InputPadder(left.shape[-2], left.shape[-1], self.config.coarsest_scale)
         b = left.shape[0]
         # siamese: both views in one batch
-        (pair,) = padder.pad(self._normalize(torch.cat((left, right), dim=0)))
+        (image_pair,) = padder.pad(torch.cat((left, right), dim=0))
+        pair = self._normalize(image_pair)
         left, right = pair[:b], pair[b:]
 
         feats = self.backbone(pair)
@@ -292,9 +328,9 @@ class EdgeStereo(nn.Module):
             mixed_inputs.append(prior_s4)
         scene_prior = self.context_pyramid(self.mix(torch.cat(mixed_inputs, dim=1)))
 
-        skips = (self.encoder(scene_prior)[::-1] + [feats_left.conv2_2, feats_left.conv1_2])[
-            : self.scales
-        ]
+        skips = (
+            self.encoder(scene_prior)[::-1] + [self.backbone.half(feats_left), feats_left.conv1_2]
+        )[: self.scales]
 
         def cues(size: tuple[int, int]) -> list[torch.Tensor]:
             parts = []
@@ -305,20 +341,24 @@ class EdgeStereo(nn.Module):
             return parts
 
         matching = (
-            self._local_cost(unit, feats.conv2_2, b) if self.config.local_cost_radius else None
+            self._local_cost(unit, self.backbone.half(feats), b)
+            if self.config.local_cost_radius
+            else None
         )
 
-        left_pyr, right_pyr = [left], [right]
-        for _ in range(SCALES - 1):
-            left_pyr.append(F.avg_pool2d(left_pyr[-1], 2))
-            right_pyr.append(F.avg_pool2d(right_pyr[-1], 2))
-        disparities = self.residual_pyramid(
-            skips, cues, left_pyr[::-1][: self.scales], right_pyr[::-1][: self.scales], matching
-        )
+        pyramids = self._image_pyramids(left, right) if self.config.geometry else (None, None)
+        disparities = self.residual_pyramid(skips, cues, *pyramids, matching)
 
-        edge = padder.unpad(edges.probability) if edges is not None else None
+        edge = padder.unpad(edges.edge_map(spatial_size(left))) if edges is not None else None
         refinements = logits = conf = None
-        if camera is None or self.camera_refinement is None:
+        if self.camera_refinement is None and self.convex_upsampling is not None:
+            # the pyramid's d_2 to the input grid (quarter); supervised with the scales
+            upsampled = self._to_camera_grid(
+                disparities[-1], image_pair[:b], edges.probability if edges is not None else None
+            )
+            disparities = disparities + [upsampled]
+            disparity = padder.unpad(upsampled).clamp(min=0.0)
+        elif camera is None or self.camera_refinement is None:
             disparity = padder.unpad(resize_disparity(disparities[-1], spatial_size(left))).clamp(
                 min=0.0
             )
@@ -333,5 +373,13 @@ class EdgeStereo(nn.Module):
             return StereoOutput(disparity, edge, confidence=conf)
         edge_logits = edges.side_logits + [edges.fused_logits] if edges is not None else None
         return StereoOutput(
-            disparity, edge, disparities, edge_logits, prior_s4, refinements, conf, logits
+            disparity,
+            edge,
+            disparities,
+            edge_logits,
+            prior_s4,
+            refinements,
+            conf,
+            logits,
+            self.config.coarsest_scale,
         )

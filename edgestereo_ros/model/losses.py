@@ -107,7 +107,11 @@ def class_balanced_bce(
 
 
 def edge_supervision(edge_logits: list[torch.Tensor], label: torch.Tensor) -> torch.Tensor:
-    """HED/RCF deep supervision: the class-balanced loss summed over side outputs and the fusion."""
+    """HED/RCF deep supervision: the class-balanced loss summed over side outputs and the fusion,
+    the label max-pooled to the logits' grid where it is coarser (so thin edges survive)."""
+    size = spatial_size(edge_logits[0])
+    if spatial_size(label) != size:
+        label = F.adaptive_max_pool2d(label, size)
     return sum((class_balanced_bce(logits, label) for logits in edge_logits), label.new_zeros(()))
 
 
@@ -116,14 +120,16 @@ def deep_supervision(
     gt: torch.Tensor,
     edge: torch.Tensor | None = None,
     smoothness_weight: float = 0.0,
+    padded: tuple[int, int] | None = None,
 ) -> torch.Tensor:
     """C = sum_s C_s, C_s = L_r + lambda_ds * L_ds (Sec. 3.5).
 
-    Each d_s is upsampled to the padded full size (values scaled with it) and cropped to the
-    ground truth, so sparse ground truth is never interpolated. ``gt`` is [B, 1, H, W].
+    Each d_s is upsampled to the padded full size (``padded``, by default the ground truth's
+    padded to a multiple of 64; values scaled with it) and cropped to the ground truth, so sparse
+    ground truth is never interpolated. ``gt`` is [B, 1, H, W].
     """
     h, w = gt.shape[-2:]
-    padded = InputPadder(h, w).padded_size
+    padded = padded or InputPadder(h, w).padded_size
     mask = valid_mask(gt)
     total = gt.new_zeros(())
     for disp in disparities:

@@ -3,7 +3,8 @@
 """Hour-glass encoder and the one-stage residual pyramid decoder.
 
 Song et al., EdgeStereo, Sec. 3.3 "Residual Pyramid" and Sec. 4.1: the encoder sub-samples the
-scene prior with stride-2 convolutions to 1/64 of the input, giving S = 7 scales. The disparity
+scene prior with stride-2 convolutions to 1/64 of the input, giving S = 7 scales (to 1/32 with
+``coarsest_scale`` 32, a deviation that spares 640x480 inputs any padding). The disparity
 is regressed at the smallest scale and refined on every larger one with a residual,
 
     d_s = u(d_{s+1}) + r_s,  0 <= s < S                                    (Eq. 1)
@@ -11,6 +12,10 @@ is regressed at the smallest scale and refined on every larger one with a residu
 where u(.) upsamples by 2 (and doubles the values). Each scale aggregates the skip feature,
 the resized edge feature and edge map and, except the smallest, the geometric constraints
 [I_L^s, I_R^s, u(d_{s+1}), warped I_R^s, |I_L^s - warped I_R^s|].
+
+Without ``geometry`` (deviation, the ``quarter`` preset) a scale sees u(d_{s+1}) alone of them:
+on the camera's own pixels the warps cost about a seventh of the network's time, and the local
+matching cost of the features (model/edgestereo.py) gives the block its matching cue.
 """
 
 from __future__ import annotations
@@ -45,9 +50,9 @@ def warp_right_to_left(right: torch.Tensor, disp: torch.Tensor) -> torch.Tensor:
 
 
 class Encoder(nn.Module):
-    """Scene prior at 1/4 -> skip features at 1/4, 1/8, 1/16, 1/32, 1/64."""
+    """Scene prior at 1/4 -> skip features at 1/4, 1/8, ... (one per width)."""
 
-    def __init__(self, in_ch: int, widths: tuple[int, int, int, int, int]) -> None:
+    def __init__(self, in_ch: int, widths: tuple[int, ...]) -> None:
         super().__init__()
         stages = [conv_relu(in_ch, widths[0])]
         for prev, width in zip(widths[:-1], widths[1:]):
@@ -81,13 +86,14 @@ class EstimationBlock(nn.Module):
 
 
 class ResidualPyramid(nn.Module):
-    """Decoder over one block per skip, 1/64 first (S = 7 up to full size, or 6 up to 1/2);
+    """Decoder over one block per skip, coarsest first (S = 7 from 1/64 to full size);
     returns the estimates coarsest first, each in its own pixel units.
 
-    ``skip_channels`` lists the skip-feature widths from 1/64 to the finest scale;
+    ``skip_channels`` lists the skip-feature widths from the coarsest to the finest scale;
     ``extra_channels`` the channels of the per-scale cues (edge feature, edge map, cost prior) added
     at every scale; ``matching_channels`` (same order, 0 = none) those of the local matching cost,
-    which sees u(d_{s+1}) and so exists at every scale but the coarsest.
+    which sees u(d_{s+1}) and so exists at every scale but the coarsest; ``depth`` the layers of
+    every block before its output convolution; ``geometry`` False drops the warping constraints.
     """
 
     def __init__(
@@ -96,29 +102,34 @@ class ResidualPyramid(nn.Module):
         extra_channels: int,
         widths: tuple[int, ...],
         matching_channels: list[int] | None = None,
+        depth: int = 4,
+        geometry: bool = True,
     ) -> None:
         super().__init__()
+        self.geometry = geometry
         matching_channels = matching_channels or [0] * len(skip_channels)
         if matching_channels[0]:
             raise ValueError("the coarsest scale has no upsampled estimate to match around")
         blocks = []
         for i, (skip, width, matching) in enumerate(zip(skip_channels, widths, matching_channels)):
-            geometry = 0 if i == 0 else GEOMETRY_CHANNELS
-            blocks.append(EstimationBlock(skip + extra_channels + geometry + matching, width))
+            constraints = 0 if i == 0 else GEOMETRY_CHANNELS if geometry else 1
+            blocks.append(
+                EstimationBlock(skip + extra_channels + constraints + matching, width, depth)
+            )
         self.blocks = nn.ModuleList(blocks)
 
     def forward(
         self,
         skips: list[torch.Tensor],
         cues: Callable[[tuple[int, int]], list[torch.Tensor]],
-        left_pyramid: list[torch.Tensor],
-        right_pyramid: list[torch.Tensor],
+        left_pyramid: list[torch.Tensor] | None,
+        right_pyramid: list[torch.Tensor] | None,
         matching: Callable[[int, torch.Tensor], list[torch.Tensor]] | None = None,
     ) -> list[torch.Tensor]:
-        """``skips``, ``left_pyramid`` and ``right_pyramid`` run from 1/64 to the finest
-        scale; ``cues(size)`` returns the per-scale cue tensors (possibly none), concatenated
-        here with the rest, and ``matching(i, u(d_{s+1}))`` the local matching cost at scale
-        index i (possibly none)."""
+        """``skips``, ``left_pyramid`` and ``right_pyramid`` run from the coarsest to the finest
+        scale (the image pyramids None without ``geometry``); ``cues(size)`` returns the
+        per-scale cue tensors (possibly none), concatenated here with the rest, and
+        ``matching(i, u(d_{s+1}))`` the local matching cost at scale index i (possibly none)."""
         disparities: list[torch.Tensor] = []
         for i, (block, skip) in enumerate(zip(self.blocks, skips)):
             size = spatial_size(skip)
@@ -127,9 +138,12 @@ class ResidualPyramid(nn.Module):
                 disparities.append(block(torch.cat(inputs, dim=1)))
                 continue
             disp_up = resize_disparity(disparities[-1], size)  # u(d_{s+1})
-            left, right = left_pyramid[i], right_pyramid[i]
-            warped = warp_right_to_left(right, disp_up)
-            inputs += [left, right, disp_up, warped, (left - warped).abs()]
+            if left_pyramid is not None and right_pyramid is not None:
+                left, right = left_pyramid[i], right_pyramid[i]
+                warped = warp_right_to_left(right, disp_up)
+                inputs += [left, right, disp_up, warped, (left - warped).abs()]
+            else:
+                inputs.append(disp_up)
             if matching is not None:
                 inputs += matching(i, disp_up)
             disparities.append(disp_up + block(torch.cat(inputs, dim=1)))  # Eq. (1)

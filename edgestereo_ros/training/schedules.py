@@ -81,6 +81,31 @@ RECIPES: dict[str, dict[int, PhaseRecipe]] = {
             3_000, 4, 1e-3, "cosine", warmup=50, decay_start=0.5, final_lr_fraction=0.05
         ),
     },
+    # from scratch on camera-size crops: the phases of lite, phase 2 and 3 long enough to run in
+    # chunks over several sittings (--minutes; scripts/train_quarter.sh)
+    "quarter": {
+        1: PhaseRecipe(300, 8, 1e-3, "cosine", warmup=20, decay_start=0.5),
+        2: PhaseRecipe(
+            6_000,
+            4,
+            1e-3,
+            "cosine",
+            warmup=200,
+            decay_start=0.7,
+            final_lr_fraction=0.2,
+            smoothness_weight=0.1,
+        ),
+        3: PhaseRecipe(
+            30_000,
+            4,
+            5e-4,
+            "cosine",
+            warmup=50,
+            decay_start=0.4,
+            final_lr_fraction=0.05,
+            edge_weight=0.5,
+        ),
+    },
 }
 
 

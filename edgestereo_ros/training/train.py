@@ -29,13 +29,13 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
@@ -175,6 +175,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--backbone-weights", type=Path, help="torchvision VGG-16 state dict for conv1-conv5"
     )
     parser.add_argument("--checkpoint-every", type=int, default=250)
+    parser.add_argument(
+        "--minutes",
+        type=float,
+        help="stop after this many minutes of this run, with a checkpoint to --resume from and "
+        "the weights so far in OUT/phase<N>_partial.safetensors (a chunk of a long phase)",
+    )
     parser.add_argument("--eval-every", type=int, default=500)
     parser.add_argument("--grad-clip", type=float, default=1.0)
     parser.add_argument(
@@ -282,6 +288,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def load_vgg16_backbone(model: EdgeStereo, path: Path) -> None:
     """Copy torchvision ``vgg16().state_dict()`` conv weights into the backbone and HED_beta."""
+    if model.backbone.strided or (
+        model.edge_branch is not None and model.edge_branch.conv4 is None
+    ):
+        raise ValueError(
+            f"{path}: VGG-16 weights fit only VGG's stages (backbone_stem 'vgg', edge_stages 5); "
+            f"this network has backbone_stem {model.config.backbone_stem!r} and edge_stages "
+            f"{model.config.edge_stages}"
+        )
     state = torch.load(path, map_location="cpu", weights_only=True)
     targets = {
         "conv1": model.backbone.conv1,
@@ -314,7 +328,8 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
     """Phase 1: backbone + edge branch; phase 2: all but the edge-only layers; phase 3: all but
     the camera refinement; phase 4: the camera refinement and its convex upsampling; phase 5: all
     but the confidence head; phase 6: the confidence head alone (it is never trained in the
-    others); phase 7: the convex upsampling alone (phases 1-3 leave it as it is)."""
+    others); phase 7: the convex upsampling alone (phases 1-3 leave it as it is, unless it
+    follows the pyramid: then phases 2 and 3 train it, with the layers before it)."""
     if phase in CAMERA_PHASES and model.camera_refinement is None:
         raise ValueError(
             f"--phase {phase} trains the camera refinement, and this network has none "
@@ -329,6 +344,8 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
             f"inference_scale {model.config.inference_scale}: its 1/{model.config.finest_scale} "
             "estimate already lies on 1/2 of the camera"
         )
+    # the convex upsampling follows the camera refinement, or else the pyramid
+    upsampling_phases = (4, 5, 7) if model.camera_refinement is not None else (2, 3)
     for name, param in model.named_parameters():
         in_backbone = name.startswith("backbone.")
         in_edge = name.startswith("edge_branch.")
@@ -339,7 +356,7 @@ def set_trainable(model: EdgeStereo, phase: int, freeze_backbone: bool) -> list[
             param.requires_grad = in_confidence and phase == 6
             continue
         if in_upsampling or phase == 7:
-            param.requires_grad = in_upsampling and phase in (4, 5, 7)
+            param.requires_grad = in_upsampling and phase in upsampling_phases
             continue
         if phase == 4:
             param.requires_grad = in_refinement
@@ -607,19 +624,13 @@ def network_loss(
     max-pooled to the edge maps' size (so thin edges survive a shrunk network input)."""
     gt = batch["disparity"]
     edge = out.edge.detach() if (detach_edge and out.edge is not None) else None
-    loss = deep_supervision(out.disparities, gt, edge=edge, smoothness_weight=smoothness_weight)
+    padded = InputPadder(*gt.shape[-2:], out.padding_multiple or 64).padded_size
+    loss = deep_supervision(out.disparities, gt, edge, smoothness_weight, padded)
     if out.cost_prior is not None:
-        prior = resize_disparity(out.cost_prior, InputPadder(*gt.shape[-2:]).padded_size)[
-            ..., : gt.shape[-2], : gt.shape[-1]
-        ]
+        prior = resize_disparity(out.cost_prior, padded)[..., : gt.shape[-2], : gt.shape[-1]]
         loss = loss + COST_PRIOR_WEIGHT * masked_l1(prior, gt)
     if edge_weight > 0 and out.edge_logits is not None and "edge" in batch:
-        label = batch["edge"]
-        size = tuple(out.edge_logits[0].shape[-2:])
-        loss = loss + edge_weight * edge_supervision(
-            out.edge_logits,
-            label if tuple(label.shape[-2:]) == size else F.adaptive_max_pool2d(label, size),
-        )
+        loss = loss + edge_weight * edge_supervision(out.edge_logits, batch["edge"])
     return loss
 
 
@@ -768,6 +779,7 @@ class TrainOptions:
     freeze_backbone: bool = False
     backbone_weights: Path | None = None
     checkpoint_every: int = 250
+    minutes: float | None = None  # None: run the phase to its end
     eval_every: int = 500
     grad_clip: float = 1.0
     edge_loss_weight: float | None = None
@@ -807,6 +819,13 @@ def train_options(args: argparse.Namespace) -> TrainOptions:
 def _check(options: TrainOptions) -> None:
     if options.phase == 1 and options.no_edge:
         raise ValueError("--phase 1 trains the edge branch; CP-RPN (--no-edge) has none")
+    if options.phase not in RECIPES[options.preset]:
+        raise ValueError(
+            f"--phase {options.phase} has no recipe for --preset {options.preset}: its phases are "
+            f"{', '.join(map(str, sorted(RECIPES[options.preset])))} (training/schedules.py)"
+        )
+    if options.minutes is not None and options.minutes <= 0:
+        raise ValueError(f"--minutes {options.minutes:g}: expected a time > 0")
     low, high = options.max_disparity or (1.0, 1.0)
     if not 0 < low <= high:
         raise ValueError(f"--max-disparity {low:g} {high:g}: expected 0 < LO <= HI")
@@ -953,7 +972,8 @@ class TrainingLog:
 
 
 def train_phase(options: TrainOptions) -> Path:
-    """Run one phase; returns the path of the exported weights (OUT/phase<N>.safetensors)."""
+    """Run one phase, or its next ``minutes`` chunk; returns the path of the exported weights:
+    OUT/phase<N>.safetensors once the phase is complete, else OUT/phase<N>_partial.safetensors."""
     _check(options)
     ctx = init_distributed(options.device)
     if options.threads:
@@ -984,9 +1004,10 @@ def train_phase(options: TrainOptions) -> Path:
         options.out / f"phase{options.phase}_log.csv", start, iterations, options.phase, ctx.is_main
     )
     step, tick = start, time.perf_counter()
+    deadline = tick + 60.0 * options.minutes if options.minutes else math.inf
     try:
         for batch in loader:
-            if step >= iterations:
+            if step >= iterations or time.perf_counter() > deadline:
                 break
             batch = {
                 k: v.to(ctx.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
@@ -1024,6 +1045,9 @@ def train_phase(options: TrainOptions) -> Path:
     finally:
         log.close()
     weights = options.out / f"phase{options.phase}.safetensors"
+    partial = options.out / f"phase{options.phase}_partial.safetensors"
+    if step < iterations:
+        weights = partial
     if ctx.is_main:
         save_checkpoint(checkpoint, net, optimizer, step, options.phase)
         metadata = {"phase": options.phase, "iterations": step, "dataset": options.dataset}
@@ -1040,6 +1064,8 @@ def train_phase(options: TrainOptions) -> Path:
             metadata["real_every"] = str(options.real_every)
             metadata["real_trains"] = real.trains
         save_weights(net, weights, metadata=metadata)
+        if weights != partial:
+            partial.unlink(missing_ok=True)
     if ctx.enabled:
         torch.distributed.barrier()
         torch.distributed.destroy_process_group()
@@ -1087,5 +1113,11 @@ def _held_out_epe(options: TrainOptions, net: EdgeStereo, step: int) -> str:
 
 def run(args: argparse.Namespace) -> int:
     path = train_phase(train_options(args))
-    print(f"phase {args.phase} done: weights {path}")
+    if path.stem.endswith("_partial"):
+        print(
+            f"phase {args.phase} stopped after --minutes {args.minutes:g}: weights so far {path}; "
+            "rerun with --resume to go on"
+        )
+    else:
+        print(f"phase {args.phase} done: weights {path}")
     return 0
