@@ -46,7 +46,7 @@ def test_the_preset_runs_on_the_camera_grid_and_matches_on_a_quarter_of_it():
     features = model.backbone(image)
     sizes = [tuple(f.shape[-2:]) for f in features]
     assert sizes == [(48, 64), (24, 32), (24, 32)]
-    assert model.backbone.half(features) is features.conv1_2
+    assert model.backbone.half_scale(features) is features.conv1_2
     assert model.edge_branch.conv4 is None and model.edge_branch.conv5 is None
     assert model.edge_branch.fuse.in_channels == 3
     assert not any(name.startswith("edge_branch.conv4") for name in model.state_dict())

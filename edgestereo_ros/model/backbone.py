@@ -79,7 +79,7 @@ class VGGBackbone(nn.Module):
         conv3_3 = self.conv3(self.pool(conv2_2))
         return BackboneFeatures(conv1_2, conv2_2, conv3_3)
 
-    def half(self, features: BackboneFeatures) -> torch.Tensor:
+    def half_scale(self, features: BackboneFeatures) -> torch.Tensor:
         """The stage on 1/2 of the input (``half_width`` channels): conv2_2, or the strided
         stem's conv1_2."""
         return features.conv1_2 if self.strided else features.conv2_2

@@ -227,7 +227,7 @@ class EdgeStereo(nn.Module):
     ) -> Callable[[int, torch.Tensor], list[torch.Tensor]]:
         """``matching(i, disp)`` for the residual pyramid: the local correlation of unit features
         (both views stacked on the batch) at the configured scales: conv3_3 average-pooled at
-        1/8, conv3_3 at 1/4, the backbone's 1/2 stage (``VGGBackbone.half``) at 1/2."""
+        1/8, conv3_3 at 1/4, the backbone's 1/2 stage (``VGGBackbone.half_scale``) at 1/2."""
         sources = {
             8: lambda: unit_features(F.avg_pool2d(unit, 2)),
             4: lambda: unit,
@@ -329,7 +329,8 @@ class EdgeStereo(nn.Module):
         scene_prior = self.context_pyramid(self.mix(torch.cat(mixed_inputs, dim=1)))
 
         skips = (
-            self.encoder(scene_prior)[::-1] + [self.backbone.half(feats_left), feats_left.conv1_2]
+            self.encoder(scene_prior)[::-1]
+            + [self.backbone.half_scale(feats_left), feats_left.conv1_2]
         )[: self.scales]
 
         def cues(size: tuple[int, int]) -> list[torch.Tensor]:
@@ -341,7 +342,7 @@ class EdgeStereo(nn.Module):
             return parts
 
         matching = (
-            self._local_cost(unit, self.backbone.half(feats), b)
+            self._local_cost(unit, self.backbone.half_scale(feats), b)
             if self.config.local_cost_radius
             else None
         )
