@@ -67,10 +67,9 @@ class StereoOutput:
     Refined on camera images, ``disparity`` has their size and ``edge`` the network input's.
 
     Training mode adds ``padding_multiple`` (the input is padded to multiples of it, the
-    ``coarsest_scale``), ``disparities`` (the
-    per-scale maps from 1/``coarsest_scale`` to 1/``finest_scale``,
-    coarsest first, each in its own pixel units, on the padded input's grid, then the convex
-    upsampling's map on that full grid where it follows the pyramid), ``edge_logits`` (a side
+    ``coarsest_scale``), ``disparities`` (the per-scale maps from 1/``coarsest_scale`` to
+    1/``finest_scale``, coarsest first, each in its own pixel units, on the padded input's grid,
+    then the convex upsampling's map on that full grid where it follows the pyramid), ``edge_logits`` (a side
     map per HED_beta stage, then the fused map, on conv1_2's grid), ``cost_prior`` (soft-argmin
     disparity at 1/4, in 1/4-scale pixels) and ``refinements`` (the camera refinement's estimates
     at 1/4 and 1/2 of the camera, 1/4 alone without a 1/2 step, in their own units).
