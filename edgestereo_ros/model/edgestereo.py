@@ -69,10 +69,11 @@ class StereoOutput:
     Training mode adds ``padding_multiple`` (the input is padded to multiples of it, the
     ``coarsest_scale``), ``disparities`` (the per-scale maps from 1/``coarsest_scale`` to
     1/``finest_scale``, coarsest first, each in its own pixel units, on the padded input's grid,
-    then the convex upsampling's map on that full grid where it follows the pyramid), ``edge_logits`` (a side
-    map per HED_beta stage, then the fused map, on conv1_2's grid), ``cost_prior`` (soft-argmin
-    disparity at 1/4, in 1/4-scale pixels) and ``refinements`` (the camera refinement's estimates
-    at 1/4 and 1/2 of the camera, 1/4 alone without a 1/2 step, in their own units).
+    then the convex upsampling's map on that full grid where it follows the pyramid),
+    ``edge_logits`` (a side map per HED_beta stage, then the fused map, on conv1_2's grid),
+    ``cost_prior`` (soft-argmin disparity at 1/4, in 1/4-scale pixels) and ``refinements`` (the
+    camera refinement's estimates at 1/4 and 1/2 of the camera, 1/4 alone without a 1/2 step, in
+    their own units).
 
     ``confidence`` [B,1,H,W] in [0,1] at the camera's size, and in training mode
     ``confidence_logits`` on 1/2 of it, come from the confidence head when the forward asked for
