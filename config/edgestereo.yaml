@@ -4,7 +4,8 @@
 /**:
   ros__parameters:
     # Weights file (.safetensors); "" = the weights shipped in the package, "fast" = the faster
-    # shipped file (README, "Speed"). Read-only.
+    # shipped file, "quarter" = the network matching on 1/4 of the camera (README, "Speed").
+    # Read-only.
     weights: ""
     # Pairs the network runs on side by side, each on its own thread, 0..64; outputs keep the
     # pairs' order. 0 = one per usable core, at most 4. Read-only.

@@ -126,6 +126,16 @@ def test_predictor_bench_writes_markdown_and_json(tiny_weights, tmp_path, capsys
     assert "wrote " in capsys.readouterr().out
 
 
+def test_predictor_bench_takes_a_shipped_file_by_its_name(tmp_path):
+    out = tmp_path / "bench"
+    args = ["bench", "--out", str(out), "--sizes", "96x64", "--presets", "quarter"]
+    assert main(args + ["--backends", "eager", "--weights", "quarter"] + QUICK) == 0
+    (row,) = [
+        r for r in json.loads((out / "bench.json").read_text())["rows"] if r["method"] == "quarter"
+    ]
+    assert row["weights"] == "edgestereo_quarter.safetensors" and not row["random_init"], row
+
+
 def test_presets_without_weights_are_marked_random_init(tmp_path):
     out = tmp_path / "bench"
     assert (
@@ -689,3 +699,16 @@ def test_step_median_pictures_script_refuses_weights_without_one(tmp_path):
     out = tmp_path / "o.jpg"
     result = _bench_script("step_median_pictures.py", "--weights", str(weights), "--out", str(out))
     assert result.returncode == 2 and "no step_median in the weights" in result.stderr
+
+
+def test_weights_pictures_script_draws_each_file_beside_sgbm_and_scores_it(tmp_path):
+    out = tmp_path / "weights.jpg"
+    result = _bench_script("weights_pictures.py", "default", "quarter", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert cv2.imread(str(out)).shape == (216, 4 * 320, 3)  # left, SGBM and the two files
+    sample = motorcycle()
+    disparity = StereoPredictor.from_pretrained("quarter").predict(sample["left"], sample["right"])
+    m = disparity_metrics(disparity[0], sample["disparity"])
+    assert f"quarter {m.epe:.2f} px {m.bad3:.1f} %" in result.stdout
+    missing = _bench_script("weights_pictures.py", str(tmp_path / "no.safetensors"), "--out", "o")
+    assert missing.returncode == 2 and "no weights file" in missing.stderr

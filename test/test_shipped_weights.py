@@ -146,3 +146,23 @@ def test_the_fast_weights_load_by_name_and_see_depth_in_stage_s_time_architectur
     left, right, gt = stereo_motorcycle()
     model = disparity_metrics(predictor.predict(left, right)[0], gt)
     assert model.epe <= 1.776 and model.bad3 <= 11.39, model
+
+
+def test_the_quarter_weights_load_by_name_and_match_on_a_quarter_of_the_camera():
+    """'quarter' selects the network trained from scratch (issue 20): the ``quarter`` preset on
+    the camera's own pixels, its correlation on 1/4 of the camera, the step median on; within
+    0.05 px and 0.2 points of its own Motorcycle score (docs/MODEL.md, "The quarter network":
+    1.618 px, 9.82 %), and so within issue 20's bar (1.65 px, 10.5 %)."""
+    from skimage.data import stereo_motorcycle
+
+    from edgestereo_ros.model.predictor import SHIPPED_WEIGHTS
+
+    predictor = StereoPredictor.from_pretrained("quarter")
+    assert predictor.source == str(SHIPPED_WEIGHTS["quarter"])
+    config = predictor.model.config
+    assert config.preset == "quarter" and config.edge and config.convex_upsampling
+    assert predictor.inference_scale == 1.0 and not predictor.refines_on_camera_grid
+    assert predictor.step_median_state == "on (8 px, colour weights)"
+    left, right, gt = stereo_motorcycle()
+    model = disparity_metrics(predictor.predict(left, right)[0], gt)
+    assert model.epe <= 1.668 and model.bad3 <= 10.02, model

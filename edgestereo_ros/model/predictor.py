@@ -35,7 +35,10 @@ __all__ = [
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "edgestereo_lite.safetensors"
 # weights shipped beside the default, by the name that selects them in place of a path
-SHIPPED_WEIGHTS = {"fast": WEIGHTS_DIR / "edgestereo_lite_fast.safetensors"}
+SHIPPED_WEIGHTS = {
+    "fast": WEIGHTS_DIR / "edgestereo_lite_fast.safetensors",
+    "quarter": WEIGHTS_DIR / "edgestereo_quarter.safetensors",
+}
 # how from_pretrained runs the network, its default first
 PREDICTOR_BACKENDS = ("trace", "eager")
 # what weighs the step median's samples, its default first
@@ -43,8 +46,8 @@ STEP_MEDIAN_WEIGHTINGS = ("colour", "confidence")
 
 
 def shipped_or_path(weights: str | Path) -> Path:
-    """The shipped file a name of ``SHIPPED_WEIGHTS`` selects ('fast'), else ``weights`` itself
-    as a path."""
+    """The shipped file a name of ``SHIPPED_WEIGHTS`` selects ('fast', 'quarter'), else
+    ``weights`` itself as a path."""
     return SHIPPED_WEIGHTS.get(str(weights), Path(weights))
 
 

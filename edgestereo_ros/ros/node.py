@@ -99,8 +99,8 @@ class Spec(NamedTuple):
 PARAMETERS: dict[str, Spec] = {
     "weights": Spec(
         "",
-        "weights file (.safetensors); '' = the weights shipped in the package, 'fast' = the "
-        "faster shipped file",
+        "weights file (.safetensors); '' = the shipped default; 'fast', 'quarter' = the other "
+        "shipped files",
         read_only=True,
     ),
     "inference_workers": Spec(

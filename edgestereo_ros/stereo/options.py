@@ -99,8 +99,9 @@ def add_predictor_arguments(
     group.add_argument(
         "--weights",
         default="",
-        help="weights file, or 'fast' (the shipped network in stage S's time); default: the "
-        "weights shipped in the package",
+        help="weights file, 'fast' (the shipped network in stage S's time) or 'quarter' (the "
+        "shipped network matching on 1/4 of the camera); default: the weights shipped in the "
+        "package",
     )
     group.add_argument(
         "--backend",

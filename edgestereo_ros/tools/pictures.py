@@ -25,11 +25,13 @@ def panel(image: np.ndarray, title: str) -> np.ndarray:
     return titled(cv2.resize(image, (PANEL_WIDTH, height), interpolation=cv2.INTER_AREA), title)
 
 
-def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--example motorcycle``, ``--pair LEFT RIGHT`` (repeatable), ``--weights``, ``--out``."""
+def add_pair_arguments(parser: argparse.ArgumentParser, weights: bool = True) -> None:
+    """``--example motorcycle``, ``--pair LEFT RIGHT`` (repeatable), ``--weights`` (unless
+    ``weights`` is false: a script that takes several), ``--out``."""
     parser.add_argument("--example", choices=["motorcycle"], action="append", default=[])
     parser.add_argument("--pair", nargs=2, type=Path, action="append", default=[])
-    parser.add_argument("--weights", type=Path, help="weights (default: the shipped ones)")
+    if weights:
+        parser.add_argument("--weights", type=Path, help="weights (default: the shipped ones)")
     parser.add_argument("--out", type=Path, required=True, help="picture to write (.png or .jpg)")
 
 

@@ -100,7 +100,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--weights",
         type=Path,
         metavar="BASE",
-        help="starting weights, or 'fast' (the faster shipped file); default: the shipped ones",
+        help="starting weights, 'fast' or 'quarter' (shipped files by name); default: the shipped "
+        "ones",
     )
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument(

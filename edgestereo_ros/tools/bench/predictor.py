@@ -84,13 +84,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _networks(presets: list[str], weights: Path | None) -> list[tuple[str, object, str]]:
-    """(preset, eval model, weights label) per preset; presets without weights get random init."""
+def _networks(presets: list[str], weights: str | None) -> list[tuple[str, object, str]]:
+    """(preset, eval model, weights label) per preset, ``weights`` a path or a shipped name;
+    presets without weights get random init."""
     import torch
 
     from ...model import StereoPredictor, WeightsError, build_model, load_weights
+    from ...model.predictor import shipped_or_path
 
-    given = load_weights(weights)[0] if weights is not None else None
+    given = load_weights(shipped_or_path(weights))[0] if weights is not None else None
     if given is not None and given.config.preset not in presets:
         raise ValueError(
             f"--weights {weights} holds a '{given.config.preset}' network; expected one of "
@@ -99,7 +101,7 @@ def _networks(presets: list[str], weights: Path | None) -> list[tuple[str, objec
     networks = []
     for preset in presets:
         if given is not None and given.config.preset == preset:
-            networks.append((preset, given, Path(weights).name))
+            networks.append((preset, given, shipped_or_path(weights).name))
             continue
         if preset == "lite":
             try:
@@ -300,7 +302,7 @@ def predictor_bench(args: argparse.Namespace, log=log) -> dict:
         "matmul": matmul,
         "rows": [],
     }
-    networks = _networks(args.presets, Path(options.weights) if options.weights else None)
+    networks = _networks(args.presets, options.weights or None)
     cache: dict = {}
     for size in args.sizes:
         report["rows"] += _size_rows(args, options, networks, size, cache, log)
